@@ -1,0 +1,445 @@
+//! The whole bind: cage → voxels → boundary data → solve → weights, with a report of every stage.
+//!
+//! Input: cage vertices (C x 3), cage polygons, points (N x 3). Output: W (N x C, row-major, rows summing
+//! to 1) and a [`Report`].
+
+use crate::boundary::{self, BoundaryData, BoundaryKind};
+use crate::coords::{harmonic, mvc};
+use crate::mesh::{validate_cage, Cage};
+use crate::progress::Progress;
+use crate::solve::{cg::pcg, direct::Direct, jacobi::jacobi, multigrid::Hierarchy, SolverKind};
+use crate::stencil::stokes::{self, LineScratch, Row};
+use crate::stencil::{Domain, LANES};
+use crate::voxel::{inside_mask, winding_number, Grid};
+use crate::weights::SamplePlan;
+use crate::{memory, Error, Result};
+use glam::DVec3;
+use ndarray::Array2;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Stokes,
+    Harmonic,
+    Mvc,
+}
+
+impl std::str::FromStr for Method {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "stokes" => Ok(Method::Stokes),
+            "harmonic" => Ok(Method::Harmonic),
+            "mvc" | "mean_value" => Ok(Method::Mvc),
+            _ => Err(Error::BadOption(format!(
+                "unknown method '{s}'; use \"stokes\" (biharmonic, default), \"harmonic\" (like Mesh Deform) or \"mvc\" (mean value, no grid)"
+            ))),
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub method: Method,
+    /// Cells along the cage's longest axis, 16..=256.
+    pub resolution: usize,
+    pub boundary: BoundaryKind,
+    pub solver: SolverKind,
+    /// Relative residual every handle's solve must reach.
+    pub tol: f64,
+    /// Iteration cap; `None` picks a default per solver.
+    pub max_iterations: Option<usize>,
+    /// Damping of the Jacobi reference.
+    pub jacobi_omega: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            method: Method::Stokes,
+            resolution: 64,
+            boundary: BoundaryKind::Mvc,
+            solver: SolverKind::Multigrid,
+            tol: 1e-10,
+            max_iterations: None,
+            jacobi_omega: 0.8,
+        }
+    }
+}
+
+pub const MIN_RESOLUTION: usize = 16;
+pub const MAX_RESOLUTION: usize = 256;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Stage {
+    pub name: &'static str,
+    pub seconds: f64,
+    /// Peak live heap during the stage, bytes.
+    pub peak_bytes: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BlockReport {
+    pub first_handle: usize,
+    pub handles: usize,
+    pub iterations: usize,
+    pub rel_residual: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Report {
+    pub method: Option<Method>,
+    pub boundary: Option<BoundaryKind>,
+    pub solver: Option<SolverKind>,
+    pub resolution: usize,
+    pub tol: f64,
+    pub grid: Option<Grid>,
+    pub cage_vertices: usize,
+    pub cage_triangles: usize,
+    pub points: usize,
+    pub interior_nodes: usize,
+    pub exterior_nodes: usize,
+    /// Unknowns of the coupled compact system (φ and three gradient components per interior node).
+    pub unknowns: usize,
+    pub multigrid_levels: usize,
+    pub blocks: Vec<BlockReport>,
+    pub iterations_max: usize,
+    pub rel_residual_max: f64,
+    pub points_all_corners_inside: usize,
+    pub points_near_cage: usize,
+    pub points_outside_grid_interior: usize,
+    pub points_outside_cage: usize,
+    pub partition_of_unity_error: f64,
+    pub stages: Vec<Stage>,
+    pub seconds: f64,
+    pub peak_bytes: usize,
+    pub warnings: Vec<String>,
+}
+
+pub struct Binding {
+    /// Points x cage vertices.
+    pub weights: Array2<f64>,
+    pub report: Report,
+}
+
+struct Timer {
+    t: Instant,
+    base: usize,
+}
+
+impl Timer {
+    fn start() -> Timer {
+        memory::reset_peak();
+        Timer { t: Instant::now(), base: memory::current() }
+    }
+    fn stop(self, name: &'static str, report: &mut Report) {
+        let _ = self.base;
+        report.stages.push(Stage { name, seconds: self.t.elapsed().as_secs_f64(), peak_bytes: memory::peak() });
+    }
+}
+
+fn check_points(points: &[[f64; 3]]) -> Result<Vec<DVec3>> {
+    if points.is_empty() {
+        return Err(Error::BadInput("no points to bind: the mesh has no vertices".into()));
+    }
+    if let Some(i) = points.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+        return Err(Error::NonFinite { what: "mesh vertex", index: i });
+    }
+    Ok(points.iter().map(|p| DVec3::from_array(*p)).collect())
+}
+
+/// Binds points to a cage.
+///
+/// ```
+/// use stokes_cage::bind::{bind, Options};
+/// use stokes_cage::progress::Progress;
+/// let v: Vec<[f64;3]> = (0..8).map(|i| [(i&1) as f64, ((i>>1)&1) as f64, ((i>>2)&1) as f64]).collect();
+/// let f = vec![vec![0,2,3,1], vec![4,5,7,6], vec![0,1,5,4], vec![2,6,7,3], vec![0,4,6,2], vec![1,3,7,5]];
+/// let opts = Options { resolution: 16, ..Options::default() };
+/// let b = bind(&v, &f, &[[0.5, 0.5, 0.5]], &opts, &Progress::none()).unwrap();
+/// assert!((b.weights.sum() - 1.0).abs() < 1e-10);
+/// ```
+pub fn bind(
+    cage_vertices: &[[f64; 3]],
+    cage_faces: &[Vec<i64>],
+    points: &[[f64; 3]],
+    opts: &Options,
+    progress: &Progress,
+) -> Result<Binding> {
+    let t0 = Instant::now();
+    let mut report = Report {
+        method: Some(opts.method),
+        boundary: Some(opts.boundary),
+        solver: Some(opts.solver),
+        resolution: opts.resolution,
+        tol: opts.tol,
+        points: points.len(),
+        ..Report::default()
+    };
+    if opts.method != Method::Mvc && !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&opts.resolution) {
+        return Err(Error::BadOption(format!(
+            "resolution {} is out of range; use {MIN_RESOLUTION} to {MAX_RESOLUTION} cells along the cage's longest axis (64 is a good default)",
+            opts.resolution
+        )));
+    }
+    if !(opts.tol > 0.0 && opts.tol < 1.0) {
+        return Err(Error::BadOption(format!("tol {} must be between 0 and 1 (1e-10 is the default)", opts.tol)));
+    }
+
+    let timer = Timer::start();
+    let pts = check_points(points)?;
+    let cage = validate_cage(cage_vertices, cage_faces)?;
+    report.cage_vertices = cage.vertices.len();
+    report.cage_triangles = cage.triangles.len();
+    report.warnings.extend(cage.warnings.iter().cloned());
+    timer.stop("validate", &mut report);
+    progress.report(0.01)?;
+
+    if opts.method == Method::Mvc {
+        let timer = Timer::start();
+        let w = mvc::mvc_matrix(&cage, &pts);
+        timer.stop("mvc", &mut report);
+        let weights = Array2::from_shape_vec((pts.len(), cage.vertices.len()), w)
+            .map_err(|e| Error::Internal(e.to_string()))?;
+        report.points_outside_cage = count_outside(&cage, &pts, None);
+        return finish(weights, report, t0, progress);
+    }
+
+    // Voxelize.
+    let timer = Timer::start();
+    let (lo, hi) = cage.bbox();
+    let grid = Grid::around(lo, hi, opts.resolution);
+    report.grid = Some(grid);
+    let mask = inside_mask(&cage, &grid, &|| progress.is_cancelled())?;
+    let dom = Domain::new(grid, &mask);
+    drop(mask);
+    if dom.n() == 0 {
+        return Err(Error::EmptyInterior { resolution: opts.resolution });
+    }
+    report.interior_nodes = dom.n();
+    report.exterior_nodes = dom.exterior.len();
+    report.unknowns = 4 * dom.n();
+    let plan = SamplePlan::new(&dom, &pts);
+    report.points_all_corners_inside = plan.all_interior;
+    report.points_outside_grid_interior = plan.none_interior;
+    report.points_near_cage = pts.len() - plan.all_interior - plan.none_interior;
+    timer.stop("voxelize", &mut report);
+    progress.report(0.03)?;
+
+    // Boundary data.
+    let timer = Timer::start();
+    let kind = if opts.method == Method::Harmonic { BoundaryKind::Clamped } else { opts.boundary };
+    let done = AtomicU64::new(0);
+    let total = dom.exterior.len().max(1) as f64;
+    let bd = boundary::data_at_nodes(kind, &cage, &grid, &dom.exterior, &|k| {
+        let d = done.fetch_add(k as u64, Ordering::Relaxed) as f64;
+        progress.report(0.03 + 0.12 * d / total).is_ok()
+    })?;
+    progress.check()?;
+    let extra = plan.extra_values(kind, &cage, &dom);
+    timer.stop("boundary", &mut report);
+
+    // Solve, block by block, sampling each block right away so full fields never pile up.
+    let timer = Timer::start();
+    let mut weights = plan.boundary_part(&bd, &extra);
+    let hcount = cage.vertices.len();
+    let nblocks = hcount.div_ceil(LANES);
+    let fractions: Vec<AtomicU64> = (0..nblocks).map(|_| AtomicU64::new(0)).collect();
+    let tick = |b: usize, f: f64| -> Result<()> {
+        fractions[b].store(f.to_bits(), Ordering::Relaxed);
+        let mean = fractions.iter().map(|a| f64::from_bits(a.load(Ordering::Relaxed))).sum::<f64>() / nblocks as f64;
+        progress.report(0.15 + 0.83 * mean)
+    };
+    let solved: Vec<(Vec<Row>, BlockReport)> = match (opts.method, opts.solver) {
+        (Method::Harmonic, _) => {
+            let mg = Hierarchy::new(&dom);
+            report.multigrid_levels = mg.levels.len();
+            let max_iter = opts.max_iterations.unwrap_or(2000);
+            (0..nblocks)
+                .into_par_iter()
+                .map_init(
+                    || mg.workspace(),
+                    |ws, b| {
+                        let rhs = harmonic::laplace_rhs(&dom, &bd, b * LANES);
+                        let mut x = stokes::zeros(dom.n());
+                        let st = pcg(&rhs, &mut x, |p, q| mg.apply(p, q), |r, z| mg.vcycle(r, z, ws), opts.tol, max_iter,
+                            |_, rel| tick(b, progress_of(rel, opts.tol)))?;
+                        Ok((x, block_report(b, hcount, st.iterations, &st.rel_residual)))
+                    },
+                )
+                .collect::<Result<_>>()?
+        }
+        (_, SolverKind::Multigrid) => {
+            let mg = Hierarchy::new(&dom);
+            report.multigrid_levels = mg.levels.len();
+            let max_iter = opts.max_iterations.unwrap_or(2000);
+            (0..nblocks)
+                .into_par_iter()
+                .map_init(
+                    || (mg.workspace(), LineScratch::new(&dom), stokes::zeros(dom.n())),
+                    |(ws, ls, tmp), b| {
+                        let (bphi, bg) = stokes::coupled_rhs(&dom, &bd, b * LANES);
+                        let rhs = stokes::schur_rhs(&dom, &bphi, &bg, ls);
+                        drop((bphi, bg));
+                        let mut x = stokes::zeros(dom.n());
+                        let ls2 = std::cell::RefCell::new(ls);
+                        let st = pcg(
+                            &rhs,
+                            &mut x,
+                            |p, q| stokes::apply_schur(&dom, p, q, &mut ls2.borrow_mut()),
+                            |r, z| {
+                                mg.vcycle(r, tmp, ws);
+                                mg.vcycle(tmp, z, ws);
+                            },
+                            opts.tol,
+                            max_iter,
+                            |_, rel| tick(b, progress_of(rel, opts.tol)),
+                        )?;
+                        Ok((x, block_report(b, hcount, st.iterations, &st.rel_residual)))
+                    },
+                )
+                .collect::<Result<_>>()?
+        }
+        (_, SolverKind::Jacobi) => {
+            let max_iter = opts.max_iterations.unwrap_or(10_000_000);
+            (0..nblocks)
+                .into_par_iter()
+                .map(|b| {
+                    let (bphi, bg) = stokes::coupled_rhs(&dom, &bd, b * LANES);
+                    let (phi, _, st) = jacobi(&dom, &bphi, &bg, opts.jacobi_omega, opts.tol, max_iter, |it, rel| {
+                        if it % 16 == 0 { tick(b, progress_of(rel, opts.tol)) } else { progress.check() }
+                    })?;
+                    Ok((phi, block_report(b, hcount, st.iterations, &st.rel_residual)))
+                })
+                .collect::<Result<_>>()?
+        }
+        (_, SolverKind::Direct) => {
+            let direct = Direct::factor(&dom)?;
+            progress.report(0.5)?;
+            (0..nblocks)
+                .into_par_iter()
+                .map(|b| {
+                    let (bphi, bg) = stokes::coupled_rhs(&dom, &bd, b * LANES);
+                    let (phi, g) = direct.solve(&bphi, &bg);
+                    let rel = coupled_residual(&dom, &phi, &g, &bphi, &bg);
+                    tick(b, 1.0)?;
+                    Ok((phi, block_report(b, hcount, 1, &rel)))
+                })
+                .collect::<Result<_>>()?
+        }
+    };
+    timer.stop("solve", &mut report);
+
+    let timer = Timer::start();
+    for (b, (phi, rep)) in solved.into_iter().enumerate() {
+        let part = plan.interior_part(&phi);
+        for (p, row) in part.iter().enumerate() {
+            for l in 0..rep.handles {
+                weights[p * hcount + b * LANES + l] += row[l];
+            }
+        }
+        report.iterations_max = report.iterations_max.max(rep.iterations);
+        report.rel_residual_max = report.rel_residual_max.max(rep.rel_residual);
+        report.blocks.push(rep);
+    }
+    let weights = Array2::from_shape_vec((pts.len(), hcount), weights).map_err(|e| Error::Internal(e.to_string()))?;
+    report.points_outside_cage = count_outside(&cage, &pts, Some(&plan));
+    timer.stop("sample", &mut report);
+    if report.rel_residual_max > opts.tol {
+        report.warnings.push(format!(
+            "the solver stopped at relative residual {:.2e}, above the tolerance {:.0e} (iteration cap); weights are approximate",
+            report.rel_residual_max, opts.tol
+        ));
+    }
+    finish(weights, report, t0, progress)
+}
+
+fn progress_of(rel: f64, tol: f64) -> f64 {
+    if rel <= tol { 1.0 } else { (rel.max(1e-300).ln() / tol.ln()).clamp(0.0, 1.0) }
+}
+
+fn block_report(b: usize, hcount: usize, iterations: usize, rel: &Row) -> BlockReport {
+    let handles = LANES.min(hcount - b * LANES);
+    BlockReport {
+        first_handle: b * LANES,
+        handles,
+        iterations,
+        rel_residual: rel[..handles].iter().cloned().fold(0.0, f64::max),
+    }
+}
+
+/// Relative residual of the coupled system per lane.
+pub fn coupled_residual(dom: &Domain, phi: &[Row], g: &[Vec<Row>; 3], bphi: &[Row], bg: &[Vec<Row>; 3]) -> Row {
+    let n = dom.n();
+    let mut yp = stokes::zeros(n);
+    let mut yg = [stokes::zeros(n), stokes::zeros(n), stokes::zeros(n)];
+    stokes::apply_coupled(dom, phi, g, &mut yp, &mut yg);
+    let (mut rn, mut bn) = ([0.0; LANES], [0.0; LANES]);
+    for i in 0..n {
+        for l in 0..LANES {
+            rn[l] += (bphi[i][l] - yp[i][l]).powi(2);
+            bn[l] += bphi[i][l].powi(2);
+            for a in 0..3 {
+                rn[l] += (bg[a][i][l] - yg[a][i][l]).powi(2);
+                bn[l] += bg[a][i][l].powi(2);
+            }
+        }
+    }
+    std::array::from_fn(|l| if bn[l] > 0.0 { (rn[l] / bn[l]).sqrt() } else { 0.0 })
+}
+
+/// Points with winding number below 1/2 (outside the cage). Points whose corners are all interior are
+/// inside by construction and skip the test.
+fn count_outside(cage: &Cage, pts: &[DVec3], plan: Option<&SamplePlan>) -> usize {
+    pts.par_iter()
+        .enumerate()
+        .filter(|(i, p)| {
+            if let Some(plan) = plan {
+                let all_int = plan.corners[*i].iter().all(|(c, _)| matches!(c, crate::weights::Corner::Interior(_)));
+                if all_int {
+                    return false;
+                }
+            }
+            winding_number(cage, **p) < 0.5
+        })
+        .count()
+}
+
+fn finish(weights: Array2<f64>, mut report: Report, t0: Instant, progress: &Progress) -> Result<Binding> {
+    // Partition of unity holds to round-off because the scheme reproduces constants; a violation means a
+    // bug, so it is an error, never silently rescaled away.
+    let err = weights.rows().into_iter().map(|r| (r.sum() - 1.0).abs()).fold(0.0, f64::max);
+    report.partition_of_unity_error = err;
+    if !err.is_finite() || err > 1e-6 {
+        return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
+    }
+    if report.points_outside_cage > 0 {
+        report.warnings.push(format!(
+            "{} of {} points lie outside the cage; their weights extend the boundary data ({}) and still sum to 1",
+            report.points_outside_cage,
+            report.points,
+            if report.method == Some(Method::Mvc) || report.boundary == Some(BoundaryKind::Mvc) && report.method == Some(Method::Stokes) {
+                "mean value coordinates"
+            } else {
+                "hat at the closest cage point"
+            }
+        ));
+    }
+    report.seconds = t0.elapsed().as_secs_f64();
+    report.peak_bytes = report.stages.iter().map(|s| s.peak_bytes).max().unwrap_or(0);
+    progress.report(1.0)?;
+    Ok(Binding { weights, report })
+}
+
+impl Report {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).unwrap_or_else(|_| "{}".into())
+    }
+}
+
+#[allow(dead_code)]
+fn _assert_send(_: &BoundaryData) {}

@@ -1,0 +1,121 @@
+//! Boundary stage: per-handle data on the exterior layer of the grid.
+//!
+//! The compact scheme reads φ at exterior face and edge neighbours and the full gradient at exterior face
+//! neighbours. On the cage, φ_l is the hat ("fall-off") function of cage vertex l. Off the cage:
+//! - `Mvc` (default): φ and ∇φ of mean value coordinates at the node (gradient by central differences,
+//!   which reproduce linear functions exactly). MVC restricted to the cage are the hats, and since the data
+//!   reproduce constants and linear functions exactly, the solved weights are partitions of unity and
+//!   exactly linearly precise.
+//! - `Clamped`: φ = hat at the closest cage point, ∇φ = 0 (the paper's no-slip reading). Partition of unity
+//!   holds, linear precision does not.
+//!
+//! Gradients are stored scaled as g = h∇φ, the unknown the symmetric form of the scheme uses.
+
+pub mod hat;
+
+use crate::coords::mvc::mvc_into;
+use crate::mesh::Cage;
+use crate::voxel::Grid;
+use glam::DVec3;
+use rayon::prelude::*;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundaryKind {
+    Mvc,
+    Clamped,
+}
+
+impl std::str::FromStr for BoundaryKind {
+    type Err = crate::Error;
+    fn from_str(s: &str) -> crate::Result<Self> {
+        match s {
+            "mvc" => Ok(BoundaryKind::Mvc),
+            "clamped" => Ok(BoundaryKind::Clamped),
+            _ => Err(crate::Error::BadOption(format!(
+                "unknown boundary data '{s}'; use \"mvc\" (mean value slopes, exactly linearly precise) or \"clamped\" (zero slope)"
+            ))),
+        }
+    }
+}
+
+/// φ and g = h∇φ for every handle at a list of nodes: phi[node * H + l], grad[(node * 3 + a) * H + l].
+#[derive(Debug, Clone)]
+pub struct BoundaryData {
+    pub handles: usize,
+    pub phi: Vec<f64>,
+    pub grad: Vec<f64>,
+}
+
+impl BoundaryData {
+    #[inline]
+    pub fn phi(&self, node: usize, l: usize) -> f64 {
+        self.phi[node * self.handles + l]
+    }
+    #[inline]
+    pub fn grad(&self, node: usize, a: usize, l: usize) -> f64 {
+        self.grad[(node * 3 + a) * self.handles + l]
+    }
+    pub fn bytes(&self) -> usize {
+        (self.phi.len() + self.grad.len()) * 8
+    }
+}
+
+/// Values φ_l(x) of the boundary function for all handles (no gradient): MVC or closest-point hat.
+pub fn values_into(kind: BoundaryKind, cage: &Cage, x: DVec3, out: &mut [f64], scratch: &mut [(f64, DVec3)]) {
+    match kind {
+        BoundaryKind::Mvc => mvc_into(cage, x, out, scratch),
+        BoundaryKind::Clamped => hat::closest_hat_into(cage, x, out),
+    }
+}
+
+/// Boundary data at grid nodes given by box index. `tick` is called per chunk and returns false to cancel.
+pub fn data_at_nodes(
+    kind: BoundaryKind,
+    cage: &Cage,
+    grid: &Grid,
+    nodes: &[u32],
+    tick: &(dyn Fn(usize) -> bool + Sync),
+) -> crate::Result<BoundaryData> {
+    let hcount = cage.vertices.len();
+    let mut phi = vec![0.0; nodes.len() * hcount];
+    let mut grad = vec![0.0; nodes.len() * 3 * hcount];
+    // Central-difference step: small against h so the slope is the node's own, large against round-off.
+    let delta = 1e-3 * grid.h;
+    const CHUNK: usize = 64;
+    let ok = phi
+        .par_chunks_mut(CHUNK * hcount)
+        .zip(grad.par_chunks_mut(CHUNK * 3 * hcount))
+        .zip(nodes.par_chunks(CHUNK))
+        .map_init(
+            || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount], vec![0.0; hcount]),
+            |(s, wp, wm), ((pc, gc), nc)| {
+                if !tick(nc.len()) {
+                    return false;
+                }
+                for (q, &b) in nc.iter().enumerate() {
+                    let [i, j, k] = grid.coords(b as usize);
+                    let x = grid.position(i as i64, j as i64, k as i64);
+                    values_into(kind, cage, x, &mut pc[q * hcount..(q + 1) * hcount], s);
+                    if kind == BoundaryKind::Mvc {
+                        for a in 0..3 {
+                            let mut e = DVec3::ZERO;
+                            e[a] = delta;
+                            mvc_into(cage, x + e, wp, s);
+                            mvc_into(cage, x - e, wm, s);
+                            let g = &mut gc[(q * 3 + a) * hcount..(q * 3 + a + 1) * hcount];
+                            for l in 0..hcount {
+                                g[l] = grid.h * (wp[l] - wm[l]) / (2.0 * delta);
+                            }
+                        }
+                    }
+                }
+                true
+            },
+        )
+        .all(|x| x);
+    if !ok {
+        return Err(crate::Error::Cancelled);
+    }
+    Ok(BoundaryData { handles: hcount, phi, grad })
+}

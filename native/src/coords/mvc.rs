@@ -1,0 +1,132 @@
+//! Mean value coordinates for closed triangle meshes (Ju, Schaefer & Warren 2005), closed form.
+//!
+//! Input: a cage (C vertices, T triangles) and a point x. Output: C weights with Σ w = 1 and Σ w c = x
+//! (exact linear precision), smooth off the cage and equal to the piecewise-linear hat functions on it.
+//! Valid outside the cage too (weights may be negative there). Cost O(T) per point.
+
+use crate::mesh::Cage;
+use glam::DVec3;
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+const SKIP_EPS: f64 = 1e-14;
+
+/// Writes the mean value coordinates of `x` into `w` (length C). `scratch` needs length C.
+pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3)]) {
+    let eps = 1e-12 * cage.diagonal().max(1e-300);
+    w.iter_mut().for_each(|v| *v = 0.0);
+    for (j, c) in cage.vertices.iter().enumerate() {
+        let d = *c - x;
+        let dl = d.length();
+        if dl < eps {
+            w[j] = 1.0;
+            return;
+        }
+        scratch[j] = (dl, d / dl);
+    }
+    let mut total = 0.0;
+    for t in &cage.triangles {
+        let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
+        let (d, u): ([f64; 3], [DVec3; 3]) = (idx.map(|i| scratch[i].0), idx.map(|i| scratch[i].1));
+        let mut theta = [0.0; 3];
+        for i in 0..3 {
+            // 2 atan2(|a − b|, |a + b|) is the angle between unit vectors a and b, accurate all the way
+            // to π (2 asin(|a − b|/2) loses half the digits there, next to an edge seen edge-on).
+            let (a, b) = (u[(i + 1) % 3], u[(i + 2) % 3]);
+            theta[i] = 2.0 * (a - b).length().atan2((a + b).length());
+        }
+        let hh = 0.5 * (theta[0] + theta[1] + theta[2]);
+        if PI - hh < 1e-10 {
+            // x lies on this triangle: barycentric interpolation, exactly the hat functions.
+            w.iter_mut().for_each(|v| *v = 0.0);
+            let mut s = 0.0;
+            for i in 0..3 {
+                let b = theta[i].sin() * d[(i + 2) % 3] * d[(i + 1) % 3];
+                w[idx[i]] += b;
+                s += b;
+            }
+            w.iter_mut().for_each(|v| *v /= s);
+            return;
+        }
+        let sgn = u[0].dot(u[1].cross(u[2])).signum();
+        let mut cc = [0.0; 3];
+        let mut ss = [0.0; 3];
+        let mut skip = false;
+        for i in 0..3 {
+            cc[i] = 2.0 * hh.sin() * (hh - theta[i]).sin() / (theta[(i + 1) % 3].sin() * theta[(i + 2) % 3].sin()) - 1.0;
+            ss[i] = sgn * (1.0 - cc[i] * cc[i]).max(0.0).sqrt();
+            if ss[i].abs() <= SKIP_EPS {
+                skip = true; // x is in the triangle's plane, outside it: no contribution
+            }
+        }
+        if skip {
+            continue;
+        }
+        for i in 0..3 {
+            let (ip, im) = ((i + 1) % 3, (i + 2) % 3);
+            let v = (theta[i] - cc[ip] * theta[im] - cc[im] * theta[ip]) / (d[i] * theta[ip].sin() * ss[im]);
+            w[idx[i]] += v;
+            total += v;
+        }
+    }
+    w.iter_mut().for_each(|v| *v /= total);
+    project_linear(cage, x, w);
+}
+
+/// Removes round-off from the two identities MVC satisfy exactly in exact arithmetic, Σ w = 1 and
+/// Σ w c = x, by the least-norm correction w ← w − Aᵀ (A Aᵀ)⁻¹ (A w − t) with A = [c − c̄; 1]ᵀ and
+/// t = [x − c̄; 1]. Near an edge seen edge-on the closed form loses up to ~1e-9 of the cage size; the
+/// slopes taken from it by finite differences would amplify that, so the identities are restored here.
+fn project_linear(cage: &Cage, x: DVec3, w: &mut [f64]) {
+    let (ctr, ginv) = (&cage.centroid, &cage.gram_inverse);
+    let mut r = [0.0; 4];
+    for (l, c) in cage.vertices.iter().enumerate() {
+        let d = *c - *ctr;
+        r[0] += w[l] * d.x;
+        r[1] += w[l] * d.y;
+        r[2] += w[l] * d.z;
+        r[3] += w[l];
+    }
+    let t = x - *ctr;
+    r[0] -= t.x;
+    r[1] -= t.y;
+    r[2] -= t.z;
+    r[3] -= 1.0;
+    let mut y = [0.0; 4];
+    for a in 0..4 {
+        for b in 0..4 {
+            y[a] += ginv[a][b] * r[b];
+        }
+    }
+    for (l, c) in cage.vertices.iter().enumerate() {
+        let d = *c - *ctr;
+        w[l] -= d.x * y[0] + d.y * y[1] + d.z * y[2] + y[3];
+    }
+}
+
+/// Mean value coordinates of one point.
+///
+/// ```
+/// use stokes_cage::{mesh::validate_cage, coords::mvc::mvc};
+/// let v: Vec<[f64;3]> = (0..8).map(|i| [(i&1) as f64, ((i>>1)&1) as f64, ((i>>2)&1) as f64]).collect();
+/// let f = vec![vec![0,2,3,1], vec![4,5,7,6], vec![0,1,5,4], vec![2,6,7,3], vec![0,4,6,2], vec![1,3,7,5]];
+/// let w = mvc(&validate_cage(&v, &f).unwrap(), glam::DVec3::splat(0.5));
+/// assert!(w.iter().all(|x| (x - 0.125).abs() < 1e-12));
+/// ```
+pub fn mvc(cage: &Cage, x: DVec3) -> Vec<f64> {
+    let mut w = vec![0.0; cage.vertices.len()];
+    let mut s = vec![(0.0, DVec3::ZERO); cage.vertices.len()];
+    mvc_into(cage, x, &mut w, &mut s);
+    w
+}
+
+/// Weight matrix (points x cage vertices, row-major) for many points, in parallel.
+pub fn mvc_matrix(cage: &Cage, points: &[DVec3]) -> Vec<f64> {
+    let c = cage.vertices.len();
+    let mut out = vec![0.0; points.len() * c];
+    out.par_chunks_mut(c).zip(points.par_iter()).for_each_init(
+        || vec![(0.0, DVec3::ZERO); c],
+        |s, (row, p)| mvc_into(cage, *p, row, s),
+    );
+    out
+}

@@ -1,0 +1,99 @@
+//! One error type for the whole pipeline. Every `Display` says what is wrong *and* what to do about it,
+//! because these strings reach artists verbatim (Python exceptions, Blender reports).
+
+use std::fmt;
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    /// An input array has the wrong shape or is empty.
+    BadInput(String),
+    /// A coordinate is NaN or infinite.
+    NonFinite { what: &'static str, index: usize },
+    /// A face refers to a vertex that does not exist.
+    IndexOutOfRange { face: usize, index: i64, vertex_count: usize },
+    /// The cage has fewer than 4 vertices or faces: it cannot enclose a volume.
+    TooSmall { vertices: usize, faces: usize },
+    /// A face has fewer than 3 distinct corners or (numerically) zero area.
+    DegenerateFace { face: usize, reason: &'static str },
+    /// An edge is used by a single face: the cage has a hole.
+    OpenEdge { a: u32, b: u32, face: usize, boundary_edges: usize },
+    /// An edge is used by more than two faces.
+    NonManifoldEdge { a: u32, b: u32, faces: usize },
+    /// Two faces traverse an edge in the same direction.
+    InconsistentOrientation { a: u32, b: u32, face1: usize, face2: usize },
+    /// The grid would have no interior node.
+    EmptyInterior { resolution: usize },
+    /// A resolution outside the supported range.
+    BadOption(String),
+    /// The progress callback asked to stop.
+    Cancelled,
+    /// An internal invariant failed: a bug, not a user error.
+    Internal(String),
+    /// Reading a file failed.
+    Io(String),
+    /// An OBJ file could not be parsed.
+    Parse { line: usize, message: String },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use Error::*;
+        match self {
+            BadInput(m) => write!(f, "{m}"),
+            NonFinite { what, index } => write!(
+                f,
+                "{what} {index} has a NaN or infinite coordinate; fix or delete that vertex and bind again"
+            ),
+            IndexOutOfRange { face, index, vertex_count } => write!(
+                f,
+                "cage face {face} refers to vertex {index}, but the cage has only {vertex_count} vertices \
+                 (valid indices are 0..{}); re-export the cage",
+                vertex_count.saturating_sub(1)
+            ),
+            TooSmall { vertices, faces } => write!(
+                f,
+                "the cage has {vertices} vertices and {faces} faces; a cage must be a closed surface with at \
+                 least 4 vertices and 4 faces (a tetrahedron)"
+            ),
+            DegenerateFace { face, reason } => write!(
+                f,
+                "cage face {face} is degenerate ({reason}); merge or dissolve it (Mesh > Clean Up > Degenerate \
+                 Dissolve in Blender) and bind again"
+            ),
+            OpenEdge { a, b, face, boundary_edges } => write!(
+                f,
+                "the cage is not closed: edge ({a}, {b}) of face {face} belongs to only one face \
+                 ({boundary_edges} open edges in all); fill the hole (select the boundary loop, then Face > \
+                 Fill in Blender) so the cage encloses a volume"
+            ),
+            NonManifoldEdge { a, b, faces } => write!(
+                f,
+                "the cage is not manifold: edge ({a}, {b}) is shared by {faces} faces (at most 2 allowed); \
+                 remove the extra faces (Select > Select All by Trait > Non Manifold in Blender)"
+            ),
+            InconsistentOrientation { a, b, face1, face2 } => write!(
+                f,
+                "the cage's faces are not consistently oriented: faces {face1} and {face2} both run along edge \
+                 ({a}, {b}) in the same direction; recalculate normals (Mesh > Normals > Recalculate Outside in \
+                 Blender)"
+            ),
+            EmptyInterior { resolution } => write!(
+                f,
+                "at resolution {resolution} no grid node lies inside the cage; raise the resolution or check that \
+                 the cage is a closed volume rather than a flat sheet"
+            ),
+            BadOption(m) => write!(f, "{m}"),
+            Cancelled => write!(f, "the bind was cancelled; nothing was changed"),
+            Internal(m) => write!(
+                f,
+                "internal error in stokes_cage: {m}. This is a bug; please report it with the cage and mesh"
+            ),
+            Io(m) => write!(f, "{m}"),
+            Parse { line, message } => write!(f, "OBJ line {line}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}

@@ -1,0 +1,29 @@
+//! Stokes coordinates for cage-based deformation.
+//!
+//! Pipeline, one module per stage: [`mesh`] (OBJ, cage validation) → [`voxel`] (grid, inside/outside) →
+//! [`boundary`] (per-handle data on the exterior layer) → [`stencil`] (the compact biharmonic scheme) →
+//! [`solve`] (multigrid-preconditioned CG, Jacobi and direct references) → [`weights`] (trilinear sampling)
+//! → [`deform`]. [`coords`] holds the baselines (mean value and harmonic coordinates). [`bind::bind`] runs
+//! the whole pipeline and reports on every stage.
+
+pub mod bind;
+pub mod boundary;
+pub mod coords;
+pub mod deform;
+pub mod error;
+pub mod memory;
+pub mod mesh;
+pub mod progress;
+pub mod solve;
+pub mod stencil;
+pub mod voxel;
+pub mod weights;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use bind::{bind, Binding, Method, Options, Report};
+pub use error::{Error, Result};
+
+#[global_allocator]
+static ALLOC: memory::Counting = memory::Counting;

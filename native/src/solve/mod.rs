@@ -1,0 +1,31 @@
+//! Solve stage: three solvers over the same discrete system, so each can check the others.
+//! - `multigrid` (default): CG on the Schur complement S, preconditioned by two Poisson V-cycles
+//!   (Braess-Peisker: S ≈ L²/2), handle blocks in parallel.
+//! - `jacobi`: the paper's iteration on the coupled system, damped (undamped diverges); tiny grids only.
+//! - `direct`: sparse Cholesky of the coupled matrix M (faer), exact; small grids, the reference.
+pub mod cg;
+pub mod direct;
+pub mod jacobi;
+pub mod multigrid;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverKind {
+    Multigrid,
+    Jacobi,
+    Direct,
+}
+
+impl std::str::FromStr for SolverKind {
+    type Err = crate::Error;
+    fn from_str(s: &str) -> crate::Result<Self> {
+        match s {
+            "multigrid" | "mg" | "auto" => Ok(SolverKind::Multigrid),
+            "jacobi" => Ok(SolverKind::Jacobi),
+            "direct" | "cholesky" => Ok(SolverKind::Direct),
+            _ => Err(crate::Error::BadOption(format!(
+                "unknown solver '{s}'; use \"multigrid\" (fast, default), \"direct\" (sparse Cholesky, small grids) or \"jacobi\" (damped, reference on tiny grids)"
+            ))),
+        }
+    }
+}

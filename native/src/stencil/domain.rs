@@ -1,0 +1,135 @@
+//! Topology of the voxel domain.
+//!
+//! Interior nodes (inside the cage) carry unknowns and are numbered 0..n; every vector over them has one
+//! extra all-zero row n (the sentinel) that neighbour tables point at for non-interior neighbours, so the
+//! hot loops never branch. The exterior layer = outside nodes with an interior node among their 26
+//! neighbours: it carries boundary data (the compact stencil reads face and edge neighbours, trilinear
+//! sampling reads corners). Grid lines: maximal runs of interior nodes along each axis, where the tridiagonal
+//! Padé gradient relations live.
+
+use crate::voxel::Grid;
+
+pub const NONE: u32 = u32::MAX;
+pub const EXT: u32 = 1 << 31;
+
+/// Face neighbour offsets in the order -x, +x, -y, +y, -z, +z.
+pub const FACES: [[i64; 3]; 6] = [[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]];
+
+/// The 12 edge neighbours.
+pub const EDGES: [[i64; 3]; 12] = [
+    [-1, -1, 0], [1, -1, 0], [-1, 1, 0], [1, 1, 0],
+    [-1, 0, -1], [1, 0, -1], [-1, 0, 1], [1, 0, 1],
+    [0, -1, -1], [0, 1, -1], [0, -1, 1], [0, 1, 1],
+];
+
+#[derive(Debug, Clone)]
+pub struct Lines {
+    /// Interior ids, segment after segment, each ordered along +axis.
+    pub order: Vec<u32>,
+    /// Segment s is order[starts[s]..starts[s+1]].
+    pub starts: Vec<u32>,
+    pub max_len: usize,
+}
+
+#[derive(Debug, Clone)]
+pub struct Domain {
+    pub grid: Grid,
+    /// Box index of each interior node.
+    pub interior: Vec<u32>,
+    /// Box index of each exterior-layer node.
+    pub exterior: Vec<u32>,
+    /// Per box node: interior id, `EXT | exterior id`, or `NONE`.
+    pub code: Vec<u32>,
+    /// Face neighbours of each interior node (interior id or the sentinel `n`).
+    pub faces: Vec<[u32; 6]>,
+    pub edges: Vec<[u32; 12]>,
+    pub lines: [Lines; 3],
+}
+
+impl Domain {
+    pub fn new(grid: Grid, inside: &[bool]) -> Domain {
+        let [nx, ny, nz] = grid.dims;
+        let mut code = vec![NONE; grid.len()];
+        let mut interior = Vec::new();
+        for (b, &ins) in inside.iter().enumerate() {
+            if ins {
+                let [i, j, k] = grid.coords(b);
+                // Padding guarantees this; keep the invariant explicit since the stencils rely on it.
+                assert!(i > 0 && j > 0 && k > 0 && i + 1 < nx && j + 1 < ny && k + 1 < nz);
+                code[b] = interior.len() as u32;
+                interior.push(b as u32);
+            }
+        }
+        let mut exterior = Vec::new();
+        for b in 0..grid.len() {
+            if code[b] != NONE {
+                continue;
+            }
+            let [i, j, k] = grid.coords(b).map(|c| c as i64);
+            let mut near = false;
+            'n: for dk in -1..=1 {
+                for dj in -1..=1 {
+                    for di in -1..=1 {
+                        let (a, bb, c) = (i + di, j + dj, k + dk);
+                        if a < 0 || bb < 0 || c < 0 || a >= nx as i64 || bb >= ny as i64 || c >= nz as i64 {
+                            continue;
+                        }
+                        let nb = grid.index(a as usize, bb as usize, c as usize);
+                        if inside[nb] {
+                            near = true;
+                            break 'n;
+                        }
+                    }
+                }
+            }
+            if near {
+                code[b] = EXT | exterior.len() as u32;
+                exterior.push(b as u32);
+            }
+        }
+        let n = interior.len() as u32;
+        let local = |b: usize, d: [i64; 3]| -> u32 {
+            let [i, j, k] = grid.coords(b).map(|c| c as i64);
+            let nb = grid.index((i + d[0]) as usize, (j + d[1]) as usize, (k + d[2]) as usize);
+            let c = code[nb];
+            if c & EXT == 0 && c != NONE { c } else { n }
+        };
+        let faces: Vec<[u32; 6]> =
+            interior.iter().map(|&b| std::array::from_fn(|f| local(b as usize, FACES[f]))).collect();
+        let edges: Vec<[u32; 12]> =
+            interior.iter().map(|&b| std::array::from_fn(|e| local(b as usize, EDGES[e]))).collect();
+        let lines = std::array::from_fn(|a| {
+            let mut order = Vec::with_capacity(interior.len());
+            let mut starts = vec![0u32];
+            let mut max_len = 0;
+            for id in 0..interior.len() {
+                if faces[id][2 * a] != n {
+                    continue; // not the first node of its run
+                }
+                let mut cur = id as u32;
+                let begin = order.len();
+                while cur != n {
+                    order.push(cur);
+                    cur = faces[cur as usize][2 * a + 1];
+                }
+                max_len = max_len.max(order.len() - begin);
+                starts.push(order.len() as u32);
+            }
+            Lines { order, starts, max_len }
+        });
+        Domain { grid, interior, exterior, code, faces, edges, lines }
+    }
+
+    #[inline]
+    pub fn n(&self) -> usize {
+        self.interior.len()
+    }
+
+    /// Code of the node at box index `b` displaced by `d`.
+    #[inline]
+    pub fn code_at(&self, b: usize, d: [i64; 3]) -> u32 {
+        let s = self.grid.strides();
+        let nb = b as isize + d[0] as isize * s[0] + d[1] as isize * s[1] + d[2] as isize * s[2];
+        self.code[nb as usize]
+    }
+}

@@ -1,0 +1,255 @@
+//! The compact second-order biharmonic scheme (Altas-Erhel-Gupta / Stephenson type), per interior node 0
+//! with face neighbours F and edge neighbours E, unknowns φ and the scaled gradient g = h∇φ:
+//!
+//!   φ row:  48 φ0 − 10 Σ_F φ + Σ_E φ + 3 Σ_a [g_a(0+e_a) − g_a(0−e_a)] = 0
+//!   g rows: g_a(0−e_a) + 4 g_a(0) + g_a(0+e_a) − 3 [φ(0+e_a) − φ(0−e_a)] = 0     (Padé relation)
+//!
+//! As a matrix over interior unknowns, M = [[A, 3D], [3Dᵀ, T]] with A the 19-point part,
+//! (D_a g)(i) = g(i+e_a) − g(i−e_a) and T_a = tridiag(1, 4, 1) along each grid line: symmetric positive
+//! definite. Known exterior values move to the right-hand side. Eliminating g gives the SPD Schur complement
+//! S = A − 9 Σ_a D_a T_a⁻¹ D_aᵀ, applied matrix-free (one 19-point pass plus a Thomas solve per line).
+//!
+//! All vectors are blocks of `LANES` handles: row i = values of node i for every lane; row n is zero.
+
+use super::{Domain, LANES};
+use crate::boundary::BoundaryData;
+use crate::stencil::domain::{EDGES, EXT, FACES, NONE};
+
+pub type Row = [f64; LANES];
+
+#[inline]
+pub fn zeros(n: usize) -> Vec<Row> {
+    vec![[0.0; LANES]; n + 1]
+}
+
+/// y = A x (19-point part).
+pub fn apply_a(dom: &Domain, x: &[Row], y: &mut [Row]) {
+    for i in 0..dom.n() {
+        let f = &dom.faces[i];
+        let e = &dom.edges[i];
+        let mut acc = [0.0; LANES];
+        for l in 0..LANES {
+            let sf = x[f[0] as usize][l] + x[f[1] as usize][l] + x[f[2] as usize][l]
+                + x[f[3] as usize][l] + x[f[4] as usize][l] + x[f[5] as usize][l];
+            let mut se = 0.0;
+            for &q in e {
+                se += x[q as usize][l];
+            }
+            acc[l] = 48.0 * x[i][l] - 10.0 * sf + se;
+        }
+        y[i] = acc;
+    }
+}
+
+/// Thomas coefficients of tridiag(1, 4, 1), shared by every line: they depend only on the position along
+/// the line, never on its length (elimination runs from the start).
+pub struct Thomas {
+    pub cp: Vec<f64>,
+    pub inv_m: Vec<f64>,
+}
+
+impl Thomas {
+    pub fn new(max_len: usize) -> Thomas {
+        let mut cp = Vec::with_capacity(max_len);
+        let mut inv_m = Vec::with_capacity(max_len);
+        let mut prev = 0.0;
+        for _ in 0..max_len {
+            let m = 4.0 - prev;
+            inv_m.push(1.0 / m);
+            prev = 1.0 / m;
+            cp.push(prev);
+        }
+        Thomas { cp, inv_m }
+    }
+
+    /// Solves tridiag(1,4,1) z = t in place.
+    #[inline]
+    pub fn solve(&self, t: &mut [Row]) {
+        let m = t.len();
+        if m == 0 {
+            return;
+        }
+        for l in 0..LANES {
+            t[0][l] *= self.inv_m[0];
+        }
+        for k in 1..m {
+            let prev = t[k - 1];
+            for l in 0..LANES {
+                t[k][l] = (t[k][l] - prev[l]) * self.inv_m[k];
+            }
+        }
+        for k in (0..m - 1).rev() {
+            let next = t[k + 1];
+            for l in 0..LANES {
+                t[k][l] -= self.cp[k] * next[l];
+            }
+        }
+    }
+}
+
+/// Workspace for line passes.
+pub struct LineScratch {
+    pub thomas: Thomas,
+    buf: Vec<Row>,
+}
+
+impl LineScratch {
+    pub fn new(dom: &Domain) -> LineScratch {
+        let max_len = dom.lines.iter().map(|l| l.max_len).max().unwrap_or(0);
+        LineScratch { thomas: Thomas::new(max_len), buf: vec![[0.0; LANES]; max_len] }
+    }
+}
+
+/// y += coef · D T⁻¹ Dᵀ x, summed over the three axes.
+pub fn add_dtd(dom: &Domain, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
+    for lines in &dom.lines {
+        for s in 0..lines.starts.len() - 1 {
+            let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
+            let m = seg.len();
+            let t = &mut ws.buf[..m];
+            // (Dᵀx)(k) = x(k−1) − x(k+1); neighbours beyond the run are exterior and vanish.
+            for k in 0..m {
+                for l in 0..LANES {
+                    let lo = if k > 0 { x[seg[k - 1] as usize][l] } else { 0.0 };
+                    let hi = if k + 1 < m { x[seg[k + 1] as usize][l] } else { 0.0 };
+                    t[k][l] = lo - hi;
+                }
+            }
+            ws.thomas.solve(t);
+            for k in 0..m {
+                let yk = &mut y[seg[k] as usize];
+                for l in 0..LANES {
+                    let lo = if k > 0 { t[k - 1][l] } else { 0.0 };
+                    let hi = if k + 1 < m { t[k + 1][l] } else { 0.0 };
+                    yk[l] += coef * (hi - lo);
+                }
+            }
+        }
+    }
+}
+
+/// y = S x = A x − 9 Σ_a D_a T_a⁻¹ D_aᵀ x.
+pub fn apply_schur(dom: &Domain, x: &[Row], y: &mut [Row], ws: &mut LineScratch) {
+    apply_a(dom, x, y);
+    add_dtd(dom, x, y, -9.0, ws);
+}
+
+/// Right-hand sides of the coupled system for handles `h0 .. h0+LANES` (lanes past the last handle are 0):
+/// returns (b_φ, [b_g_x, b_g_y, b_g_z]).
+pub fn coupled_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> (Vec<Row>, [Vec<Row>; 3]) {
+    let n = dom.n();
+    let mut bphi = zeros(n);
+    let mut bg = [zeros(n), zeros(n), zeros(n)];
+    let lanes = LANES.min(bd.handles.saturating_sub(h0));
+    let ext = |c: u32| -> Option<usize> { (c != NONE && c & EXT != 0).then(|| (c & !EXT) as usize) };
+    for (i, &b) in dom.interior.iter().enumerate() {
+        let b = b as usize;
+        let mut rp = [0.0; LANES];
+        for (f, d) in FACES.iter().enumerate() {
+            if let Some(e) = ext(dom.code_at(b, *d)) {
+                let a = f / 2;
+                let sign = if f % 2 == 1 { 1.0 } else { -1.0 };
+                for l in 0..lanes {
+                    let phi = bd.phi(e, h0 + l);
+                    let g = bd.grad(e, a, h0 + l);
+                    // φ row: −10 φ_F + 3 (±g_a)
+                    rp[l] -= -10.0 * phi + 3.0 * sign * g;
+                    // g row along a: g_a(±) + 3 (φ(−) − φ(+))
+                    bg[a][i][l] -= g - 3.0 * sign * phi;
+                }
+            }
+        }
+        for d in EDGES.iter() {
+            if let Some(e) = ext(dom.code_at(b, *d)) {
+                for l in 0..lanes {
+                    rp[l] -= bd.phi(e, h0 + l);
+                }
+            }
+        }
+        bphi[i] = rp;
+    }
+    (bphi, bg)
+}
+
+/// y += coef · D_a T_a⁻¹ v (one axis).
+fn add_d_tinv(dom: &Domain, a: usize, v: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
+    let lines = &dom.lines[a];
+    for s in 0..lines.starts.len() - 1 {
+        let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
+        let m = seg.len();
+        let t = &mut ws.buf[..m];
+        for k in 0..m {
+            t[k] = v[seg[k] as usize];
+        }
+        ws.thomas.solve(t);
+        for k in 0..m {
+            let yk = &mut y[seg[k] as usize];
+            for l in 0..LANES {
+                let lo = if k > 0 { t[k - 1][l] } else { 0.0 };
+                let hi = if k + 1 < m { t[k + 1][l] } else { 0.0 };
+                yk[l] += coef * (hi - lo);
+            }
+        }
+    }
+}
+
+/// Schur right-hand side b_S = b_φ − 3 Σ_a D_a T_a⁻¹ b_g_a.
+pub fn schur_rhs(dom: &Domain, bphi: &[Row], bg: &[Vec<Row>; 3], ws: &mut LineScratch) -> Vec<Row> {
+    let mut b = bphi.to_vec();
+    for a in 0..3 {
+        add_d_tinv(dom, a, &bg[a], &mut b, -3.0, ws);
+    }
+    b
+}
+
+/// Gradient unknowns from φ: g_a = T_a⁻¹ (b_g_a − 3 D_aᵀ φ).
+pub fn recover_gradient(dom: &Domain, phi: &[Row], bg: &[Vec<Row>; 3], ws: &mut LineScratch) -> [Vec<Row>; 3] {
+    std::array::from_fn(|a| {
+        let lines = &dom.lines[a];
+        let mut g = zeros(dom.n());
+        for s in 0..lines.starts.len() - 1 {
+            let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
+            let m = seg.len();
+            let t = &mut ws.buf[..m];
+            for k in 0..m {
+                for l in 0..LANES {
+                    let lo = if k > 0 { phi[seg[k - 1] as usize][l] } else { 0.0 };
+                    let hi = if k + 1 < m { phi[seg[k + 1] as usize][l] } else { 0.0 };
+                    t[k][l] = bg[a][seg[k] as usize][l] - 3.0 * (lo - hi);
+                }
+            }
+            ws.thomas.solve(t);
+            for k in 0..m {
+                g[seg[k] as usize] = t[k];
+            }
+        }
+        g
+    })
+}
+
+/// Coupled product (yφ, y_g) = M (φ, g), used by the Jacobi reference and the tests.
+pub fn apply_coupled(dom: &Domain, phi: &[Row], g: &[Vec<Row>; 3], yphi: &mut [Row], yg: &mut [Vec<Row>; 3]) {
+    apply_a(dom, phi, yphi);
+    for i in 0..dom.n() {
+        let f = &dom.faces[i];
+        for a in 0..3 {
+            let (lo, hi) = (f[2 * a] as usize, f[2 * a + 1] as usize);
+            for l in 0..LANES {
+                yphi[i][l] += 3.0 * (g[a][hi][l] - g[a][lo][l]);
+                yg[a][i][l] = g[a][lo][l] + 4.0 * g[a][i][l] + g[a][hi][l] + 3.0 * (phi[lo][l] - phi[hi][l]);
+            }
+        }
+    }
+}
+
+/// Per-lane dot product over the n interior rows.
+#[inline]
+pub fn dot(a: &[Row], b: &[Row]) -> Row {
+    let mut s = [0.0; LANES];
+    for (x, y) in a.iter().zip(b) {
+        for l in 0..LANES {
+            s[l] += x[l] * y[l];
+        }
+    }
+    s
+}

@@ -1,0 +1,81 @@
+//! Regular node grid around the cage.
+//!
+//! `resolution` = cells along the cage's longest bounding-box axis, so h = longest extent / resolution.
+//! Two padding nodes on every side hold the exterior layer the compact stencil and trilinear sampling read.
+//! Node (i, j, k) sits at origin + h (i, j, k); box index = i + nx (j + ny k).
+
+use glam::DVec3;
+
+pub const PAD: usize = 2;
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Grid {
+    pub origin: [f64; 3],
+    pub h: f64,
+    pub dims: [usize; 3],
+}
+
+impl Grid {
+    pub fn around(lo: DVec3, hi: DVec3, resolution: usize) -> Grid {
+        let ext = hi - lo;
+        let h = ext.max_element() / resolution as f64;
+        let mut dims = [0; 3];
+        let mut origin = [0.0; 3];
+        for a in 0..3 {
+            let cells = (ext[a] / h - 1e-9).ceil().max(1.0) as usize;
+            dims[a] = cells + 1 + 2 * PAD;
+            // Centre the cage in the box so both sides get the same clearance.
+            let span = (dims[a] - 1) as f64 * h;
+            origin[a] = lo[a] - 0.5 * (span - ext[a]);
+        }
+        Grid { origin, h, dims }
+    }
+
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    #[inline]
+    pub fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        i + self.dims[0] * (j + self.dims[1] * k)
+    }
+
+    #[inline]
+    pub fn coords(&self, idx: usize) -> [usize; 3] {
+        let i = idx % self.dims[0];
+        let j = (idx / self.dims[0]) % self.dims[1];
+        let k = idx / (self.dims[0] * self.dims[1]);
+        [i, j, k]
+    }
+
+    #[inline]
+    pub fn position(&self, i: i64, j: i64, k: i64) -> DVec3 {
+        DVec3::new(
+            self.origin[0] + self.h * i as f64,
+            self.origin[1] + self.h * j as f64,
+            self.origin[2] + self.h * k as f64,
+        )
+    }
+
+    /// Box-index stride of each axis.
+    #[inline]
+    pub fn strides(&self) -> [isize; 3] {
+        [1, self.dims[0] as isize, (self.dims[0] * self.dims[1]) as isize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn longest_axis_gets_resolution_cells_plus_padding() {
+        let g = Grid::around(DVec3::ZERO, DVec3::new(2.0, 1.0, 0.5), 16);
+        assert_eq!(g.dims, [16 + 1 + 2 * PAD, 8 + 1 + 2 * PAD, 4 + 1 + 2 * PAD]);
+        assert!((g.h - 0.125).abs() < 1e-15);
+        let p = g.position(PAD as i64, PAD as i64, PAD as i64);
+        assert!(p.length() < 1e-12);
+        assert_eq!(g.coords(g.index(3, 4, 5)), [3, 4, 5]);
+    }
+}
