@@ -1,0 +1,98 @@
+"""Stokes coordinates for cage-based deformation.
+
+    >>> import numpy as np, stokes_cage as sc
+    >>> cage_v, cage_f = sc.load_obj("cage.obj")
+    >>> mesh_v, _ = sc.load_obj("mesh.obj")
+    >>> b = sc.bind(cage_v, cage_f, mesh_v, resolution=64)
+    >>> posed = sc.deform(b.weights, cage_v * [1.0, 1.0, 1.3])   # (N, 3)
+
+The heavy lifting is in the Rust extension ``stokes_cage._native``; this module only normalises inputs.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from . import _native
+from ._native import Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION
+
+__all__ = ["bind", "deform", "load_obj", "Binding", "StokesCageError", "Cancelled",
+           "MIN_RESOLUTION", "MAX_RESOLUTION"]
+
+
+@dataclass
+class Binding:
+    """Result of :func:`bind`: ``weights`` (points x cage vertices, rows sum to 1) and ``report``."""
+
+    weights: np.ndarray
+    report: dict = field(default_factory=dict)
+
+
+def _points(a, what: str) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise StokesCageError(f"{what} must be an array of shape (N, 3); got shape {arr.shape}")
+    if arr.shape[0] == 0:
+        raise StokesCageError(f"{what} is empty; nothing to bind")
+    return np.ascontiguousarray(arr)  # copies only when the input is not already C-contiguous float64
+
+
+def _faces(f) -> list:
+    if isinstance(f, np.ndarray):
+        if f.ndim != 2:
+            raise StokesCageError(f"cage_faces as an array must have shape (F, k); got {f.shape}")
+        return f.astype(np.int64).tolist()
+    try:
+        return [[int(i) for i in face] for face in f]
+    except TypeError as e:
+        raise StokesCageError("cage_faces must be a list of index lists or an (F, 3) integer array") from e
+
+
+def bind(cage_vertices, cage_faces, points, *, method: str = "stokes", resolution: int = 64,
+         boundary: str = "mvc", solver: str = "multigrid", tol: float = 1e-10,
+         max_iterations: Optional[int] = None,
+         progress: Optional[Callable[[float], Optional[bool]]] = None) -> Binding:
+    """Binds ``points`` (N, 3) to the cage (C vertices, polygon faces) and returns a :class:`Binding`.
+
+    method: "stokes" (biharmonic, default), "harmonic" (like Blender's Mesh Deform) or "mvc" (no grid).
+    resolution: grid cells along the cage's longest axis (16 to 256).
+    boundary: "mvc" (mean value slopes: exactly linearly precise) or "clamped" (zero slope).
+    solver: "multigrid" (fast, default), "direct" (sparse Cholesky, small grids), "jacobi" (reference).
+    progress: called with a fraction in [0, 1] from a worker thread; return False to cancel
+    (raises :class:`Cancelled`).
+    """
+    w, report = _native.bind(_points(cage_vertices, "cage_vertices"), _faces(cage_faces),
+                             _points(points, "points"), method, int(resolution), boundary, solver,
+                             float(tol), max_iterations, progress)
+    return Binding(weights=w, report=json.loads(report))
+
+
+def deform(weights, cage_positions, *, rest_points=None, rest_cage=None) -> np.ndarray:
+    """p' = W c'. ``cage_positions`` is one pose (C, 3) -> (N, 3) or a stack (F, C, 3) -> (F, N, 3).
+
+    With ``rest_points`` and ``rest_cage`` the offset form p' = p + W (c' - c) is used (rest pose exact).
+    """
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+    c = np.ascontiguousarray(cage_positions, dtype=np.float64)
+    if (rest_points is None) != (rest_cage is None):
+        raise StokesCageError("the offset form needs both rest_points and rest_cage")
+    if c.ndim == 3:
+        if rest_points is not None:
+            rp = np.ascontiguousarray(rest_points, dtype=np.float64)
+            rc = np.ascontiguousarray(rest_cage, dtype=np.float64)
+            return _native.deform_stack(w, np.ascontiguousarray(c - rc[None])) + rp[None]
+        return _native.deform_stack(w, c)
+    if c.ndim != 2:
+        raise StokesCageError(f"cage_positions must have shape (C, 3) or (F, C, 3); got {c.shape}")
+    if rest_points is not None:
+        return _native.deform_offset(w, _points(rest_points, "rest_points"),
+                                     np.ascontiguousarray(rest_cage, dtype=np.float64), c)
+    return _native.deform(w, c)
+
+
+def load_obj(path) -> tuple[np.ndarray, list[list[int]]]:
+    """Reads an OBJ file: (vertices (N, 3) float64, faces as lists of 0-based indices)."""
+    return _native.load_obj(str(path))

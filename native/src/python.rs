@@ -1,0 +1,149 @@
+//! PyO3 layer only: NumPy arrays in and out, the GIL released during the bind, progress and cancel, and
+//! every Rust error (or panic) turned into a Python exception with the same message.
+
+use crate::bind::{bind as core_bind, Options};
+use crate::progress::Progress;
+use crate::Error;
+use numpy::{PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
+use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::prelude::*;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Mutex;
+
+pyo3::create_exception!(_native, StokesCageError, PyValueError, "A bind or deform could not be done; the message says why and what to do.");
+pyo3::create_exception!(_native, Cancelled, PyException, "The progress callback cancelled the bind; nothing was changed.");
+
+fn to_py(e: Error) -> PyErr {
+    match e {
+        Error::Cancelled => Cancelled::new_err(e.to_string()),
+        _ => StokesCageError::new_err(e.to_string()),
+    }
+}
+
+/// Runs `f`, turning a panic into an error rather than unwinding into Python.
+fn guarded<T>(f: impl FnOnce() -> crate::Result<T>) -> crate::Result<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(Error::Internal(format!("panic: {msg}")))
+        }
+    }
+}
+
+/// Views an (N, 3) C-contiguous float64 array as points without copying.
+fn points3<'a>(a: &'a PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<&'a [[f64; 3]]> {
+    let shape = a.as_array().shape().to_vec();
+    if shape.len() != 2 || shape[1] != 3 {
+        return Err(StokesCageError::new_err(format!("{what} must have shape (N, 3); got {shape:?}")));
+    }
+    let flat = a
+        .as_slice()
+        .map_err(|_| StokesCageError::new_err(format!("{what} must be C-contiguous float64")))?;
+    // SAFETY: [f64; 3] has the size and alignment of three f64, and the slice holds exactly 3N values.
+    Ok(unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const [f64; 3], shape[0]) })
+}
+
+#[pyfunction]
+#[pyo3(signature = (cage_vertices, cage_faces, points, method, resolution, boundary, solver, tol, max_iterations=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+fn bind<'py>(
+    py: Python<'py>,
+    cage_vertices: PyReadonlyArray2<'py, f64>,
+    cage_faces: Vec<Vec<i64>>,
+    points: PyReadonlyArray2<'py, f64>,
+    method: &str,
+    resolution: usize,
+    boundary: &str,
+    solver: &str,
+    tol: f64,
+    max_iterations: Option<usize>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, String)> {
+    let opts = Options {
+        method: method.parse().map_err(to_py)?,
+        resolution,
+        boundary: boundary.parse().map_err(to_py)?,
+        solver: solver.parse().map_err(to_py)?,
+        tol,
+        max_iterations,
+        ..Options::default()
+    };
+    let cv = points3(&cage_vertices, "cage_vertices")?;
+    let pts = points3(&points, "points")?;
+    let raised: Mutex<Option<PyErr>> = Mutex::new(None);
+    let callback = |f: f64| -> bool {
+        let Some(cb) = progress.as_ref() else { return true };
+        Python::attach(|py| match cb.call1(py, (f,)) {
+            Ok(v) => !v.bind(py).is(&*pyo3::types::PyBool::new(py, false)),
+            Err(e) => {
+                *raised.lock().unwrap() = Some(e);
+                false
+            }
+        })
+    };
+    let result = py.detach(|| {
+        guarded(|| {
+            let prog = Progress::new(Some(&callback));
+            core_bind(cv, &cage_faces, pts, &opts, &prog)
+        })
+    });
+    if let Some(e) = raised.lock().unwrap().take() {
+        return Err(e);
+    }
+    let b = result.map_err(to_py)?;
+    let json = b.report.to_json();
+    Ok((PyArray2::from_owned_array(py, b.weights), json))
+}
+
+#[pyfunction]
+fn deform<'py>(py: Python<'py>, weights: PyReadonlyArray2<'py, f64>, cage: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (w, c) = (weights.as_array(), cage.as_array());
+    let out = py.detach(|| guarded(|| crate::deform::deform(w, c))).map_err(to_py)?;
+    Ok(PyArray2::from_owned_array(py, out))
+}
+
+#[pyfunction]
+fn deform_stack<'py>(py: Python<'py>, weights: PyReadonlyArray2<'py, f64>, poses: PyReadonlyArray3<'py, f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let (w, c) = (weights.as_array(), poses.as_array());
+    let out = py.detach(|| guarded(|| crate::deform::deform_stack(w, c))).map_err(to_py)?;
+    Ok(PyArray3::from_owned_array(py, out))
+}
+
+#[pyfunction]
+fn deform_offset<'py>(
+    py: Python<'py>,
+    weights: PyReadonlyArray2<'py, f64>,
+    rest_points: PyReadonlyArray2<'py, f64>,
+    rest_cage: PyReadonlyArray2<'py, f64>,
+    cage: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (w, p, rc, c) = (weights.as_array(), rest_points.as_array(), rest_cage.as_array(), cage.as_array());
+    let out = py.detach(|| guarded(|| crate::deform::deform_offset(w, p, rc, c))).map_err(to_py)?;
+    Ok(PyArray2::from_owned_array(py, out))
+}
+
+#[pyfunction]
+fn load_obj<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Vec<u32>>)> {
+    let m = py.detach(|| guarded(|| crate::mesh::read_obj(&path))).map_err(to_py)?;
+    let v = ndarray::Array2::from_shape_fn((m.vertices.len(), 3), |(i, a)| m.vertices[i][a]);
+    Ok((PyArray2::from_owned_array(py, v), m.faces))
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(bind, m)?)?;
+    m.add_function(wrap_pyfunction!(deform, m)?)?;
+    m.add_function(wrap_pyfunction!(deform_stack, m)?)?;
+    m.add_function(wrap_pyfunction!(deform_offset, m)?)?;
+    m.add_function(wrap_pyfunction!(load_obj, m)?)?;
+    m.add("StokesCageError", m.py().get_type::<StokesCageError>())?;
+    m.add("Cancelled", m.py().get_type::<Cancelled>())?;
+    m.add("MIN_RESOLUTION", crate::bind::MIN_RESOLUTION)?;
+    m.add("MAX_RESOLUTION", crate::bind::MAX_RESOLUTION)?;
+    Ok(())
+}
