@@ -3,12 +3,12 @@
 //! Input: cage vertices (C x 3), cage polygons, points (N x 3). Output: W (N x C, row-major, rows summing
 //! to 1) and a [`Report`].
 
-use crate::boundary::{self, BoundaryData, BoundaryKind};
+use crate::boundary::{self, BoundaryKind};
 use crate::coords::{harmonic, mvc};
 use crate::mesh::{validate_cage, Cage};
 use crate::progress::Progress;
-use crate::solve::{cg::pcg, direct::Direct, jacobi::jacobi, multigrid::Hierarchy, SolverKind};
-use crate::stencil::stokes::{self, LineScratch, Row};
+use crate::solve::{cg::pcg, direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur_pcg, SchurWorkspace, SolverKind};
+use crate::stencil::stokes::{self, Row};
 use crate::stencil::{Domain, LANES};
 use crate::voxel::{inside_mask, winding_number, Grid};
 use crate::weights::SamplePlan;
@@ -120,6 +120,7 @@ pub struct Report {
     pub warnings: Vec<String>,
 }
 
+#[derive(Debug)]
 pub struct Binding {
     /// Points x cage vertices.
     pub weights: Array2<f64>,
@@ -280,25 +281,12 @@ pub fn bind(
             (0..nblocks)
                 .into_par_iter()
                 .map_init(
-                    || (mg.workspace(), LineScratch::new(&dom), stokes::zeros(dom.n())),
-                    |(ws, ls, tmp), b| {
+                    || SchurWorkspace::new(&dom, &mg),
+                    |ws, b| {
                         let (bphi, bg) = stokes::coupled_rhs(&dom, &bd, b * LANES);
-                        let rhs = stokes::schur_rhs(&dom, &bphi, &bg, ls);
-                        drop((bphi, bg));
-                        let mut x = stokes::zeros(dom.n());
-                        let ls2 = std::cell::RefCell::new(ls);
-                        let st = pcg(
-                            &rhs,
-                            &mut x,
-                            |p, q| stokes::apply_schur(&dom, p, q, &mut ls2.borrow_mut()),
-                            |r, z| {
-                                mg.vcycle(r, tmp, ws);
-                                mg.vcycle(tmp, z, ws);
-                            },
-                            opts.tol,
-                            max_iter,
-                            |_, rel| tick(b, progress_of(rel, opts.tol)),
-                        )?;
+                        let (x, st) = schur_pcg(&dom, &mg, ws, &bphi, &bg, opts.tol, max_iter, |_, rel| {
+                            tick(b, progress_of(rel, opts.tol))
+                        })?;
                         Ok((x, block_report(b, hcount, st.iterations, &st.rel_residual)))
                     },
                 )
@@ -440,6 +428,3 @@ impl Report {
         serde_json::to_string(self).unwrap_or_else(|_| "{}".into())
     }
 }
-
-#[allow(dead_code)]
-fn _assert_send(_: &BoundaryData) {}

@@ -47,21 +47,31 @@ pub fn closest_barycentric(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> [f64; 3] {
     [1.0 - v - w, v, w]
 }
 
-/// Hat values of all cage vertices at the cage point closest to x.
+/// Hat values of all cage vertices at the cage point closest to x. Where several (weighted) triangles
+/// tie for closest (a quad's two triangulations, a shared edge) their barycentric values are averaged.
 pub fn closest_hat_into(cage: &Cage, x: DVec3, out: &mut [f64]) {
-    let mut best = (f64::INFINITY, 0usize, [0.0; 3]);
-    for (ti, t) in cage.triangles.iter().enumerate() {
-        let [a, b, c] = t.map(|i| cage.vertices[i as usize]);
-        let bc = closest_barycentric(x, a, b, c);
-        let q = a * bc[0] + b * bc[1] + c * bc[2];
-        let d = (q - x).length_squared();
-        if d < best.0 {
-            best = (d, ti, bc);
+    let tie = 1e-9 * cage.diagonal();
+    let mut best = f64::INFINITY;
+    let dists: Vec<(f64, [f64; 3])> = cage
+        .sym_triangles
+        .iter()
+        .map(|(t, _)| {
+            let [a, b, c] = t.map(|i| cage.vertices[i as usize]);
+            let bc = closest_barycentric(x, a, b, c);
+            let d = (a * bc[0] + b * bc[1] + c * bc[2] - x).length();
+            best = best.min(d);
+            (d, bc)
+        })
+        .collect();
+    out.iter_mut().for_each(|v| *v = 0.0);
+    let mut total = 0.0;
+    for ((t, tw), (d, bc)) in cage.sym_triangles.iter().zip(&dists) {
+        if *d <= best + tie {
+            for i in 0..3 {
+                out[t[i] as usize] += tw * bc[i];
+            }
+            total += tw;
         }
     }
-    out.iter_mut().for_each(|v| *v = 0.0);
-    let t = cage.triangles[best.1];
-    for i in 0..3 {
-        out[t[i] as usize] += best.2[i];
-    }
+    out.iter_mut().for_each(|v| *v /= total);
 }

@@ -25,7 +25,9 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
         scratch[j] = (dl, d / dl);
     }
     let mut total = 0.0;
-    for t in &cage.triangles {
+    // Barycentric weights of the triangles x lies on, if any (then MVC equal the hat functions).
+    let mut on = 0.0;
+    for (t, tw) in &cage.sym_triangles {
         let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
         let (d, u): ([f64; 3], [DVec3; 3]) = (idx.map(|i| scratch[i].0), idx.map(|i| scratch[i].1));
         let mut theta = [0.0; 3];
@@ -38,15 +40,19 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
         let hh = 0.5 * (theta[0] + theta[1] + theta[2]);
         if PI - hh < 1e-10 {
             // x lies on this triangle: barycentric interpolation, exactly the hat functions.
-            w.iter_mut().for_each(|v| *v = 0.0);
-            let mut s = 0.0;
-            for i in 0..3 {
-                let b = theta[i].sin() * d[(i + 2) % 3] * d[(i + 1) % 3];
-                w[idx[i]] += b;
-                s += b;
+            if on == 0.0 {
+                w.iter_mut().for_each(|v| *v = 0.0);
             }
-            w.iter_mut().for_each(|v| *v /= s);
-            return;
+            let b: [f64; 3] = std::array::from_fn(|i| theta[i].sin() * d[(i + 2) % 3] * d[(i + 1) % 3]);
+            let s = b[0] + b[1] + b[2];
+            for i in 0..3 {
+                w[idx[i]] += tw * b[i] / s;
+            }
+            on += tw;
+            continue;
+        }
+        if on > 0.0 {
+            continue;
         }
         let sgn = u[0].dot(u[1].cross(u[2])).signum();
         let mut cc = [0.0; 3];
@@ -64,10 +70,14 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
         }
         for i in 0..3 {
             let (ip, im) = ((i + 1) % 3, (i + 2) % 3);
-            let v = (theta[i] - cc[ip] * theta[im] - cc[im] * theta[ip]) / (d[i] * theta[ip].sin() * ss[im]);
+            let v = tw * (theta[i] - cc[ip] * theta[im] - cc[im] * theta[ip]) / (d[i] * theta[ip].sin() * ss[im]);
             w[idx[i]] += v;
             total += v;
         }
+    }
+    if on > 0.0 {
+        w.iter_mut().for_each(|v| *v /= on);
+        return;
     }
     w.iter_mut().for_each(|v| *v /= total);
     project_linear(cage, x, w);

@@ -12,6 +12,12 @@ use std::collections::HashMap;
 pub struct Cage {
     pub vertices: Vec<DVec3>,
     pub triangles: Vec<[u32; 3]>,
+    /// Every fan triangulation of every face, weighted 1/(number of fans): a triangle face is itself
+    /// with weight 1, a quad both of its triangulations with 1/2 each. Mean value coordinates and hat
+    /// functions integrate over this weighted surface, so they do not depend on which diagonal a quad
+    /// happened to get (a cube's centre gets exactly equal weights), and it is still a closed cycle, so
+    /// partition of unity and linear precision are untouched.
+    pub sym_triangles: Vec<([u32; 3], f64)>,
     /// Things that were repaired, for the report.
     pub warnings: Vec<String>,
     /// Vertex centroid and the inverse Gram matrix of [c − centroid, 1], used to keep mean value
@@ -105,9 +111,17 @@ pub fn validate_cage(vertices: &[[f64; 3]], faces: &[Vec<i64>]) -> Result<Cage> 
     check_edges(&polys)?;
 
     let mut triangles = Vec::with_capacity(polys.iter().map(|p| p.len() - 2).sum());
+    let mut sym_triangles = Vec::new();
     for p in &polys {
         for k in 1..p.len() - 1 {
             triangles.push([p[0], p[k], p[k + 1]]);
+        }
+        let fans = if p.len() == 3 { 1 } else { p.len() };
+        for s in 0..fans {
+            for k in 1..p.len() - 1 {
+                let at = |q: usize| p[(s + q) % p.len()];
+                sym_triangles.push(([at(0), at(k), at(k + 1)], 1.0 / fans as f64));
+            }
         }
     }
     let centroid = verts.iter().copied().sum::<DVec3>() / verts.len() as f64;
@@ -121,10 +135,13 @@ pub fn validate_cage(vertices: &[[f64; 3]], faces: &[Vec<i64>]) -> Result<Cage> 
     }
     let gi = gram.inverse();
     let gram_inverse = std::array::from_fn(|r| std::array::from_fn(|c| gi.col(c)[r]));
-    let mut cage = Cage { vertices: verts, triangles, warnings: Vec::new(), centroid, gram_inverse };
+    let mut cage = Cage { vertices: verts, triangles, sym_triangles, warnings: Vec::new(), centroid, gram_inverse };
     let vol = cage.signed_volume();
     if vol < 0.0 {
         for t in cage.triangles.iter_mut() {
+            t.swap(1, 2);
+        }
+        for (t, _) in cage.sym_triangles.iter_mut() {
             t.swap(1, 2);
         }
         cage.warnings.push(

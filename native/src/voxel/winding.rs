@@ -28,6 +28,18 @@ pub fn winding_number(cage: &Cage, p: DVec3) -> f64 {
     total / (4.0 * std::f64::consts::PI)
 }
 
+/// Distance from p to the nearest cage triangle.
+pub fn distance_to_surface(cage: &Cage, p: DVec3) -> f64 {
+    cage.triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| cage.vertices[i as usize]);
+            let w = crate::boundary::hat::closest_barycentric(p, a, b, c);
+            (a * w[0] + b * w[1] + c * w[2] - p).length()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Inside mask over all grid nodes (box order). `cancel` is polled once per column batch.
 pub fn inside_mask(cage: &Cage, grid: &Grid, cancel: &(dyn Fn() -> bool + Sync)) -> crate::Result<Vec<bool>> {
     let [nx, ny, nz] = grid.dims;
@@ -92,7 +104,9 @@ pub fn inside_mask(cage: &Cage, grid: &Grid, cancel: &(dyn Fn() -> bool + Sync))
             let mut out = vec![false; nz];
             if ambiguous {
                 for (k, o) in out.iter_mut().enumerate() {
-                    *o = winding_number(cage, grid.position(i as i64, j as i64, k as i64)) >= 0.5;
+                    let p = grid.position(i as i64, j as i64, k as i64);
+                    // On the surface the winding number is 1/2 either way: call such nodes outside.
+                    *o = distance_to_surface(cage, p) > eps && winding_number(cage, p) >= 0.5;
                 }
                 return Some(out);
             }

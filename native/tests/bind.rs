@@ -1,0 +1,153 @@
+//! The whole bind on real cages (../shared/data) and on a cube: partition of unity, linear precision,
+//! symmetry, the mean value reference, and what the report says.
+
+mod common;
+
+use common::{cube, data_dir, linear_precision_error, load};
+use stokes_cage::boundary::BoundaryKind;
+use stokes_cage::progress::Progress;
+use stokes_cage::solve::SolverKind;
+use stokes_cage::{bind, Error, Method, Options};
+
+fn opts(resolution: usize) -> Options {
+    Options { resolution, ..Options::default() }
+}
+
+#[test]
+fn cube_centre_gets_equal_weights() {
+    let (v, f) = cube();
+    for method in [Method::Stokes, Method::Harmonic, Method::Mvc] {
+        let o = Options { method, tol: 1e-12, ..opts(16) };
+        let b = bind(&v, &f, &[[0.5, 0.5, 0.5]], &o, &Progress::none()).unwrap();
+        for w in b.weights.iter() {
+            assert!((w - 0.125).abs() < 1e-10, "{method:?}: weight {w} at the centre, expected 1/8");
+        }
+    }
+}
+
+#[test]
+fn partition_of_unity_and_linear_precision_on_the_sphere() {
+    let Some(d) = data_dir() else { return };
+    let (cv, cf) = load(&d.join("sphere"), "cage.obj");
+    let (mv, _) = load(&d.join("sphere"), "mesh.obj");
+    // Exact solve: partition of unity to round-off.
+    let exact = bind(&cv, &cf, &mv, &Options { solver: SolverKind::Direct, ..opts(16) }, &Progress::none()).unwrap();
+    assert!(exact.report.partition_of_unity_error < 1e-10, "{}", exact.report.partition_of_unity_error);
+    assert!(linear_precision_error(&exact.weights, &cv, &mv) < 1e-8);
+    // Default multigrid solve, tighter tolerance: same weights.
+    let fast = bind(&cv, &cf, &mv, &Options { tol: 1e-12, ..opts(16) }, &Progress::none()).unwrap();
+    assert!(fast.report.partition_of_unity_error < 1e-10, "{}", fast.report.partition_of_unity_error);
+    let diff = (&fast.weights - &exact.weights).mapv(f64::abs).fold(0.0, |a: f64, &b| a.max(b));
+    assert!(diff < 1e-9, "multigrid vs direct weights differ by {diff:.3e}");
+    // Default tolerance, default resolution.
+    let b = bind(&cv, &cf, &mv, &opts(64), &Progress::none()).unwrap();
+    let lp = linear_precision_error(&b.weights, &cv, &mv);
+    assert!(lp < 1e-8, "linear precision {lp:.3e}");
+    assert!(b.report.rel_residual_max <= 1e-10);
+    assert_eq!(b.weights.dim(), (mv.len(), cv.len()));
+}
+
+#[test]
+fn clamped_data_keep_partition_of_unity_but_not_linear_precision() {
+    let Some(d) = data_dir() else { return };
+    let (cv, cf) = load(&d.join("sphere"), "cage.obj");
+    let (mv, _) = load(&d.join("sphere"), "mesh.obj");
+    let b = bind(&cv, &cf, &mv, &Options { boundary: BoundaryKind::Clamped, tol: 1e-12, ..opts(32) }, &Progress::none())
+        .unwrap();
+    assert!(b.report.partition_of_unity_error < 1e-10);
+    let lp = linear_precision_error(&b.weights, &cv, &mv);
+    assert!(lp > 1e-4, "clamped data should not be linearly precise (got {lp:.3e})");
+}
+
+#[test]
+fn armadillo_is_linearly_precise_with_mean_value_data() {
+    let Some(d) = data_dir() else { return };
+    let (cv, cf) = load(&d.join("armadillo"), "cage.obj");
+    let (mv, _) = load(&d.join("armadillo"), "mesh.obj");
+    let b = bind(&cv, &cf, &mv, &opts(32), &Progress::none()).unwrap();
+    let lp = linear_precision_error(&b.weights, &cv, &mv);
+    assert!(lp < 1e-8, "linear precision {lp:.3e}");
+    assert!(b.report.partition_of_unity_error < 1e-8);
+    let r = &b.report;
+    assert_eq!((r.cage_vertices, r.points), (110, 15002));
+    assert_eq!(r.unknowns, 4 * r.interior_nodes);
+    assert_eq!(r.blocks.len(), 110usize.div_ceil(8));
+    assert!(r.blocks.iter().all(|b| b.rel_residual <= 1e-10 && b.iterations > 0));
+    assert_eq!(r.points_outside_cage, 0);
+    let names: Vec<_> = r.stages.iter().map(|s| s.name).collect();
+    assert_eq!(names, ["validate", "voxelize", "boundary", "solve", "sample"]);
+}
+
+#[test]
+fn mean_value_coordinates_match_the_arm_reference() {
+    let Some(d) = data_dir() else { return };
+    let (cv, cf) = load(&d.join("arm"), "cage.obj");
+    let (mv, _) = load(&d.join("arm"), "mesh.obj");
+    let b = bind(&cv, &cf, &mv, &Options { method: Method::Mvc, ..Options::default() }, &Progress::none()).unwrap();
+    let text = std::fs::read_to_string(d.join("arm/arm_cage_cageWeights.txt")).unwrap();
+    let mut seen = 0;
+    let mut worst: f64 = 0.0;
+    for line in text.lines() {
+        let t: Vec<&str> = line.split_whitespace().collect();
+        if t.len() != 3 {
+            continue;
+        }
+        let (c, p, w): (usize, usize, f64) = (t[0].parse().unwrap(), t[1].parse().unwrap(), t[2].parse().unwrap());
+        worst = worst.max((b.weights[(p, c)] - w).abs());
+        seen += 1;
+    }
+    assert_eq!(seen, cv.len() * mv.len());
+    // The reference has 6 decimals (rounding 5e-7) and was itself verified to 2.2e-6.
+    assert!(worst < 1e-5, "max deviation from the reference {worst:.3e}");
+}
+
+#[test]
+fn harmonic_coordinates_are_a_partition_of_unity_but_only_approximately_linear() {
+    let Some(d) = data_dir() else { return };
+    let (cv, cf) = load(&d.join("sphere"), "cage.obj");
+    let (mv, _) = load(&d.join("sphere"), "mesh.obj");
+    let b = bind(&cv, &cf, &mv, &Options { method: Method::Harmonic, tol: 1e-12, ..opts(32) }, &Progress::none()).unwrap();
+    assert!(b.report.partition_of_unity_error < 1e-10);
+    let lp = linear_precision_error(&b.weights, &cv, &mv);
+    assert!(lp > 1e-5 && lp < 5e-2, "harmonic linear precision error {lp:.3e}");
+    assert!(b.weights.iter().all(|&w| w >= -1e-12), "harmonic weights must be non-negative");
+}
+
+#[test]
+fn bad_options_and_inputs_are_clear_errors() {
+    let (v, f) = cube();
+    let p = [[0.5, 0.5, 0.5]];
+    let e = bind(&v, &f, &p, &opts(8), &Progress::none()).unwrap_err();
+    assert!(matches!(e, Error::BadOption(_)) && e.to_string().contains("16 to 256"), "{e}");
+    let e = bind(&v, &f, &[], &opts(16), &Progress::none()).unwrap_err();
+    assert!(e.to_string().contains("no points"), "{e}");
+    let e = bind(&v, &f, &[[f64::NAN, 0.0, 0.0]], &opts(16), &Progress::none()).unwrap_err();
+    assert!(matches!(e, Error::NonFinite { index: 0, .. }), "{e}");
+    let e = bind(&v, &f[..5], &p, &opts(16), &Progress::none()).unwrap_err();
+    assert!(matches!(e, Error::OpenEdge { .. }), "{e}");
+}
+
+#[test]
+fn cancelling_stops_the_bind() {
+    let (v, f) = cube();
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let cb = |_f: f64| calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst) < 1;
+    let p = Progress::new(Some(&cb));
+    let e = bind(&v, &f, &[[0.5, 0.5, 0.5]], &opts(32), &p).unwrap_err();
+    assert_eq!(e, Error::Cancelled);
+}
+
+#[test]
+fn points_outside_the_cage_get_finite_weights_that_sum_to_one() {
+    let (v, f) = cube();
+    let pts = [[0.5, 0.5, 1.02], [2.0, -1.0, 0.5], [0.999, 0.5, 0.5]];
+    let b = bind(&v, &f, &pts, &Options { tol: 1e-12, ..opts(16) }, &Progress::none()).unwrap();
+    assert_eq!(b.report.points_outside_cage, 2);
+    for r in b.weights.rows() {
+        assert!(r.iter().all(|w| w.is_finite()));
+        assert!((r.sum() - 1.0).abs() < 1e-10);
+    }
+    // With mean value data the extension stays linearly precise outside as well.
+    assert!(linear_precision_error(&b.weights, &v, &pts) < 1e-9);
+    assert!(b.report.warnings.iter().any(|w| w.contains("2 of 3 points lie outside")));
+}

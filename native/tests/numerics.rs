@@ -1,0 +1,184 @@
+//! The discrete scheme against independent computations: exact polynomials, an analytic biharmonic
+//! function (convergence order), the matrix itself (symmetry), and the three solvers against each other.
+
+mod common;
+
+use glam::DVec3;
+use stokes_cage::boundary::{data_at_nodes, BoundaryData, BoundaryKind};
+use stokes_cage::mesh::validate_cage;
+use stokes_cage::solve::{direct::{coupled_triplets, Direct}, jacobi::jacobi, multigrid::Hierarchy, schur_pcg, SchurWorkspace};
+use stokes_cage::stencil::stokes::{self, apply_schur, coupled_rhs, LineScratch, Row};
+use stokes_cage::stencil::{Domain, LANES};
+use stokes_cage::voxel::{inside_mask, Grid};
+
+/// Domain from an implicit function (negative inside) on a grid over [-1.2, 1.2]^3 with spacing h.
+fn implicit_domain(h: f64, f: impl Fn(DVec3) -> f64) -> Domain {
+    let n = (2.4 / h).round() as usize + 1;
+    let grid = Grid { origin: [-1.2; 3], h, dims: [n; 3] };
+    let mask: Vec<bool> = (0..grid.len())
+        .map(|b| {
+            let [i, j, k] = grid.coords(b);
+            f(grid.position(i as i64, j as i64, k as i64)) < 0.0
+        })
+        .collect();
+    Domain::new(grid, &mask)
+}
+
+fn node_pos(dom: &Domain, b: u32) -> DVec3 {
+    let [i, j, k] = dom.grid.coords(b as usize);
+    dom.grid.position(i as i64, j as i64, k as i64)
+}
+
+/// Boundary data of one analytic function (value, gradient) in lane 0.
+fn analytic_data(dom: &Domain, f: &dyn Fn(DVec3) -> (f64, DVec3)) -> BoundaryData {
+    let mut phi = Vec::new();
+    let mut grad = Vec::new();
+    for &b in &dom.exterior {
+        let (v, g) = f(node_pos(dom, b));
+        phi.push(v);
+        grad.extend([g.x * dom.grid.h, g.y * dom.grid.h, g.z * dom.grid.h]);
+    }
+    BoundaryData { handles: 1, phi, grad }
+}
+
+fn max_error(dom: &Domain, phi: &[Row], f: &dyn Fn(DVec3) -> (f64, DVec3)) -> f64 {
+    dom.interior.iter().enumerate().map(|(i, &b)| (phi[i][0] - f(node_pos(dom, b)).0).abs()).fold(0.0, f64::max)
+}
+
+fn blob(p: DVec3) -> f64 {
+    // An irregular, non-convex mask: a wobbly ellipsoid with a dent.
+    (p.x / 0.9).powi(2) + (p.y / 0.6).powi(2) + (p.z / 0.7).powi(2) - 1.0 - 0.25 * (3.0 * p.x).sin() * (2.0 * p.y).cos()
+        + 0.6 * (-8.0 * ((p.x - 0.3).powi(2) + (p.y - 0.6).powi(2))).exp()
+}
+
+/// φ = x⁴ − 3x²y² + x³ − xyz + y² + 2z − 1, biharmonic (∇⁴ = 24 − 24 = 0), degree 4.
+fn quartic(p: DVec3) -> (f64, DVec3) {
+    let (x, y, z) = (p.x, p.y, p.z);
+    let v = x.powi(4) - 3.0 * x * x * y * y + x.powi(3) - x * y * z + y * y + 2.0 * z - 1.0;
+    let g = DVec3::new(
+        4.0 * x.powi(3) - 6.0 * x * y * y + 3.0 * x * x - y * z,
+        -6.0 * x * x * y - x * z + 2.0 * y,
+        -x * y + 2.0,
+    );
+    (v, g)
+}
+
+#[test]
+fn quartic_biharmonic_polynomial_is_reproduced_on_an_irregular_mask() {
+    let dom = implicit_domain(0.1, blob);
+    assert!(dom.n() > 1000, "mask too small: {}", dom.n());
+    let bd = analytic_data(&dom, &quartic);
+    let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
+    let (phi, _) = Direct::factor(&dom).unwrap().solve(&bphi, &bg);
+    let err = max_error(&dom, &phi, &quartic);
+    // Exact up to round-off amplified by cond(M) ~ 1e4 here.
+    assert!(err < 1e-10, "quartic not reproduced: max error {err:.3e}");
+    // The multigrid path reaches the same discrete solution.
+    let mg = Hierarchy::new(&dom);
+    let mut ws = SchurWorkspace::new(&dom, &mg);
+    let (phi_mg, st) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-13, 500, |_, _| Ok(())).unwrap();
+    assert!(st.rel_residual[0] <= 1e-13);
+    assert!(max_error(&dom, &phi_mg, &quartic) < 1e-9);
+}
+
+/// r² e^x sin y is biharmonic: Δ²(r² h) = 0 for harmonic h.
+fn smooth(p: DVec3) -> (f64, DVec3) {
+    let (r2, e, s, c) = (p.length_squared(), p.x.exp(), p.y.sin(), p.y.cos());
+    let v = r2 * e * s;
+    let g = DVec3::new(2.0 * p.x * e * s + r2 * e * s, 2.0 * p.y * e * s + r2 * e * c, 2.0 * p.z * e * s);
+    (v, g)
+}
+
+#[test]
+fn errors_fall_about_four_times_per_halving_of_h() {
+    let ball = |p: DVec3| p.length() - 0.8;
+    let mut errs = Vec::new();
+    for h in [0.2, 0.1, 0.05] {
+        let dom = implicit_domain(h, ball);
+        let bd = analytic_data(&dom, &smooth);
+        let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
+        let mg = Hierarchy::new(&dom);
+        let mut ws = SchurWorkspace::new(&dom, &mg);
+        let (phi, _) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-13, 1000, |_, _| Ok(())).unwrap();
+        errs.push(max_error(&dom, &phi, &smooth));
+    }
+    let rates: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    eprintln!("errors {errs:?}, observed orders {rates:?}");
+    assert!(rates.iter().all(|&r| r > 1.6), "not second order: errors {errs:?}, orders {rates:?}");
+}
+
+#[test]
+fn coupled_matrix_and_schur_complement_are_symmetric() {
+    let dom = implicit_domain(0.15, blob);
+    let mut t = coupled_triplets(&dom);
+    let mut tt: Vec<_> = t.iter().map(|&(r, c, v)| (c, r, v)).collect();
+    t.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+    tt.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+    assert_eq!(t, tt, "M is not exactly symmetric");
+    // <S x, y> = <x, S y> for pseudo-random x, y (S has T⁻¹ inside, so equality holds to round-off).
+    let n = dom.n();
+    let rnd = |seed: u64| -> Vec<Row> {
+        let mut s = seed;
+        let mut v = stokes::zeros(n);
+        for row in v.iter_mut().take(n) {
+            for x in row.iter_mut() {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                *x = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            }
+        }
+        v
+    };
+    let (x, y) = (rnd(1), rnd(2));
+    let mut ls = LineScratch::new(&dom);
+    let (mut sx, mut sy) = (stokes::zeros(n), stokes::zeros(n));
+    apply_schur(&dom, &x, &mut sx, &mut ls);
+    apply_schur(&dom, &y, &mut sy, &mut ls);
+    let (a, b) = (stokes::dot(&sx, &y), stokes::dot(&x, &sy));
+    let xx = stokes::dot(&x, &sx);
+    for l in 0..LANES {
+        assert!((a[l] - b[l]).abs() <= 1e-12 * a[l].abs().max(1.0), "S not symmetric: {} vs {}", a[l], b[l]);
+        assert!(xx[l] > 0.0, "S not positive definite");
+    }
+}
+
+fn cube_domain(res: usize) -> (stokes_cage::mesh::Cage, Domain) {
+    let (v, f) = common::cube();
+    let cage = validate_cage(&v, &f).unwrap();
+    let (lo, hi) = cage.bbox();
+    let grid = Grid::around(lo, hi, res);
+    let mask = inside_mask(&cage, &grid, &|| false).unwrap();
+    (cage, Domain::new(grid, &mask))
+}
+
+#[test]
+fn damped_jacobi_multigrid_and_direct_reach_the_same_solution() {
+    let (cage, dom) = cube_domain(8);
+    let bd = data_at_nodes(BoundaryKind::Mvc, &cage, &dom.grid, &dom.exterior, &|_| true).unwrap();
+    let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
+    let (direct, _) = Direct::factor(&dom).unwrap().solve(&bphi, &bg);
+    let mg = Hierarchy::new(&dom);
+    let mut ws = SchurWorkspace::new(&dom, &mg);
+    let (fast, _) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-13, 500, |_, _| Ok(())).unwrap();
+    let (jac, _, st) = jacobi(&dom, &bphi, &bg, 0.8, 1e-13, 200_000, |_, _| Ok(())).unwrap();
+    assert!(st.rel_residual.iter().all(|&r| r <= 1e-13), "jacobi did not converge: {:?}", st.rel_residual);
+    let diff = |a: &[Row], b: &[Row]| {
+        a.iter().zip(b).flat_map(|(x, y)| x.iter().zip(y).map(|(p, q)| (p - q).abs())).fold(0.0, f64::max)
+    };
+    assert!(diff(&direct, &fast) < 1e-9, "multigrid vs direct {:.3e}", diff(&direct, &fast));
+    assert!(diff(&direct, &jac) < 1e-9, "jacobi vs direct {:.3e}", diff(&direct, &jac));
+    eprintln!("jacobi sweeps at {} interior nodes: {}", dom.n(), st.iterations);
+}
+
+#[test]
+fn undamped_jacobi_diverges_as_the_paper_prints_it() {
+    let (cage, dom) = cube_domain(8);
+    let bd = data_at_nodes(BoundaryKind::Mvc, &cage, &dom.grid, &dom.exterior, &|_| true).unwrap();
+    let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
+    let (_, _, early) = jacobi(&dom, &bphi, &bg, 1.0, 0.0, 20, |_, _| Ok(())).unwrap();
+    let (_, _, late) = jacobi(&dom, &bphi, &bg, 1.0, 0.0, 200, |_, _| Ok(())).unwrap();
+    assert!(late.rel_residual[0] > 1e3 * early.rel_residual[0].max(1.0),
+        "undamped Jacobi should blow up: residual {:.3e} after 20 sweeps, {:.3e} after 200", early.rel_residual[0], late.rel_residual[0]);
+    // Damped, the same iteration converges.
+    let (_, _, damped) = jacobi(&dom, &bphi, &bg, 0.8, 0.0, 200, |_, _| Ok(())).unwrap();
+    assert!(damped.rel_residual[0] < early.rel_residual[0]);
+}
