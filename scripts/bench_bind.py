@@ -1,0 +1,116 @@
+"""Bind benchmark on ../shared/data/armadillo (15,002 points, 110 handles), all figures from one run.
+
+    .venv/bin/python scripts/bench_bind.py [--resolutions 32 48 64 96 128] [--blender-python PY]
+
+For each resolution: our Stokes bind (multigrid, mean value and clamped boundary data) and harmonic
+coordinates on the same grid: time per stage, peak heap, unknowns, iterations, final residual, the paper's
+Table 1 measure (RMS and max of |p - sum_l w_l c_l| over the bounding-box diagonal) and the affine test
+(cage rotated 90 degrees and scaled 1.3x). Damped Jacobi runs at 24^3, capped, with its time to the
+same residual extrapolated from the rate it reached. With --blender-python (a Python that has bpy),
+Blender's Mesh Deform is timed in the same run at precisions 4 to 6 (its grid: 2^p + 2 cells).
+Prints a Markdown table and writes JSON (--json).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import stokes_cage as sc
+
+ROOT = Path(__file__).resolve().parent.parent
+R90 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
+
+
+def measures(w, cage, mesh):
+    diag = np.linalg.norm(mesh.max(0) - mesh.min(0))
+    e = np.linalg.norm(sc.deform(w, cage) - mesh, axis=1) / diag
+    a = np.linalg.norm(sc.deform(w, cage @ R90.T) - mesh @ R90.T, axis=1) / diag
+    return {"table1_rms": float(np.sqrt((e ** 2).mean())), "table1_max": float(e.max()),
+            "table1_min": float(e.min()), "affine_max": float(a.max()), "affine_rms": float(np.sqrt((a ** 2).mean()))}
+
+
+def run(cage_v, cage_f, mesh_v, **kw):
+    t0 = time.perf_counter()
+    b = sc.bind(cage_v, cage_f, mesh_v, **kw)
+    wall = time.perf_counter() - t0
+    r = b.report
+    row = {k: kw.get(k) for k in ("method", "resolution", "boundary", "solver")}
+    row.update(wall_s=wall, stages={s["name"]: s["seconds"] for s in r["stages"]},
+               peak_mb=r["peak_bytes"] / 2 ** 20, unknowns=r["unknowns"], interior=r["interior_nodes"],
+               iterations=r["iterations_max"], residual=r["rel_residual_max"])
+    row.update(measures(b.weights, cage_v, mesh_v))
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "armadillo")
+    ap.add_argument("--resolutions", type=int, nargs="+", default=[32, 48, 64, 96, 128])
+    ap.add_argument("--jacobi-resolution", type=int, default=24)
+    ap.add_argument("--jacobi-sweeps", type=int, default=20000)
+    ap.add_argument("--blender-python", help="a Python with bpy, to time Mesh Deform in the same run")
+    ap.add_argument("--md-precisions", type=int, nargs="+", default=[4, 5, 6])
+    ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_bind.json")
+    a = ap.parse_args()
+
+    cage_v, cage_f = sc.load_obj(a.data / "cage.obj")
+    mesh_v, _ = sc.load_obj(a.data / "mesh.obj")
+    rows = []
+    for res in a.resolutions:
+        for kw in (dict(method="stokes", boundary="mvc"), dict(method="stokes", boundary="clamped"),
+                   dict(method="harmonic", boundary="mvc")):
+            row = run(cage_v, cage_f, mesh_v, resolution=res, solver="multigrid", **kw)
+            rows.append(row)
+            print(f"{row['method']:8s} {row['boundary']:7s} res {res:3d}: {row['wall_s']:7.2f} s, "
+                  f"{row['peak_mb']:7.1f} MB, {row['iterations']} it, residual {row['residual']:.1e}", flush=True)
+
+    # Jacobi against the fast solver at a tiny grid, same tolerance.
+    jr = a.jacobi_resolution
+    fast = run(cage_v, cage_f, mesh_v, resolution=jr, solver="multigrid", method="stokes", boundary="mvc")
+    jac = run(cage_v, cage_f, mesh_v, resolution=jr, solver="jacobi", method="stokes", boundary="mvc",
+              max_iterations=a.jacobi_sweeps)
+    reached = jac["residual"]
+    extrap = jac["stages"]["solve"] * math.log(1e-10) / math.log(reached) if reached > 1e-10 else jac["stages"]["solve"]
+    jacobi = {"resolution": jr, "sweeps": jac["iterations"], "residual_reached": reached,
+              "solve_s": jac["stages"]["solve"], "extrapolated_solve_s_to_1e-10": extrap,
+              "fast_solve_s": fast["stages"]["solve"], "speedup": extrap / fast["stages"]["solve"]}
+    print(f"jacobi at {jr}: {jac['iterations']} sweeps -> residual {reached:.2e} in {jacobi['solve_s']:.1f} s; "
+          f"extrapolated to 1e-10: {extrap:.0f} s; multigrid {fast['stages']['solve']:.3f} s; "
+          f"speedup {jacobi['speedup']:.0f}x", flush=True)
+
+    md = []
+    if a.blender_python:
+        out = subprocess.run([a.blender_python, str(ROOT / "scripts" / "bench_meshdeform.py"), str(a.data / "mesh.obj"),
+                              str(a.data / "cage.obj"), *map(str, a.md_precisions)], capture_output=True, text=True)
+        md = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+        if not md:
+            print("Mesh Deform timing failed:\n" + out.stderr[-2000:], file=sys.stderr)
+
+    print()
+    print("| method | data | res | bind s | voxel s | boundary s | solve s | peak MB | unknowns | CG it | residual | Table 1 RMS | Table 1 max | affine max |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        st = r["stages"]
+        print(f"| {r['method']} | {r['boundary'] if r['method'] == 'stokes' else 'hat'} | {r['resolution']} | {r['wall_s']:.2f} | "
+              f"{st['voxelize']:.2f} | {st['boundary']:.2f} | {st['solve']:.2f} | {r['peak_mb']:.0f} | {r['unknowns']:,} | "
+              f"{r['iterations']} | {r['residual']:.1e} | {r['table1_rms']:.2e} | {r['table1_max']:.2e} | {r['affine_max']:.2e} |")
+    for m in md:
+        print(f"| Blender Mesh Deform | hat | p{m['precision']} ({m['grid']} cells) | {m['bind_s']:.2f} | | | | "
+              f"{m['peak_rss_mb']:.0f} (process RSS) | | | | | | {m['affine_max']:.2e} |")
+    print(f"\nDamped Jacobi (omega 0.8) at {jr}: {jacobi['sweeps']} sweeps reached {jacobi['residual_reached']:.2e} in "
+          f"{jacobi['solve_s']:.1f} s; extrapolated to 1e-10: {jacobi['extrapolated_solve_s_to_1e-10']:.0f} s; "
+          f"multigrid: {jacobi['fast_solve_s']:.3f} s ({jacobi['speedup']:.0f}x faster)")
+    a.json.parent.mkdir(parents=True, exist_ok=True)
+    a.json.write_text(json.dumps({"rows": rows, "jacobi": jacobi, "mesh_deform": md}, indent=1))
+    print(f"wrote {a.json}")
+
+
+if __name__ == "__main__":
+    main()
