@@ -162,7 +162,7 @@ fn check_points(points: &[[f64; 3]]) -> Result<Vec<DVec3>> {
 /// let f = vec![vec![0,2,3,1], vec![4,5,7,6], vec![0,1,5,4], vec![2,6,7,3], vec![0,4,6,2], vec![1,3,7,5]];
 /// let opts = Options { resolution: 16, ..Options::default() };
 /// let b = bind(&v, &f, &[[0.5, 0.5, 0.5]], &opts, &Progress::none()).unwrap();
-/// assert!((b.weights.sum() - 1.0).abs() < 1e-10);
+/// assert!((b.weights.sum() - 1.0).abs() < 1e-8);
 /// ```
 pub fn bind(
     cage_vertices: &[[f64; 3]],

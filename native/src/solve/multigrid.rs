@@ -1,24 +1,32 @@
 //! Geometric multigrid for the 7-point Laplacian on the voxel mask (homogeneous Dirichlet outside).
 //!
-//! Level 0 is the interior of the domain; a coarse node (I,J,K) sits at fine node (2I,2J,2K) and is
-//! active when any fine node it prolongs to is active. Prolongation is trilinear onto active fine nodes,
-//! restriction is its exact transpose, and the coarse operator is rediscretised with the Galerkin scale
-//! (x2 per level in 3D). Smoothing is red-black Gauss-Seidel, red-black before the coarse correction and
-//! black-red after, and the coarsest level gets symmetric sweeps: the V-cycle is a fixed symmetric
-//! positive definite operator, as CG needs of a preconditioner.
+//! Level 0 is the interior of the domain with the 7-point operator 6u − Σ_F u. A coarse node (I,J,K)
+//! sits at fine node (2I,2J,2K) and is active when any fine node it prolongs to is active. Prolongation
+//! P is trilinear onto active fine nodes, restriction is its exact transpose, and coarse operators are
+//! Galerkin products A_c = Pᵀ A P (27-point stencils): unlike rediscretised ones they stay consistent
+//! with the fine operator next to the irregular boundary, where the biharmonic preconditioner is most
+//! sensitive. Smoothing: red-black Gauss-Seidel on the 7-point level, lexicographic Gauss-Seidel on the
+//! 27-point levels, forward before the coarse correction and backward after, symmetric sweeps on the
+//! coarsest level. The V-cycle is thus a fixed symmetric positive definite operator, as CG requires.
 
 use crate::stencil::domain::Domain;
 use crate::stencil::stokes::{zeros, Row};
 use crate::stencil::LANES;
 
+enum Op {
+    /// 6u − Σ_F u with face neighbours (sentinel n) and red/black colour lists.
+    Seven { nbr: Vec<[u32; 6]>, colors: [Vec<u32>; 2] },
+    /// General stencil over the 27 offsets (dx,dy,dz) ∈ {-1,0,1}³, index 13 is the diagonal.
+    Full { nbr: Vec<[u32; 27]>, val: Vec<[f64; 27]> },
+}
+
 pub struct Level {
     n: usize,
-    nbr: Vec<[u32; 6]>,
-    colors: [Vec<u32>; 2],
-    scale: f64,
+    op: Op,
     /// Prolongation from level+1 into this level: up to 8 parents per active node (sentinel-padded).
     parents: Vec<[u32; 8]>,
     weights: Vec<[f64; 8]>,
+    counts: Vec<u8>,
 }
 
 pub struct Hierarchy {
@@ -26,7 +34,6 @@ pub struct Hierarchy {
     pub pre: usize,
     pub post: usize,
     pub coarse_sweeps: usize,
-    pub inner: usize,
 }
 
 /// Per-thread scratch, one set of vectors per level.
@@ -36,17 +43,21 @@ pub struct Workspace {
     r: Vec<Vec<Row>>,
 }
 
+#[inline]
+fn off27(d: [i64; 3]) -> usize {
+    ((d[0] + 1) + 3 * (d[1] + 1) + 9 * (d[2] + 1)) as usize
+}
+
 impl Hierarchy {
     pub fn new(dom: &Domain) -> Hierarchy {
         let mut coords: Vec<[usize; 3]> = dom.interior.iter().map(|&b| dom.grid.coords(b as usize)).collect();
         let mut dims = dom.grid.dims;
         let mut levels = vec![Level {
             n: dom.n(),
-            nbr: dom.faces.clone(),
-            colors: colors(&coords),
-            scale: 1.0,
+            op: Op::Seven { nbr: dom.faces.clone(), colors: colors(&coords) },
             parents: Vec::new(),
             weights: Vec::new(),
+            counts: Vec::new(),
         }];
         loop {
             let fine_n = coords.len();
@@ -73,41 +84,78 @@ impl Hierarchy {
                     }
                 }
             }
-            let nc = ccoords.len() as u32;
-            if nc as usize * 10 > fine_n * 9 {
+            let nc = ccoords.len();
+            if nc * 10 > fine_n * 9 {
                 break; // coarsening no longer pays (very thin domain)
             }
-            // Prolongation into the current finest-so-far level.
-            let last = levels.last_mut().unwrap();
+            let fine = levels.last_mut().unwrap();
             for c in &coords {
-                let mut p = [nc; 8];
+                let mut p = [nc as u32; 8];
                 let mut w = [0.0; 8];
-                for (q, (pc, pw)) in parent_coords(*c).into_iter().enumerate() {
-                    p[q] = map[cidx(pc)];
-                    w[q] = pw;
+                let pcs = parent_coords(*c);
+                for (q, (pc, pw)) in pcs.iter().enumerate() {
+                    p[q] = map[cidx(*pc)];
+                    w[q] = *pw;
                 }
-                last.parents.push(p);
-                last.weights.push(w);
+                fine.parents.push(p);
+                fine.weights.push(w);
+                fine.counts.push(pcs.len() as u8);
             }
-            let look = |c: [usize; 3], d: [i64; 3]| -> u32 {
-                let q = [c[0] as i64 + d[0], c[1] as i64 + d[1], c[2] as i64 + d[2]];
-                if q.iter().zip(cd.iter()).any(|(&v, &m)| v < 0 || v >= m as i64) {
-                    return nc;
+            // Galerkin product A_c = Pᵀ A P, accumulated row by row of the fine operator.
+            let mut val = vec![[0.0f64; 27]; nc];
+            for i in 0..fine.n {
+                let row: Vec<(usize, f64)> = match &fine.op {
+                    Op::Seven { nbr, .. } => std::iter::once((i, 6.0))
+                        .chain(nbr[i].iter().filter(|&&j| (j as usize) < fine.n).map(|&j| (j as usize, -1.0)))
+                        .collect(),
+                    Op::Full { nbr, val } => (0..27)
+                        .filter(|&q| (nbr[i][q] as usize) < fine.n && val[i][q] != 0.0)
+                        .map(|q| (nbr[i][q] as usize, val[i][q]))
+                        .collect(),
+                };
+                for q in 0..8 {
+                    let (pi, wi) = (fine.parents[i][q] as usize, fine.weights[i][q]);
+                    if wi == 0.0 {
+                        continue;
+                    }
+                    let ci = ccoords[pi];
+                    for &(j, a) in &row {
+                        for r in 0..8 {
+                            let (pj, wj) = (fine.parents[j][r] as usize, fine.weights[j][r]);
+                            if wj == 0.0 {
+                                continue;
+                            }
+                            let cj = ccoords[pj];
+                            let d = [0, 1, 2].map(|x| cj[x] as i64 - ci[x] as i64);
+                            val[pi][off27(d)] += wi * a * wj;
+                        }
+                    }
                 }
-                let id = map[cidx([q[0] as usize, q[1] as usize, q[2] as usize])];
-                if id == u32::MAX { nc } else { id }
-            };
-            let nbr = ccoords
+            }
+            let nbr: Vec<[u32; 27]> = ccoords
                 .iter()
-                .map(|c| std::array::from_fn(|f| look(*c, crate::stencil::domain::FACES[f])))
+                .map(|c| {
+                    std::array::from_fn(|q| {
+                        let d = [(q % 3) as i64 - 1, ((q / 3) % 3) as i64 - 1, (q / 9) as i64 - 1];
+                        let p = [0, 1, 2].map(|x| c[x] as i64 + d[x]);
+                        if (0..3).any(|x| p[x] < 0 || p[x] >= cd[x] as i64) {
+                            return nc as u32;
+                        }
+                        let id = map[cidx([p[0] as usize, p[1] as usize, p[2] as usize])];
+                        if id == u32::MAX { nc as u32 } else { id }
+                    })
+                })
                 .collect();
-            let scale = last.scale * 2.0;
-            levels.push(Level { n: nc as usize, nbr, colors: colors(&ccoords), scale, parents: Vec::new(), weights: Vec::new() });
+            levels.push(Level { n: nc, op: Op::Full { nbr, val }, parents: Vec::new(), weights: Vec::new(), counts: Vec::new() });
             coords = ccoords;
             dims = cd;
         }
-        // V(3,3): measured on the armadillo at 64, fewer sweeps cost more outer CG iterations than they save.
-        Hierarchy { levels, pre: 3, post: 3, coarse_sweeps: 16, inner: 1 }
+        Hierarchy { levels, pre: 2, post: 2, coarse_sweeps: 16 }
+    }
+
+    /// Active nodes per level, finest first.
+    pub fn level_sizes(&self) -> Vec<usize> {
+        self.levels.iter().map(|l| l.n).collect()
     }
 
     pub fn workspace(&self) -> Workspace {
@@ -118,7 +166,7 @@ impl Hierarchy {
         }
     }
 
-    /// Finest-level operator y = L x (scale 1: 6x − Σ_F x).
+    /// Finest-level operator y = L x (6x − Σ_F x).
     pub fn apply(&self, x: &[Row], y: &mut [Row]) {
         residual(&self.levels[0], x, None, y);
     }
@@ -128,16 +176,6 @@ impl Hierarchy {
         ws.f[0].copy_from_slice(r);
         self.cycle(0, ws);
         z.copy_from_slice(&ws.u[0]);
-        // Further cycles as a stationary iteration z += V(r - L z): still symmetric, more accurate.
-        for _ in 1..self.inner {
-            residual(&self.levels[0], z, Some(r), &mut ws.f[0]);
-            self.cycle(0, ws);
-            for (zi, ui) in z.iter_mut().zip(&ws.u[0]) {
-                for c in 0..LANES {
-                    zi[c] += ui[c];
-                }
-            }
-        }
     }
 
     fn cycle(&self, l: usize, ws: &mut Workspace) {
@@ -145,54 +183,50 @@ impl Hierarchy {
         ws.u[l].iter_mut().for_each(|v| *v = [0.0; LANES]);
         if l + 1 == self.levels.len() {
             for _ in 0..self.coarse_sweeps {
-                gs(lev, &mut ws.u[l], &ws.f[l], 0);
-                gs(lev, &mut ws.u[l], &ws.f[l], 1);
-                gs(lev, &mut ws.u[l], &ws.f[l], 1);
-                gs(lev, &mut ws.u[l], &ws.f[l], 0);
+                smooth(lev, &mut ws.u[l], &ws.f[l], true);
+                smooth(lev, &mut ws.u[l], &ws.f[l], false);
             }
             return;
         }
         for _ in 0..self.pre {
-            gs(lev, &mut ws.u[l], &ws.f[l], 0);
-            gs(lev, &mut ws.u[l], &ws.f[l], 1);
+            smooth(lev, &mut ws.u[l], &ws.f[l], true);
         }
+        residual(lev, &ws.u[l], Some(&ws.f[l]), &mut ws.r[l]);
         {
-            let (u, f, r) = (&ws.u[l], &ws.f[l], &mut ws.r[l]);
-            residual(lev, u, Some(f), r);
-        }
-        // Restrict (transpose of prolongation).
-        {
-            let (fine_r, coarse_f) = (&ws.r[l], &mut ws.f[l + 1]);
+            let fine_r: &[Row] = &ws.r[l];
+            let coarse_f: &mut [Row] = &mut ws.f[l + 1];
             coarse_f.iter_mut().for_each(|v| *v = [0.0; LANES]);
             for i in 0..lev.n {
-                for q in 0..8 {
-                    let p = lev.parents[i][q] as usize;
+                let ri = fine_r[i];
+                let k = lev.counts[i] as usize;
+                for q in 0..k {
+                    let dst = &mut coarse_f[lev.parents[i][q] as usize];
                     let w = lev.weights[i][q];
                     for c in 0..LANES {
-                        coarse_f[p][c] += w * fine_r[i][c];
+                        dst[c] += w * ri[c];
                     }
                 }
             }
-            let nc = coarse_f.len() - 1;
-            coarse_f[nc] = [0.0; LANES];
         }
         self.cycle(l + 1, ws);
         {
             let (head, tail) = ws.u.split_at_mut(l + 1);
-            let (u, uc) = (&mut head[l], &tail[0]);
+            let (u, uc): (&mut [Row], &[Row]) = (&mut head[l], &tail[0]);
             for i in 0..lev.n {
-                for q in 0..8 {
-                    let p = lev.parents[i][q] as usize;
+                let mut acc = u[i];
+                let k = lev.counts[i] as usize;
+                for q in 0..k {
+                    let src = &uc[lev.parents[i][q] as usize];
                     let w = lev.weights[i][q];
                     for c in 0..LANES {
-                        u[i][c] += w * uc[p][c];
+                        acc[c] += w * src[c];
                     }
                 }
+                u[i] = acc;
             }
         }
         for _ in 0..self.post {
-            gs(lev, &mut ws.u[l], &ws.f[l], 1);
-            gs(lev, &mut ws.u[l], &ws.f[l], 0);
+            smooth(lev, &mut ws.u[l], &ws.f[l], false);
         }
     }
 }
@@ -222,40 +256,85 @@ fn parent_coords(c: [usize; 3]) -> Vec<([usize; 3], f64)> {
     out
 }
 
-/// One Gauss-Seidel pass over one colour.
-#[inline]
-fn gs(lev: &Level, u: &mut [Row], f: &[Row], color: usize) {
-    let inv = 1.0 / lev.scale;
-    for &i in &lev.colors[color] {
-        let i = i as usize;
-        let nb = &lev.nbr[i];
-        let mut s = [0.0; LANES];
-        for c in 0..LANES {
-            s[c] = (f[i][c] * inv
-                + u[nb[0] as usize][c] + u[nb[1] as usize][c] + u[nb[2] as usize][c]
-                + u[nb[3] as usize][c] + u[nb[4] as usize][c] + u[nb[5] as usize][c])
-                * (1.0 / 6.0);
+/// One Gauss-Seidel sweep; `forward` and its reverse are adjoint to each other.
+fn smooth(lev: &Level, u: &mut [Row], f: &[Row], forward: bool) {
+    match &lev.op {
+        Op::Seven { nbr, colors } => {
+            let order = if forward { [0, 1] } else { [1, 0] };
+            for c in order {
+                for &i in &colors[c] {
+                    let i = i as usize;
+                    let nb = &nbr[i];
+                    let mut s = [0.0; LANES];
+                    for l in 0..LANES {
+                        s[l] = (f[i][l]
+                            + u[nb[0] as usize][l] + u[nb[1] as usize][l] + u[nb[2] as usize][l]
+                            + u[nb[3] as usize][l] + u[nb[4] as usize][l] + u[nb[5] as usize][l])
+                            * (1.0 / 6.0);
+                    }
+                    u[i] = s;
+                }
+            }
         }
-        u[i] = s;
+        Op::Full { nbr, val } => {
+            let mut step = |i: usize| {
+                let (nb, a) = (&nbr[i], &val[i]);
+                let mut s = f[i];
+                for q in 0..27 {
+                    if q == 13 {
+                        continue;
+                    }
+                    let x = &u[nb[q] as usize];
+                    for l in 0..LANES {
+                        s[l] -= a[q] * x[l];
+                    }
+                }
+                let inv = 1.0 / a[13];
+                for l in 0..LANES {
+                    s[l] *= inv;
+                }
+                u[i] = s;
+            };
+            if forward {
+                (0..lev.n).for_each(&mut step);
+            } else {
+                (0..lev.n).rev().for_each(&mut step);
+            }
+        }
     }
 }
 
 /// r = f − L u (or r = L u when f is None).
 fn residual(lev: &Level, u: &[Row], f: Option<&[Row]>, r: &mut [Row]) {
-    for i in 0..lev.n {
-        let nb = &lev.nbr[i];
-        for c in 0..LANES {
-            let lu = lev.scale
-                * (6.0 * u[i][c]
-                    - (u[nb[0] as usize][c] + u[nb[1] as usize][c] + u[nb[2] as usize][c]
-                        + u[nb[3] as usize][c] + u[nb[4] as usize][c] + u[nb[5] as usize][c]));
-            r[i][c] = match f {
-                Some(f) => f[i][c] - lu,
-                None => lu,
+    let n = lev.n;
+    let (u, r) = (&u[..=n], &mut r[..=n]);
+    for i in 0..n {
+        let lu: Row = match &lev.op {
+            Op::Seven { nbr, .. } => {
+                let nb = &nbr[i];
+                std::array::from_fn(|l| {
+                    6.0 * u[i][l]
+                        - (u[nb[0] as usize][l] + u[nb[1] as usize][l] + u[nb[2] as usize][l]
+                            + u[nb[3] as usize][l] + u[nb[4] as usize][l] + u[nb[5] as usize][l])
+                })
+            }
+            Op::Full { nbr, val } => {
+                let mut s = [0.0; LANES];
+                for q in 0..27 {
+                    let x = &u[nbr[i][q] as usize];
+                    for l in 0..LANES {
+                        s[l] += val[i][q] * x[l];
+                    }
+                }
+                s
+            }
+        };
+        for l in 0..LANES {
+            r[i][l] = match f {
+                Some(f) => f[i][l] - lu[l],
+                None => lu[l],
             };
         }
     }
-    let n = r.len() - 1;
     r[n] = [0.0; LANES];
 }
-
