@@ -45,6 +45,7 @@ def test_bind_shapes_dtypes_and_report(armadillo):
     # Linear precision: the rest cage reproduces the mesh.
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     assert np.abs(sc.deform(b.weights, cv) - mv).max() / diag < 1e-8
+    assert r["polished"] and r["linear_precision_defect"] < 1e-8  # the solve itself, before the polish
 
 
 def test_faces_as_array_or_lists_give_the_same_weights(data):

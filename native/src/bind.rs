@@ -113,7 +113,12 @@ pub struct Report {
     pub points_near_cage: usize,
     pub points_outside_grid_interior: usize,
     pub points_outside_cage: usize,
+    /// max |Σ_l w_l − 1| of the weights as solved (before any polish).
     pub partition_of_unity_error: f64,
+    /// max |Σ_l w_l c_l − p| / cage diagonal as solved, for Stokes with mean value data (before the polish).
+    pub linear_precision_defect: f64,
+    /// Whether the weights were projected onto Σw = 1, Σwc = p (Stokes with mean value data).
+    pub polished: bool,
     pub stages: Vec<Stage>,
     pub seconds: f64,
     pub peak_bytes: usize,
@@ -236,7 +241,7 @@ pub fn bind(
     let kind = if opts.method == Method::Harmonic { BoundaryKind::Clamped } else { opts.boundary };
     let done = AtomicU64::new(0);
     let total = dom.exterior.len().max(1) as f64;
-    let bd = boundary::data_at_nodes(kind, &cage, &grid, &dom.exterior, &|k| {
+    let bd = boundary::data_at_nodes(kind, &cage, &grid, &dom.exterior, &dom.exterior_needs_gradient, &|k| {
         let d = done.fetch_add(k as u64, Ordering::Relaxed) as f64;
         progress.report(0.03 + 0.12 * d / total).is_ok()
     })?;
@@ -334,8 +339,12 @@ pub fn bind(
         report.rel_residual_max = report.rel_residual_max.max(rep.rel_residual);
         report.blocks.push(rep);
     }
-    let weights = Array2::from_shape_vec((pts.len(), hcount), weights).map_err(|e| Error::Internal(e.to_string()))?;
+    let mut weights =
+        Array2::from_shape_vec((pts.len(), hcount), weights).map_err(|e| Error::Internal(e.to_string()))?;
     report.points_outside_cage = count_outside(&cage, &pts, Some(&plan));
+    if opts.method == Method::Stokes && kind == BoundaryKind::Mvc {
+        polish(&cage, &pts, &mut weights, &mut report)?;
+    }
     timer.stop("sample", &mut report);
     if report.rel_residual_max > opts.tol {
         report.warnings.push(format!(
@@ -344,6 +353,34 @@ pub fn bind(
         ));
     }
     finish(weights, report, t0, progress)
+}
+
+/// The exact discrete solution with mean value data satisfies Σ_l w_l = 1 and Σ_l w_l c_l = p at every
+/// point (the scheme reproduces linear functions and the data are linear-exact). The iterative solution
+/// misses them by about tol x cond(S) (1e-6 of the diagonal at resolution 128 with tol 1e-10). Projecting
+/// each row orthogonally onto that affine set can only bring it closer to the exact discrete solution
+/// (the exact one lies in the set), so it is done, and the defect it removed is reported.
+fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) -> Result<()> {
+    let diag = cage.diagonal();
+    let pou = w.rows().into_iter().map(|r| (r.sum() - 1.0).abs()).fold(0.0, f64::max);
+    report.partition_of_unity_error = pou;
+    if !pou.is_finite() || pou > 1e-6 {
+        return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
+    }
+    let defect = w
+        .axis_iter_mut(ndarray::Axis(0))
+        .into_par_iter()
+        .zip(pts.par_iter())
+        .map(|(mut row, p)| {
+            let row = row.as_slice_mut().expect("weights are row-major");
+            let q: DVec3 = row.iter().zip(&cage.vertices).map(|(w, c)| *c * *w).sum();
+            mvc::project_linear(cage, *p, row);
+            (q - *p).length() / diag
+        })
+        .reduce(|| 0.0, f64::max);
+    report.linear_precision_defect = defect;
+    report.polished = true;
+    Ok(())
 }
 
 fn progress_of(rel: f64, tol: f64) -> f64 {
@@ -401,7 +438,9 @@ fn finish(weights: Array2<f64>, mut report: Report, t0: Instant, progress: &Prog
     // Partition of unity holds to round-off because the scheme reproduces constants; a violation means a
     // bug, so it is an error, never silently rescaled away.
     let err = weights.rows().into_iter().map(|r| (r.sum() - 1.0).abs()).fold(0.0, f64::max);
-    report.partition_of_unity_error = err;
+    if !report.polished {
+        report.partition_of_unity_error = err;
+    }
     if !err.is_finite() || err > 1e-6 {
         return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
     }

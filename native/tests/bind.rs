@@ -34,6 +34,8 @@ fn partition_of_unity_and_linear_precision_on_the_sphere() {
     let exact = bind(&cv, &cf, &mv, &Options { solver: SolverKind::Direct, ..opts(16) }, &Progress::none()).unwrap();
     assert!(exact.report.partition_of_unity_error < 1e-10, "{}", exact.report.partition_of_unity_error);
     assert!(linear_precision_error(&exact.weights, &cv, &mv) < 1e-8);
+    // The solved weights themselves, before the polish that projects them onto the identities.
+    assert!(exact.report.polished && exact.report.linear_precision_defect < 1e-10, "{}", exact.report.linear_precision_defect);
     // Default multigrid solve, tighter tolerance: same weights.
     let fast = bind(&cv, &cf, &mv, &Options { tol: 1e-12, ..opts(16) }, &Progress::none()).unwrap();
     assert!(fast.report.partition_of_unity_error < 1e-10, "{}", fast.report.partition_of_unity_error);
@@ -43,6 +45,7 @@ fn partition_of_unity_and_linear_precision_on_the_sphere() {
     let b = bind(&cv, &cf, &mv, &opts(64), &Progress::none()).unwrap();
     let lp = linear_precision_error(&b.weights, &cv, &mv);
     assert!(lp < 1e-8, "linear precision {lp:.3e}");
+    assert!(b.report.linear_precision_defect < 1e-8, "solved defect {:.3e}", b.report.linear_precision_defect);
     assert!(b.report.rel_residual_max <= 1e-10);
     assert_eq!(b.weights.dim(), (mv.len(), cv.len()));
 }
@@ -67,6 +70,8 @@ fn armadillo_is_linearly_precise_with_mean_value_data() {
     let b = bind(&cv, &cf, &mv, &opts(32), &Progress::none()).unwrap();
     let lp = linear_precision_error(&b.weights, &cv, &mv);
     assert!(lp < 1e-8, "linear precision {lp:.3e}");
+    assert!(b.report.polished);
+    assert!(b.report.linear_precision_defect < 1e-8, "solved defect {:.3e}", b.report.linear_precision_defect);
     assert!(b.report.partition_of_unity_error < 1e-8);
     let r = &b.report;
     assert_eq!((r.cage_vertices, r.points), (110, 15002));

@@ -153,7 +153,7 @@ fn cube_domain(res: usize) -> (stokes_cage::mesh::Cage, Domain) {
 #[test]
 fn damped_jacobi_multigrid_and_direct_reach_the_same_solution() {
     let (cage, dom) = cube_domain(8);
-    let bd = data_at_nodes(BoundaryKind::Mvc, &cage, &dom.grid, &dom.exterior, &|_| true).unwrap();
+    let bd = data_at_nodes(BoundaryKind::Mvc, &cage, &dom.grid, &dom.exterior, &dom.exterior_needs_gradient, &|_| true).unwrap();
     let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
     let (direct, _) = Direct::factor(&dom).unwrap().solve(&bphi, &bg);
     let mg = Hierarchy::new(&dom);
@@ -172,7 +172,7 @@ fn damped_jacobi_multigrid_and_direct_reach_the_same_solution() {
 #[test]
 fn undamped_jacobi_diverges_as_the_paper_prints_it() {
     let (cage, dom) = cube_domain(8);
-    let bd = data_at_nodes(BoundaryKind::Mvc, &cage, &dom.grid, &dom.exterior, &|_| true).unwrap();
+    let bd = data_at_nodes(BoundaryKind::Mvc, &cage, &dom.grid, &dom.exterior, &dom.exterior_needs_gradient, &|_| true).unwrap();
     let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
     let (_, _, early) = jacobi(&dom, &bphi, &bg, 1.0, 0.0, 20, |_, _| Ok(())).unwrap();
     let (_, _, late) = jacobi(&dom, &bphi, &bg, 1.0, 0.0, 200, |_, _| Ok(())).unwrap();

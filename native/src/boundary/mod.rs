@@ -69,12 +69,14 @@ pub fn values_into(kind: BoundaryKind, cage: &Cage, x: DVec3, out: &mut [f64], s
     }
 }
 
-/// Boundary data at grid nodes given by box index. `tick` is called per chunk and returns false to cancel.
+/// Boundary data at grid nodes given by box index; gradients only where `needs_gradient` says so (the
+/// others keep zero, which the scheme never reads). `tick` is called per chunk and returns false to cancel.
 pub fn data_at_nodes(
     kind: BoundaryKind,
     cage: &Cage,
     grid: &Grid,
     nodes: &[u32],
+    needs_gradient: &[bool],
     tick: &(dyn Fn(usize) -> bool + Sync),
 ) -> crate::Result<BoundaryData> {
     let hcount = cage.vertices.len();
@@ -86,10 +88,10 @@ pub fn data_at_nodes(
     let ok = phi
         .par_chunks_mut(CHUNK * hcount)
         .zip(grad.par_chunks_mut(CHUNK * 3 * hcount))
-        .zip(nodes.par_chunks(CHUNK))
+        .zip(nodes.par_chunks(CHUNK).zip(needs_gradient.par_chunks(CHUNK)))
         .map_init(
             || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount], vec![0.0; hcount]),
-            |(s, wp, wm), ((pc, gc), nc)| {
+            |(s, wp, wm), ((pc, gc), (nc, ng))| {
                 if !tick(nc.len()) {
                     return false;
                 }
@@ -97,7 +99,7 @@ pub fn data_at_nodes(
                     let [i, j, k] = grid.coords(b as usize);
                     let x = grid.position(i as i64, j as i64, k as i64);
                     values_into(kind, cage, x, &mut pc[q * hcount..(q + 1) * hcount], s);
-                    if kind == BoundaryKind::Mvc {
+                    if kind == BoundaryKind::Mvc && ng[q] {
                         for a in 0..3 {
                             let mut e = DVec3::ZERO;
                             e[a] = delta;

@@ -87,7 +87,7 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
 /// Σ w c = x, by the least-norm correction w ← w − Aᵀ (A Aᵀ)⁻¹ (A w − t) with A = [c − c̄; 1]ᵀ and
 /// t = [x − c̄; 1]. Near an edge seen edge-on the closed form loses up to ~1e-9 of the cage size; the
 /// slopes taken from it by finite differences would amplify that, so the identities are restored here.
-fn project_linear(cage: &Cage, x: DVec3, w: &mut [f64]) {
+pub(crate) fn project_linear(cage: &Cage, x: DVec3, w: &mut [f64]) {
     let (ctr, ginv) = (&cage.centroid, &cage.gram_inverse);
     let mut r = [0.0; 4];
     for (l, c) in cage.vertices.iter().enumerate() {

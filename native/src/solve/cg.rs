@@ -1,4 +1,4 @@
-//! Preconditioned conjugate gradients on a block of `LANES` independent right-hand sides that share one
+//! Flexible preconditioned conjugate gradients on a block of `LANES` independent right-hand sides that share one
 //! SPD operator. Every lane has its own step lengths; a lane that has converged (or has a zero right-hand
 //! side) is frozen so its solution stops changing while the others finish.
 
@@ -51,14 +51,20 @@ where
                 alpha[l] = rz[l] / pq[l];
             }
         }
+        // One pass: update x and r, and take ‖r‖² and r·z_old (for the flexible β) on the way.
+        let mut rr = [0.0; LANES];
+        let mut r_zold = [0.0; LANES];
         for i in 0..n {
+            let (pi, qi, zi) = (&p[i], &q[i], &z[i]);
+            let (xi, ri) = (&mut x[i], &mut r[i]);
             for l in 0..LANES {
-                x[i][l] += alpha[l] * p[i][l];
-                r[i][l] -= alpha[l] * q[i][l];
+                xi[l] += alpha[l] * pi[l];
+                ri[l] -= alpha[l] * qi[l];
+                rr[l] += ri[l] * ri[l];
+                r_zold[l] += ri[l] * zi[l];
             }
         }
         it += 1;
-        let rr = dot(&r, &r);
         let mut worst: f64 = 0.0;
         for l in 0..LANES {
             if active[l] {
@@ -74,6 +80,8 @@ where
         if !active.iter().any(|&a| a) {
             break;
         }
+        // Flexible (Polak-Ribière) β = rₖ₊₁·(zₖ₊₁ − zₖ) / rₖ·zₖ: identical to Fletcher-Reeves for a fixed
+        // preconditioner, and robust to one that rounds (the single-precision V-cycles).
         pre(&r, &mut z);
         let rz_new = dot(&r, &z);
         let mut beta = [0.0; LANES];
@@ -81,7 +89,7 @@ where
         for l in 0..LANES {
             if active[l] {
                 keep[l] = 1.0;
-                beta[l] = if rz[l] != 0.0 { rz_new[l] / rz[l] } else { 0.0 };
+                beta[l] = if rz[l] != 0.0 { ((rz_new[l] - r_zold[l]) / rz[l]).max(0.0) } else { 0.0 };
             }
             rz[l] = rz_new[l];
         }

@@ -10,14 +10,24 @@
 //! coarsest level. The V-cycle is thus a fixed symmetric positive definite operator, as CG requires.
 
 use crate::stencil::domain::Domain;
-use crate::stencil::stokes::{zeros, Row};
+use crate::stencil::stokes::Row;
+
+/// The V-cycle runs in single precision: it is only a preconditioner inside a double-precision CG
+/// (flexible, so the rounding of the preconditioner cannot stall it), and half the bytes per lane make
+/// every sweep cheaper. Operators are assembled in f64 and stored in f32.
+type P = f32;
+type PRow = [P; LANES];
+
+fn pzeros(n: usize) -> Vec<PRow> {
+    vec![[0.0; LANES]; n + 1]
+}
 use crate::stencil::LANES;
 
 enum Op {
     /// 6u − Σ_F u with face neighbours (sentinel n) and red/black colour lists.
     Seven { nbr: Vec<[u32; 6]>, colors: [Vec<u32>; 2] },
     /// General stencil over the 27 offsets (dx,dy,dz) ∈ {-1,0,1}³, index 13 is the diagonal.
-    Full { nbr: Vec<[u32; 27]>, val: Vec<[f64; 27]> },
+    Full { nbr: Vec<[u32; 27]>, val: Vec<[P; 27]> },
 }
 
 pub struct Level {
@@ -25,7 +35,7 @@ pub struct Level {
     op: Op,
     /// Prolongation from level+1 into this level: up to 8 parents per active node (sentinel-padded).
     parents: Vec<[u32; 8]>,
-    weights: Vec<[f64; 8]>,
+    weights: Vec<[P; 8]>,
     counts: Vec<u8>,
 }
 
@@ -38,9 +48,9 @@ pub struct Hierarchy {
 
 /// Per-thread scratch, one set of vectors per level.
 pub struct Workspace {
-    u: Vec<Vec<Row>>,
-    f: Vec<Vec<Row>>,
-    r: Vec<Vec<Row>>,
+    u: Vec<Vec<PRow>>,
+    f: Vec<Vec<PRow>>,
+    r: Vec<Vec<PRow>>,
 }
 
 #[inline]
@@ -95,7 +105,7 @@ impl Hierarchy {
                 let pcs = parent_coords(*c);
                 for (q, (pc, pw)) in pcs.iter().enumerate() {
                     p[q] = map[cidx(*pc)];
-                    w[q] = *pw;
+                    w[q] = *pw as P;
                 }
                 fine.parents.push(p);
                 fine.weights.push(w);
@@ -110,18 +120,18 @@ impl Hierarchy {
                         .collect(),
                     Op::Full { nbr, val } => (0..27)
                         .filter(|&q| (nbr[i][q] as usize) < fine.n && val[i][q] != 0.0)
-                        .map(|q| (nbr[i][q] as usize, val[i][q]))
+                        .map(|q| (nbr[i][q] as usize, val[i][q] as f64))
                         .collect(),
                 };
                 for q in 0..8 {
-                    let (pi, wi) = (fine.parents[i][q] as usize, fine.weights[i][q]);
+                    let (pi, wi) = (fine.parents[i][q] as usize, fine.weights[i][q] as f64);
                     if wi == 0.0 {
                         continue;
                     }
                     let ci = ccoords[pi];
                     for &(j, a) in &row {
                         for r in 0..8 {
-                            let (pj, wj) = (fine.parents[j][r] as usize, fine.weights[j][r]);
+                            let (pj, wj) = (fine.parents[j][r] as usize, fine.weights[j][r] as f64);
                             if wj == 0.0 {
                                 continue;
                             }
@@ -146,6 +156,7 @@ impl Hierarchy {
                     })
                 })
                 .collect();
+            let val = val.into_iter().map(|v| v.map(|x| x as P)).collect();
             levels.push(Level { n: nc, op: Op::Full { nbr, val }, parents: Vec::new(), weights: Vec::new(), counts: Vec::new() });
             coords = ccoords;
             dims = cd;
@@ -160,22 +171,36 @@ impl Hierarchy {
 
     pub fn workspace(&self) -> Workspace {
         Workspace {
-            u: self.levels.iter().map(|l| zeros(l.n)).collect(),
-            f: self.levels.iter().map(|l| zeros(l.n)).collect(),
-            r: self.levels.iter().map(|l| zeros(l.n)).collect(),
+            u: self.levels.iter().map(|l| pzeros(l.n)).collect(),
+            f: self.levels.iter().map(|l| pzeros(l.n)).collect(),
+            r: self.levels.iter().map(|l| pzeros(l.n)).collect(),
         }
     }
 
-    /// Finest-level operator y = L x (6x − Σ_F x).
+    /// Finest-level operator y = L x (6x − Σ_F x), in double precision.
     pub fn apply(&self, x: &[Row], y: &mut [Row]) {
-        residual(&self.levels[0], x, None, y);
+        let Op::Seven { nbr, .. } = &self.levels[0].op else { unreachable!("level 0 is the 7-point operator") };
+        let n = self.levels[0].n;
+        for i in 0..n {
+            let nb = &nbr[i];
+            for l in 0..LANES {
+                y[i][l] = 6.0 * x[i][l]
+                    - (x[nb[0] as usize][l] + x[nb[1] as usize][l] + x[nb[2] as usize][l]
+                        + x[nb[3] as usize][l] + x[nb[4] as usize][l] + x[nb[5] as usize][l]);
+            }
+        }
+        y[n] = [0.0; LANES];
     }
 
     /// z ≈ L⁻¹ r by one V-cycle (z is overwritten).
     pub fn vcycle(&self, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
-        ws.f[0].copy_from_slice(r);
+        for (f, r) in ws.f[0].iter_mut().zip(r) {
+            *f = r.map(|v| v as P);
+        }
         self.cycle(0, ws);
-        z.copy_from_slice(&ws.u[0]);
+        for (z, u) in z.iter_mut().zip(&ws.u[0]) {
+            *z = u.map(|v| v as f64);
+        }
     }
 
     fn cycle(&self, l: usize, ws: &mut Workspace) {
@@ -193,8 +218,8 @@ impl Hierarchy {
         }
         residual(lev, &ws.u[l], Some(&ws.f[l]), &mut ws.r[l]);
         {
-            let fine_r: &[Row] = &ws.r[l];
-            let coarse_f: &mut [Row] = &mut ws.f[l + 1];
+            let fine_r: &[PRow] = &ws.r[l];
+            let coarse_f: &mut [PRow] = &mut ws.f[l + 1];
             coarse_f.iter_mut().for_each(|v| *v = [0.0; LANES]);
             for i in 0..lev.n {
                 let ri = fine_r[i];
@@ -211,7 +236,7 @@ impl Hierarchy {
         self.cycle(l + 1, ws);
         {
             let (head, tail) = ws.u.split_at_mut(l + 1);
-            let (u, uc): (&mut [Row], &[Row]) = (&mut head[l], &tail[0]);
+            let (u, uc): (&mut [PRow], &[PRow]) = (&mut head[l], &tail[0]);
             for i in 0..lev.n {
                 let mut acc = u[i];
                 let k = lev.counts[i] as usize;
@@ -257,7 +282,7 @@ fn parent_coords(c: [usize; 3]) -> Vec<([usize; 3], f64)> {
 }
 
 /// One Gauss-Seidel sweep; `forward` and its reverse are adjoint to each other.
-fn smooth(lev: &Level, u: &mut [Row], f: &[Row], forward: bool) {
+fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
     match &lev.op {
         Op::Seven { nbr, colors } => {
             let order = if forward { [0, 1] } else { [1, 0] };
@@ -305,11 +330,11 @@ fn smooth(lev: &Level, u: &mut [Row], f: &[Row], forward: bool) {
 }
 
 /// r = f − L u (or r = L u when f is None).
-fn residual(lev: &Level, u: &[Row], f: Option<&[Row]>, r: &mut [Row]) {
+fn residual(lev: &Level, u: &[PRow], f: Option<&[PRow]>, r: &mut [PRow]) {
     let n = lev.n;
     let (u, r) = (&u[..=n], &mut r[..=n]);
     for i in 0..n {
-        let lu: Row = match &lev.op {
+        let lu: PRow = match &lev.op {
             Op::Seven { nbr, .. } => {
                 let nb = &nbr[i];
                 std::array::from_fn(|l| {

@@ -38,6 +38,9 @@ pub struct Domain {
     pub interior: Vec<u32>,
     /// Box index of each exterior-layer node.
     pub exterior: Vec<u32>,
+    /// Whether an exterior node is a face neighbour of an interior node: only there does the scheme read
+    /// the gradient (edge and corner neighbours need the value alone).
+    pub exterior_needs_gradient: Vec<bool>,
     /// Per box node: interior id, `EXT | exterior id`, or `NONE`.
     pub code: Vec<u32>,
     /// Face neighbours of each interior node (interior id or the sentinel `n`).
@@ -87,6 +90,17 @@ impl Domain {
                 exterior.push(b as u32);
             }
         }
+        let exterior_needs_gradient = exterior
+            .iter()
+            .map(|&b| {
+                let [i, j, k] = grid.coords(b as usize).map(|c| c as i64);
+                FACES.iter().any(|d| {
+                    let (a, bb, c) = (i + d[0], j + d[1], k + d[2]);
+                    a >= 0 && bb >= 0 && c >= 0 && a < nx as i64 && bb < ny as i64 && c < nz as i64
+                        && inside[grid.index(a as usize, bb as usize, c as usize)]
+                })
+            })
+            .collect();
         let n = interior.len() as u32;
         let local = |b: usize, d: [i64; 3]| -> u32 {
             let [i, j, k] = grid.coords(b).map(|c| c as i64);
@@ -117,7 +131,7 @@ impl Domain {
             }
             Lines { order, starts, max_len }
         });
-        Domain { grid, interior, exterior, code, faces, edges, lines }
+        Domain { grid, interior, exterior, exterior_needs_gradient, code, faces, edges, lines }
     }
 
     #[inline]

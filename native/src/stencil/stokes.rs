@@ -102,6 +102,7 @@ impl LineScratch {
 
 /// y += coef · D T⁻¹ Dᵀ x, summed over the three axes.
 pub fn add_dtd(dom: &Domain, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
+    const Z: Row = [0.0; LANES];
     for lines in &dom.lines {
         for s in 0..lines.starts.len() - 1 {
             let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
@@ -109,19 +110,20 @@ pub fn add_dtd(dom: &Domain, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineS
             let t = &mut ws.buf[..m];
             // (Dᵀx)(k) = x(k−1) − x(k+1); neighbours beyond the run are exterior and vanish.
             for k in 0..m {
+                let lo = if k > 0 { &x[seg[k - 1] as usize] } else { &Z };
+                let hi = if k + 1 < m { &x[seg[k + 1] as usize] } else { &Z };
+                let tk = &mut t[k];
                 for l in 0..LANES {
-                    let lo = if k > 0 { x[seg[k - 1] as usize][l] } else { 0.0 };
-                    let hi = if k + 1 < m { x[seg[k + 1] as usize][l] } else { 0.0 };
-                    t[k][l] = lo - hi;
+                    tk[l] = lo[l] - hi[l];
                 }
             }
             ws.thomas.solve(t);
             for k in 0..m {
+                let lo = if k > 0 { t[k - 1] } else { Z };
+                let hi = if k + 1 < m { t[k + 1] } else { Z };
                 let yk = &mut y[seg[k] as usize];
                 for l in 0..LANES {
-                    let lo = if k > 0 { t[k - 1][l] } else { 0.0 };
-                    let hi = if k + 1 < m { t[k + 1][l] } else { 0.0 };
-                    yk[l] += coef * (hi - lo);
+                    yk[l] += coef * (hi[l] - lo[l]);
                 }
             }
         }
