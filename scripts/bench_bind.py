@@ -5,8 +5,8 @@
 For each resolution: our Stokes bind (multigrid, mean value and clamped boundary data) and harmonic
 coordinates on the same grid: time per stage, peak heap, unknowns, iterations, final residual, the paper's
 Table 1 measure (RMS and max of |p - sum_l w_l c_l| over the bounding-box diagonal) and the affine test
-(cage rotated 90 degrees and scaled 1.3x). Damped Jacobi runs at 24^3, capped, with its time to the
-same residual extrapolated from the rate it reached. With --blender-python (a Python that has bpy),
+(cage rotated 90 degrees and scaled 1.3x). Damped Jacobi runs at 24^3 on the armadillo (to the tolerance)
+and on a cube cage filling its box (capped; time to the tolerance extrapolated from its late rate). With --blender-python (a Python that has bpy),
 Blender's Mesh Deform is timed in the same run at precisions 4 to 6 (its grid: 2^p + 2 cells).
 Prints a Markdown table and writes JSON (--json).
 """
@@ -44,7 +44,8 @@ def run(cage_v, cage_f, mesh_v, **kw):
     row = {k: kw.get(k) for k in ("method", "resolution", "boundary", "solver")}
     row.update(wall_s=wall, stages={s["name"]: s["seconds"] for s in r["stages"]},
                peak_mb=r["peak_bytes"] / 2 ** 20, unknowns=r["unknowns"], interior=r["interior_nodes"],
-               iterations=r["iterations_max"], residual=r["rel_residual_max"])
+               iterations=r["iterations_max"], residual=r["rel_residual_max"],
+               solved_defect=r.get("linear_precision_defect") if r.get("polished") else None)
     row.update(measures(b.weights, cage_v, mesh_v))
     return row
 
@@ -55,6 +56,7 @@ def main():
     ap.add_argument("--resolutions", type=int, nargs="+", default=[32, 48, 64, 96, 128])
     ap.add_argument("--jacobi-resolution", type=int, default=24)
     ap.add_argument("--jacobi-sweeps", type=int, default=20000)
+    ap.add_argument("--jacobi-cube-sweeps", type=int, default=4000)
     ap.add_argument("--blender-python", help="a Python with bpy, to time Mesh Deform in the same run")
     ap.add_argument("--md-precisions", type=int, nargs="+", default=[4, 5, 6])
     ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_bind.json")
@@ -71,19 +73,36 @@ def main():
             print(f"{row['method']:8s} {row['boundary']:7s} res {res:3d}: {row['wall_s']:7.2f} s, "
                   f"{row['peak_mb']:7.1f} MB, {row['iterations']} it, residual {row['residual']:.1e}", flush=True)
 
-    # Jacobi against the fast solver at a tiny grid, same tolerance.
+    # Jacobi against the fast solver at 24^3, same tolerance: on the armadillo (run to the tolerance; its
+    # limbs are a few voxels thick there, which suits Jacobi) and on a cube cage that fills its 24^3 box
+    # (capped, time to the tolerance extrapolated from the rate over the second half of the run).
     jr = a.jacobi_resolution
-    fast = run(cage_v, cage_f, mesh_v, resolution=jr, solver="multigrid", method="stokes", boundary="mvc")
-    jac = run(cage_v, cage_f, mesh_v, resolution=jr, solver="jacobi", method="stokes", boundary="mvc",
-              max_iterations=a.jacobi_sweeps)
-    reached = jac["residual"]
-    extrap = jac["stages"]["solve"] * math.log(1e-10) / math.log(reached) if reached > 1e-10 else jac["stages"]["solve"]
-    jacobi = {"resolution": jr, "sweeps": jac["iterations"], "residual_reached": reached,
-              "solve_s": jac["stages"]["solve"], "extrapolated_solve_s_to_1e-10": extrap,
-              "fast_solve_s": fast["stages"]["solve"], "speedup": extrap / fast["stages"]["solve"]}
-    print(f"jacobi at {jr}: {jac['iterations']} sweeps -> residual {reached:.2e} in {jacobi['solve_s']:.1f} s; "
-          f"extrapolated to 1e-10: {extrap:.0f} s; multigrid {fast['stages']['solve']:.3f} s; "
-          f"speedup {jacobi['speedup']:.0f}x", flush=True)
+    cube_v = np.array([[(i & 1), (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], dtype=float)
+    cube_f = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+    cube_p = np.random.default_rng(0).uniform(0.05, 0.95, (2000, 3))
+    jacobi = []
+    for name, (cv_, cf_, mv_, cap) in {"armadillo": (cage_v, cage_f, mesh_v, a.jacobi_sweeps),
+                                       "cube": (cube_v, cube_f, cube_p, a.jacobi_cube_sweeps)}.items():
+        fast = run(cv_, cf_, mv_, resolution=jr, solver="multigrid", method="stokes", boundary="mvc")
+        jac = run(cv_, cf_, mv_, resolution=jr, solver="jacobi", method="stokes", boundary="mvc", max_iterations=cap)
+        reached = jac["residual"]
+        solve = jac["stages"]["solve"]
+        extrap = solve
+        if reached > 1e-10:
+            # Asymptotic rate from the second half of the run (rerun to half the cap), then the sweeps
+            # still needed at that rate; optimistic for Jacobi, whose rate keeps slowing.
+            half = run(cv_, cf_, mv_, resolution=jr, solver="jacobi", method="stokes", boundary="mvc",
+                       max_iterations=cap // 2)
+            rate = math.log(half["residual"] / reached) / (jac["iterations"] - half["iterations"])
+            more = math.log(reached / 1e-10) / rate
+            extrap = solve * (jac["iterations"] + more) / jac["iterations"]
+        row = {"model": name, "resolution": jr, "interior": jac["interior"], "sweeps": jac["iterations"],
+               "residual_reached": reached, "solve_s": solve, "extrapolated_solve_s_to_1e-10": extrap,
+               "fast_solve_s": fast["stages"]["solve"], "fast_iterations": fast["iterations"],
+               "speedup": extrap / fast["stages"]["solve"]}
+        jacobi.append(row)
+        print(f"jacobi {name} at {jr}: {row['sweeps']} sweeps -> residual {reached:.2e} in {solve:.1f} s; "
+              f"to 1e-10: {extrap:.0f} s; multigrid {row['fast_solve_s']:.3f} s; speedup {row['speedup']:.0f}x", flush=True)
 
     md = []
     if a.blender_python:
@@ -94,19 +113,23 @@ def main():
             print("Mesh Deform timing failed:\n" + out.stderr[-2000:], file=sys.stderr)
 
     print()
-    print("| method | data | res | bind s | voxel s | boundary s | solve s | peak MB | unknowns | CG it | residual | Table 1 RMS | Table 1 max | affine max |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| method | data | res | bind s | voxel s | boundary s | solve s | peak MB | unknowns | CG it | residual | solved defect | Table 1 RMS | Table 1 max | affine max |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         st = r["stages"]
         print(f"| {r['method']} | {r['boundary'] if r['method'] == 'stokes' else 'hat'} | {r['resolution']} | {r['wall_s']:.2f} | "
               f"{st['voxelize']:.2f} | {st['boundary']:.2f} | {st['solve']:.2f} | {r['peak_mb']:.0f} | {r['unknowns']:,} | "
-              f"{r['iterations']} | {r['residual']:.1e} | {r['table1_rms']:.2e} | {r['table1_max']:.2e} | {r['affine_max']:.2e} |")
+              f"{r['iterations']} | {r['residual']:.1e} | {'' if r['solved_defect'] is None else format(r['solved_defect'], '.1e')} | "
+              f"{r['table1_rms']:.2e} | {r['table1_max']:.2e} | {r['affine_max']:.2e} |")
     for m in md:
         print(f"| Blender Mesh Deform | hat | p{m['precision']} ({m['grid']} cells) | {m['bind_s']:.2f} | | | | "
-              f"{m['peak_rss_mb']:.0f} (process RSS) | | | | | | {m['affine_max']:.2e} |")
-    print(f"\nDamped Jacobi (omega 0.8) at {jr}: {jacobi['sweeps']} sweeps reached {jacobi['residual_reached']:.2e} in "
-          f"{jacobi['solve_s']:.1f} s; extrapolated to 1e-10: {jacobi['extrapolated_solve_s_to_1e-10']:.0f} s; "
-          f"multigrid: {jacobi['fast_solve_s']:.3f} s ({jacobi['speedup']:.0f}x faster)")
+              f"+{m['peak_rss_mb'] - m['rss_before_mb']:.0f} (RSS growth) | | | | | | | {m['affine_max']:.2e} |")
+    print()
+    for j in jacobi:
+        print(f"Damped Jacobi (omega 0.8), {j['model']} at {j['resolution']} ({j['interior']:,} interior nodes): "
+              f"{j['sweeps']} sweeps reached {j['residual_reached']:.2e} in {j['solve_s']:.1f} s"
+              + (f", {j['extrapolated_solve_s_to_1e-10']:.0f} s to 1e-10 extrapolated" if j['residual_reached'] > 1e-10 else "")
+              + f"; multigrid {j['fast_solve_s']:.3f} s ({j['fast_iterations']} CG iterations): {j['speedup']:.0f}x faster")
     a.json.parent.mkdir(parents=True, exist_ok=True)
     a.json.write_text(json.dumps({"rows": rows, "jacobi": jacobi, "mesh_deform": md}, indent=1))
     print(f"wrote {a.json}")

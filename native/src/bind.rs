@@ -342,16 +342,17 @@ pub fn bind(
     let mut weights =
         Array2::from_shape_vec((pts.len(), hcount), weights).map_err(|e| Error::Internal(e.to_string()))?;
     report.points_outside_cage = count_outside(&cage, &pts, Some(&plan));
-    if opts.method == Method::Stokes && kind == BoundaryKind::Mvc {
-        polish(&cage, &pts, &mut weights, &mut report)?;
-    }
-    timer.stop("sample", &mut report);
-    if report.rel_residual_max > opts.tol {
+    let converged = report.rel_residual_max <= opts.tol;
+    if !converged {
+        // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
         report.warnings.push(format!(
             "the solver stopped at relative residual {:.2e}, above the tolerance {:.0e} (iteration cap); weights are approximate",
             report.rel_residual_max, opts.tol
         ));
+    } else if opts.method == Method::Stokes && kind == BoundaryKind::Mvc {
+        polish(&cage, &pts, &mut weights, &mut report)?;
     }
+    timer.stop("sample", &mut report);
     finish(weights, report, t0, progress)
 }
 
@@ -441,7 +442,8 @@ fn finish(weights: Array2<f64>, mut report: Report, t0: Instant, progress: &Prog
     if !report.polished {
         report.partition_of_unity_error = err;
     }
-    if !err.is_finite() || err > 1e-6 {
+    let capped = report.warnings.iter().any(|w| w.contains("iteration cap"));
+    if !err.is_finite() || (err > 1e-6 && !capped) {
         return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
     }
     if report.points_outside_cage > 0 {
