@@ -9,6 +9,7 @@ Table 1 measure (RMS and max of |p - sum_l w_l c_l| over the bounding-box diagon
 and on a cube cage filling its box (capped; time to the tolerance extrapolated from its late rate). With --blender-python (a Python that has bpy),
 Blender's Mesh Deform is timed in the same run at precisions 4 to 6 (its grid: 2^p + 2 cells).
 Prints a Markdown table and writes JSON (--json).
+Mesh Deform's memory is the growth of the process's resident set across the bind (it keeps its bind data).
 """
 from __future__ import annotations
 
@@ -123,7 +124,7 @@ def main():
               f"{r['table1_rms']:.2e} | {r['table1_max']:.2e} | {r['affine_max']:.2e} |")
     for m in md:
         print(f"| Blender Mesh Deform | hat | p{m['precision']} ({m['grid']} cells) | {m['bind_s']:.2f} | | | | "
-              f"+{m['peak_rss_mb'] - m['rss_before_mb']:.0f} (RSS growth) | | | | | | | {m['affine_max']:.2e} |")
+              f"+{m['rss_after_mb'] - m['rss_before_mb']:.0f} (RSS growth) | | | | | | | {m['affine_max']:.2e} |")
     print()
     for j in jacobi:
         print(f"Damped Jacobi (omega 0.8), {j['model']} at {j['resolution']} ({j['interior']:,} interior nodes): "

@@ -4,7 +4,6 @@ Run with a Python that has bpy (e.g. a venv with bpy==5.0.1):
     python scripts/bench_meshdeform.py MESH.obj CAGE.obj 4 5 6     # prints one JSON line per precision
 """
 import json
-import resource
 import sys
 import time
 
@@ -60,7 +59,7 @@ def main():
             bpy.ops.object.meshdeform_bind(modifier=mod.name)
         bpy.context.view_layer.update()
         dt = time.perf_counter() - t0
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        after = rss_mb()
         # Affine test: rotate the cage 90 degrees about z and scale 1.3; compare with the same map of the mesh.
         dg = bpy.context.evaluated_depsgraph_get()
         rest = np.array(mv)
@@ -78,7 +77,7 @@ def main():
             v.co = cv[i]
         cage.data.update()
         print(json.dumps({"precision": int(p), "grid": 2 ** int(p) + 2, "bind_s": dt, "rss_before_mb": before,
-                          "peak_rss_mb": peak, "affine_max": float(err.max() / diag),
+                          "rss_after_mb": after, "affine_max": float(err.max() / diag),
                           "affine_rms": float(np.sqrt((err ** 2).mean()) / diag)}), flush=True)
         mesh.modifiers.remove(mod)
 
