@@ -134,16 +134,14 @@ pub struct Binding {
 
 struct Timer {
     t: Instant,
-    base: usize,
 }
 
 impl Timer {
     fn start() -> Timer {
         memory::reset_peak();
-        Timer { t: Instant::now(), base: memory::current() }
+        Timer { t: Instant::now() }
     }
     fn stop(self, name: &'static str, report: &mut Report) {
-        let _ = self.base;
         report.stages.push(Stage { name, seconds: self.t.elapsed().as_secs_f64(), peak_bytes: memory::peak() });
     }
 }

@@ -204,31 +204,6 @@ pub fn schur_rhs(dom: &Domain, bphi: &[Row], bg: &[Vec<Row>; 3], ws: &mut LineSc
     b
 }
 
-/// Gradient unknowns from φ: g_a = T_a⁻¹ (b_g_a − 3 D_aᵀ φ).
-pub fn recover_gradient(dom: &Domain, phi: &[Row], bg: &[Vec<Row>; 3], ws: &mut LineScratch) -> [Vec<Row>; 3] {
-    std::array::from_fn(|a| {
-        let lines = &dom.lines[a];
-        let mut g = zeros(dom.n());
-        for s in 0..lines.starts.len() - 1 {
-            let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
-            let m = seg.len();
-            let t = &mut ws.buf[..m];
-            for k in 0..m {
-                for l in 0..LANES {
-                    let lo = if k > 0 { phi[seg[k - 1] as usize][l] } else { 0.0 };
-                    let hi = if k + 1 < m { phi[seg[k + 1] as usize][l] } else { 0.0 };
-                    t[k][l] = bg[a][seg[k] as usize][l] - 3.0 * (lo - hi);
-                }
-            }
-            ws.thomas.solve(t);
-            for k in 0..m {
-                g[seg[k] as usize] = t[k];
-            }
-        }
-        g
-    })
-}
-
 /// Coupled product (yφ, y_g) = M (φ, g), used by the Jacobi reference and the tests.
 pub fn apply_coupled(dom: &Domain, phi: &[Row], g: &[Vec<Row>; 3], yphi: &mut [Row], yg: &mut [Vec<Row>; 3]) {
     apply_a(dom, phi, yphi);
