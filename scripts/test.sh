@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Sets up and runs every test: Rust (unit, integration, doc) and Python (pytest on the installed wheel).
-# Tests that need ../shared/data skip with a reason when it is absent; STOKES_REQUIRE_DATA=1 makes that a
-# failure (CI sets it).
+# Tests that need ../shared/data (or bpy) skip with a reason when it is absent; STOKES_REQUIRE_DATA=1 and
+# STOKES_REQUIRE_BPY=1 make that a failure (CI sets both).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+# Headless Blender for the extension tests (tests/blender); STOKES_REQUIRE_BPY=1 makes its absence fail.
+.venv/bin/python -c "import bpy" 2>/dev/null || .venv/bin/python -m pip install -q "bpy==5.0.1"
 cargo test --release --manifest-path native/Cargo.toml
 .venv/bin/python -m pytest -q tests

@@ -1,0 +1,19 @@
+"""Stokes Cage: bind meshes to a control cage with Stokes coordinates and deform them live.
+
+Registration only; see operators.py, nodes.py (the Geometry Nodes deformer), storage.py and ui.py.
+"""
+import bpy
+
+from . import operators, ui
+
+
+def register():
+    for cls in operators.classes + ui.classes:
+        bpy.utils.register_class(cls)
+    bpy.types.VIEW3D_MT_object.append(ui.menu)
+
+
+def unregister():
+    bpy.types.VIEW3D_MT_object.remove(ui.menu)
+    for cls in reversed(operators.classes + ui.classes):
+        bpy.utils.unregister_class(cls)

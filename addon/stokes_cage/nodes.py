@@ -1,0 +1,130 @@
+"""The live deformer as plain Geometry Nodes data (no add-on needed to evaluate or render it).
+
+One fixed tree serves every cage size: a Repeat Zone runs once per cage point, reads the weight
+attribute ``.sc_w_<i>`` of that cage vertex (name built at run time), samples the evaluated cage position
+i (Object Info in relative space: shape keys, armatures, hooks, transforms and live Edit Mode all count)
+and accumulates Σ w_i c'_i as a field. The offset form p' = p + (Σ w c' − Σ w c_rest) keeps the rest pose
+exact; Strength and a Mask field (a vertex group, chosen in the modifier) scale the offset.
+
+Built so that it evaluates identically in Blender 4.2 LTS and 5.x: the index is an INT repeat item and the
+name comes from Value to String + Join Strings (4.2 has no Format String node and no Iteration output).
+"""
+import bpy
+
+TREE_NAME = "Stokes Cage Deformer"
+TREE_VERSION = 1
+WEIGHT_PREFIX = ".sc_w_"
+REST_ATTRIBUTE = ".sc_rest"
+
+
+def _socket(tree, name, in_out, socket_type, default=None, min_value=None, max_value=None):
+    s = tree.interface.new_socket(name, in_out=in_out, socket_type=socket_type)
+    if default is not None:
+        s.default_value = default
+    if min_value is not None:
+        s.min_value = min_value
+    if max_value is not None:
+        s.max_value = max_value
+    return s
+
+
+def ensure_tree() -> bpy.types.NodeTree:
+    """The shared deformer tree, built once per .blend."""
+    tree = bpy.data.node_groups.get(TREE_NAME)
+    if tree is not None and tree.get("stokes_cage_tree_version") == TREE_VERSION:
+        return tree
+    if tree is None:
+        tree = bpy.data.node_groups.new(TREE_NAME, "GeometryNodeTree")
+    tree.nodes.clear()
+    tree.interface.clear()
+    tree["stokes_cage_tree_version"] = TREE_VERSION
+    _socket(tree, "Geometry", "INPUT", "NodeSocketGeometry")
+    _socket(tree, "Cage", "INPUT", "NodeSocketObject")
+    _socket(tree, "Strength", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
+    mask = _socket(tree, "Mask", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
+    mask.description = "Pick a vertex group here (the arrow next to the value) to limit the deformation"
+    _socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
+
+    n, link = tree.nodes, tree.links.new
+    gi = n.new("NodeGroupInput")
+    go = n.new("NodeGroupOutput")
+    info = n.new("GeometryNodeObjectInfo")
+    info.transform_space = "RELATIVE"
+    link(gi.outputs["Cage"], info.inputs["Object"])
+    size = n.new("GeometryNodeAttributeDomainSize")
+    size.component = "MESH"
+    link(info.outputs["Geometry"], size.inputs["Geometry"])
+
+    rin = n.new("GeometryNodeRepeatInput")
+    rout = n.new("GeometryNodeRepeatOutput")
+    rin.pair_with_output(rout)
+    rout.repeat_items.clear()
+    rout.repeat_items.new("VECTOR", "Sum")
+    rout.repeat_items.new("INT", "Index")
+    link(size.outputs["Point Count"], rin.inputs["Iterations"])
+
+    # Weight attribute name ".sc_w_<index>". Join Strings joins in reverse link order: number first.
+    to_str = n.new("FunctionNodeValueToString")
+    link(rin.outputs["Index"], to_str.inputs["Value"])
+    prefix = n.new("FunctionNodeInputString")
+    prefix.string = WEIGHT_PREFIX
+    join = n.new("GeometryNodeStringJoin")
+    link(to_str.outputs["String"], join.inputs["Strings"])
+    link(prefix.outputs["String"], join.inputs["Strings"])
+    weight = n.new("GeometryNodeInputNamedAttribute")
+    weight.data_type = "FLOAT"
+    link(join.outputs["String"], weight.inputs["Name"])
+
+    position = n.new("GeometryNodeInputPosition")
+    sample = n.new("GeometryNodeSampleIndex")
+    sample.data_type = "FLOAT_VECTOR"
+    sample.domain = "POINT"
+    link(info.outputs["Geometry"], sample.inputs["Geometry"])
+    link(position.outputs["Position"], sample.inputs["Value"])
+    link(rin.outputs["Index"], sample.inputs["Index"])
+
+    scaled = n.new("ShaderNodeVectorMath")
+    scaled.operation = "SCALE"
+    link(sample.outputs["Value"], scaled.inputs[0])
+    link(weight.outputs["Attribute"], scaled.inputs["Scale"])
+    acc = n.new("ShaderNodeVectorMath")
+    acc.operation = "ADD"
+    link(rin.outputs["Sum"], acc.inputs[0])
+    link(scaled.outputs["Vector"], acc.inputs[1])
+    link(acc.outputs["Vector"], rout.inputs["Sum"])
+    inc = n.new("ShaderNodeMath")
+    inc.operation = "ADD"
+    inc.inputs[1].default_value = 1.0
+    link(rin.outputs["Index"], inc.inputs[0])
+    link(inc.outputs["Value"], rout.inputs["Index"])
+
+    rest = n.new("GeometryNodeInputNamedAttribute")
+    rest.data_type = "FLOAT_VECTOR"
+    rest.inputs["Name"].default_value = REST_ATTRIBUTE
+    delta = n.new("ShaderNodeVectorMath")
+    delta.operation = "SUBTRACT"
+    link(rout.outputs["Sum"], delta.inputs[0])
+    link(rest.outputs["Attribute"], delta.inputs[1])
+    gain = n.new("ShaderNodeMath")
+    gain.operation = "MULTIPLY"
+    link(gi.outputs["Strength"], gain.inputs[0])
+    link(gi.outputs["Mask"], gain.inputs[1])
+    offset = n.new("ShaderNodeVectorMath")
+    offset.operation = "SCALE"
+    link(delta.outputs["Vector"], offset.inputs[0])
+    link(gain.outputs["Value"], offset.inputs["Scale"])
+    setpos = n.new("GeometryNodeSetPosition")
+    link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
+    link(offset.outputs["Vector"], setpos.inputs["Offset"])
+    link(setpos.outputs["Geometry"], go.inputs["Geometry"])
+    for i, node in enumerate([gi, info, size, rin, to_str, prefix, join, weight, position, sample, scaled, acc,
+                              inc, rout, rest, delta, gain, offset, setpos, go]):
+        node.location = (220 * (i % 10), -260 * (i // 10))
+    return tree
+
+
+def input_identifier(tree, name: str) -> str:
+    for item in tree.interface.items_tree:
+        if getattr(item, "in_out", None) == "INPUT" and item.name == name:
+            return item.identifier
+    raise KeyError(name)

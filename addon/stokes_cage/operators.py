@@ -1,0 +1,304 @@
+"""Operators: bind (modal, in a worker thread, cancellable), unbind, bake."""
+import threading
+import time
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+
+from . import nodes, storage
+
+METHODS = [("STOKES", "Stokes", "Biharmonic Stokes coordinates (smooth, exactly linearly precise)"),
+           ("HARMONIC", "Harmonic", "Harmonic coordinates on the same grid (what Mesh Deform computes)"),
+           ("MVC", "Mean Value", "Mean value coordinates: closed form, no grid, fastest")]
+BOUNDARY = [("MVC", "Mean Value Slopes", "Exactly linearly precise: affine cage motions move the mesh affinely"),
+            ("CLAMPED", "Clamped", "Zero slope at the cage (the paper's no-slip reading)")]
+
+
+def _native():
+    import stokes_cage as sc  # the bundled wheel (top-level package, not this add-on)
+    return sc
+
+
+def modifier_name(cage) -> str:
+    return f"StokesCage {cage.name}"
+
+
+def evaluated_cage_local(context, mesh_obj, cage_obj):
+    """Cage vertices in the mesh's local space, as the deformer's Object Info (relative) sees them."""
+    dg = context.evaluated_depsgraph_get()
+    ev = cage_obj.evaluated_get(dg)
+    me = ev.data
+    co = np.empty(len(me.vertices) * 3, dtype=np.float64)
+    me.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    m = np.array(mesh_obj.matrix_world.inverted() @ ev.matrix_world)
+    co = co @ m[:3, :3].T + m[:3, 3]
+    faces = [list(p.vertices) for p in me.polygons]
+    return co, faces
+
+
+def mesh_points(mesh_obj):
+    me = mesh_obj.data
+    co = np.empty(len(me.vertices) * 3, dtype=np.float64)
+    me.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3)
+
+
+def remove_binding(obj) -> bool:
+    """Removes our modifier(s), attributes and metadata. True if anything was there."""
+    found = False
+    for mod in list(obj.modifiers):
+        if mod.type == "NODES" and mod.node_group is not None and mod.node_group.name.startswith(nodes.TREE_NAME):
+            obj.modifiers.remove(mod)
+            found = True
+    if obj.type == "MESH" and storage.remove_weights(obj.data):
+        found = True
+    if storage.META in obj:
+        del obj[storage.META]
+        found = True
+    return found
+
+
+def apply_binding(obj, cage, weights, cage_local, options: dict) -> None:
+    remove_binding(obj)
+    rest = weights @ cage_local
+    storage.write_weights(obj.data, weights, rest)
+    tree = nodes.ensure_tree()
+    mod = obj.modifiers.new(modifier_name(cage), "NODES")
+    mod.node_group = tree
+    mod[nodes.input_identifier(tree, "Cage")] = cage
+    # First in the stack: it deforms the original vertices the weights were computed for.
+    if hasattr(obj.modifiers, "move"):
+        obj.modifiers.move(len(obj.modifiers) - 1, 0)
+    else:
+        with bpy.context.temp_override(object=obj):
+            bpy.ops.object.modifier_move_to_index(modifier=mod.name, index=0)
+    obj[storage.META] = dict(format=storage.FORMAT, cage=cage.name, modifier=mod.name,
+                             mesh_vertices=len(obj.data.vertices), cage_vertices=int(weights.shape[1]), **options)
+
+
+class _BindJob:
+    """One mesh's bind, computed in a worker thread (the native core releases the GIL)."""
+
+    def __init__(self, obj, cage, points, cage_local, faces, kwargs):
+        self.obj, self.cage, self.points, self.cage_local, self.faces = obj, cage, points, cage_local, faces
+        self.kwargs, self.result, self.error, self.fraction = kwargs, None, None, 0.0
+
+
+class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
+    """Bind the selected meshes to the active cage with Stokes coordinates"""
+
+    bl_idname = "object.stokes_cage_bind"
+    bl_label = "Bind to Cage"
+    bl_options = {"REGISTER", "UNDO"}
+
+    method: EnumProperty(name="Coordinates", items=METHODS, default="STOKES")
+    resolution: IntProperty(name="Resolution", description="Grid cells along the cage's longest axis",
+                            default=64, min=16, max=256)
+    tolerance: FloatProperty(name="Tolerance", description="Relative residual of every solve",
+                             default=1e-10, min=1e-14, max=1e-3, precision=12)
+    boundary: EnumProperty(name="Boundary Data", items=BOUNDARY, default="MVC")
+    storage: EnumProperty(name="Storage", items=[("DENSE", "Dense", "Every weight (exact)")], default="DENSE")
+    top_k: IntProperty(name="Top K", description="Weights kept per vertex with top-k storage",
+                       default=16, min=4, max=32)
+
+    @classmethod
+    def poll(cls, context):
+        cage = context.active_object
+        return (cage is not None and cage.type == "MESH" and context.mode == "OBJECT"
+                and any(o.type == "MESH" and o is not cage for o in context.selected_objects))
+
+    def _jobs(self, context):
+        cage = context.active_object
+        kwargs = dict(method=self.method.lower(), resolution=self.resolution, boundary=self.boundary.lower(),
+                      tol=self.tolerance)
+        jobs = []
+        for obj in context.selected_objects:
+            if obj.type != "MESH" or obj is cage:
+                continue
+            co, faces = evaluated_cage_local(context, obj, cage)
+            jobs.append(_BindJob(obj, cage, mesh_points(obj), co, faces, kwargs))
+        return jobs
+
+    def _run(self, job, progress):
+        sc = _native()
+        try:
+            job.result = sc.bind(job.cage_local, job.faces, job.points, progress=progress, **job.kwargs)
+        except Exception as e:  # reported on the main thread
+            job.error = e
+
+    def _finish(self, context):
+        failed = [j for j in self._jobs_list if j.error is not None]
+        if failed:
+            sc = _native()
+            e = failed[0].error
+            if isinstance(e, sc.Cancelled):
+                self.report({"WARNING"}, "Bind cancelled; nothing was changed")
+            else:
+                self.report({"ERROR"}, f"{failed[0].obj.name}: {e}")
+            return {"CANCELLED"}
+        options = dict(method=self.method, resolution=self.resolution, boundary=self.boundary,
+                       tolerance=self.tolerance, storage=self.storage)
+        for j in self._jobs_list:
+            apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, options)
+            for w in j.result.report.get("warnings", []):
+                self.report({"WARNING"}, f"{j.obj.name}: {w}")
+        secs = sum(j.result.report.get("seconds", 0.0) for j in self._jobs_list)
+        self.report({"INFO"}, f"Bound {len(self._jobs_list)} mesh(es) to {context.active_object.name} in {secs:.1f} s")
+        return {"FINISHED"}
+
+    def execute(self, context):
+        self._jobs_list = self._jobs(context)
+        for j in self._jobs_list:
+            self._run(j, None)
+            if j.error is not None:
+                break
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        self._jobs_list = self._jobs(context)
+        self._cancel = False
+        self._index = 0
+        self._thread = None
+        self._timer = context.window_manager.event_timer_add(0.1, window=context.window)
+        context.window_manager.modal_handler_add(self)
+        context.window_manager.progress_begin(0, 100)
+        return {"RUNNING_MODAL"}
+
+    def _start_next(self):
+        job = self._jobs_list[self._index]
+
+        def progress(f, job=job):
+            job.fraction = f
+            return not self._cancel
+
+        self._thread = threading.Thread(target=self._run, args=(job, progress), daemon=True)
+        self._thread.start()
+
+    def _cleanup(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._cancel = True
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}
+        if self._thread is None:
+            self._start_next()
+        if self._thread.is_alive():
+            job = self._jobs_list[self._index]
+            done = (self._index + job.fraction) / len(self._jobs_list)
+            context.window_manager.progress_update(int(100 * done))
+            if context.workspace is not None:
+                context.workspace.status_text_set(f"Stokes Cage: binding {job.obj.name} {100 * job.fraction:.0f}% (Esc to cancel)")
+            return {"RUNNING_MODAL"}
+        job = self._jobs_list[self._index]
+        self._index += 1
+        if job.error is None and self._index < len(self._jobs_list):
+            self._thread = None
+            return {"RUNNING_MODAL"}
+        self._cleanup(context)
+        return self._finish(context)
+
+
+class OBJECT_OT_stokes_cage_unbind(bpy.types.Operator):
+    """Remove the Stokes Cage binding (modifier, weights and metadata) from the selected meshes"""
+
+    bl_idname = "object.stokes_cage_unbind"
+    bl_label = "Unbind from Cage"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return any(storage.META in o for o in context.selected_objects)
+
+    def execute(self, context):
+        n = sum(remove_binding(o) for o in context.selected_objects if storage.META in o)
+        self.report({"INFO"}, f"Unbound {n} mesh(es)")
+        return {"FINISHED"}
+
+
+def write_pc2(path, frames: np.ndarray, start: int) -> None:
+    import struct
+    f, n, _ = frames.shape
+    with open(path, "wb") as fh:
+        fh.write(struct.pack("<12siiffi", b"POINTCACHE2\0", 1, n, float(start), 1.0, f))
+        fh.write(np.ascontiguousarray(frames, dtype="<f4").tobytes())
+
+
+class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
+    """Bake the live cage deformation of the active mesh over a frame range (shape keys or a PC2 cache)"""
+
+    bl_idname = "object.stokes_cage_bake"
+    bl_label = "Bake Cage Deformation"
+    bl_options = {"REGISTER", "UNDO"}
+
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=250)
+    target: EnumProperty(name="Target", items=[("SHAPE_KEYS", "Shape Keys", "One shape key per frame, keyed"),
+                                               ("CACHE", "Point Cache", "A PC2 file played by a Mesh Cache modifier")],
+                         default="SHAPE_KEYS")
+    filepath: StringProperty(name="Cache File", subtype="FILE_PATH", default="//stokes_cage.pc2")
+
+    @classmethod
+    def poll(cls, context):
+        o = context.active_object
+        return o is not None and storage.META in o
+
+    def invoke(self, context, event):
+        self.frame_start, self.frame_end = context.scene.frame_start, context.scene.frame_end
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        obj = context.active_object
+        if self.frame_end < self.frame_start:
+            self.report({"ERROR"}, "End frame is before start frame")
+            return {"CANCELLED"}
+        mod = obj.modifiers.get(storage.metadata(obj).get("modifier", ""))
+        if mod is None:
+            self.report({"ERROR"}, "The Stokes Cage modifier is missing: rebind first")
+            return {"CANCELLED"}
+        scene = context.scene
+        keep = scene.frame_current
+        n = len(obj.data.vertices)
+        frames = np.empty((self.frame_end - self.frame_start + 1, n, 3), dtype=np.float32)
+        # Read every frame first, then write: adding shape keys inside the loop slows every frame_set.
+        for k, f in enumerate(range(self.frame_start, self.frame_end + 1)):
+            scene.frame_set(f)
+            ev = obj.evaluated_get(context.evaluated_depsgraph_get()).data
+            if len(ev.vertices) != n:
+                scene.frame_set(keep)
+                self.report({"ERROR"}, "A modifier changes the vertex count; only deformations can be baked")
+                return {"CANCELLED"}
+            ev.attributes["position"].data.foreach_get("vector", frames[k].reshape(-1))
+        scene.frame_set(keep)
+        mod.show_viewport = mod.show_render = False  # the binding stays; the bake plays instead
+        if self.target == "CACHE":
+            path = bpy.path.abspath(self.filepath)
+            write_pc2(path, frames, self.frame_start)
+            cache = obj.modifiers.new("StokesCage Cache", "MESH_CACHE")
+            cache.cache_format = "PC2"
+            cache.filepath = self.filepath
+            cache.frame_start = self.frame_start
+        else:
+            if obj.data.shape_keys is None:
+                obj.shape_key_add(name="Basis", from_mix=False)
+            keys = []
+            for f in range(self.frame_start, self.frame_end + 1):
+                kb = obj.shape_key_add(name=f"StokesCage {f}", from_mix=False)
+                keys.append(kb)
+            for kb, f, co in zip(keys, range(self.frame_start, self.frame_end + 1), frames):
+                kb.points.foreach_set("co", co.reshape(-1)) if hasattr(kb, "points") else kb.data.foreach_set("co", co.reshape(-1))
+                for t, v in ((f - 1, 0.0), (f, 1.0), (f + 1, 0.0)):
+                    kb.value = v
+                    kb.keyframe_insert("value", frame=t)
+        self.report({"INFO"}, f"Baked {len(frames)} frames of {obj.name}")
+        return {"FINISHED"}
+
+
+classes = (OBJECT_OT_stokes_cage_bind, OBJECT_OT_stokes_cage_unbind, OBJECT_OT_stokes_cage_bake)

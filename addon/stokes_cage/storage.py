@@ -1,0 +1,63 @@
+"""Where a binding lives in the .blend: weight attributes on the mesh, the rest term, metadata on the object.
+
+Everything is plain Blender data, so the file evaluates and renders without the add-on.
+- ``.sc_w_<l>``: FLOAT point attribute per cage vertex l (hidden from the attribute list by the dot)
+- ``.sc_rest``: FLOAT_VECTOR point attribute, Σ_l w_l c_l at bind time (the offset form's rest term)
+- ``obj["stokes_cage"]``: what was bound to what, with which options, and the counts to detect a
+  needed rebind; ``FORMAT`` versions it.
+"""
+import numpy as np
+
+from .nodes import REST_ATTRIBUTE, WEIGHT_PREFIX
+
+FORMAT = 1
+META = "stokes_cage"
+
+
+def write_weights(mesh, weights: np.ndarray, rest_term: np.ndarray) -> None:
+    attrs = mesh.attributes
+    for l in range(weights.shape[1]):
+        a = attrs.new(f"{WEIGHT_PREFIX}{l}", "FLOAT", "POINT")
+        a.data.foreach_set("value", np.ascontiguousarray(weights[:, l], dtype=np.float32))
+    r = attrs.new(REST_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
+    r.data.foreach_set("vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
+
+
+def remove_weights(mesh) -> int:
+    names = [a.name for a in mesh.attributes if a.name.startswith(WEIGHT_PREFIX) or a.name == REST_ATTRIBUTE]
+    for name in names:
+        mesh.attributes.remove(mesh.attributes[name])
+    return len(names)
+
+
+def read_weights(mesh, cage_vertices: int) -> np.ndarray:
+    w = np.empty((len(mesh.vertices), cage_vertices), dtype=np.float32)
+    buf = np.empty(len(mesh.vertices), dtype=np.float32)
+    for l in range(cage_vertices):
+        mesh.attributes[f"{WEIGHT_PREFIX}{l}"].data.foreach_get("value", buf)
+        w[:, l] = buf
+    return w
+
+
+def metadata(obj):
+    m = obj.get(META)
+    return dict(m) if m is not None else None
+
+
+def binding_problem(obj):
+    """None if the binding still fits, else a sentence saying what changed (a rebind is needed)."""
+    m = metadata(obj)
+    if m is None:
+        return None
+    if m.get("format", 0) > FORMAT:
+        return (f"bound by a newer Stokes Cage (format {m.get('format')}); it still evaluates, but update the "
+                "add-on to rebind or bake")
+    if obj.type != "MESH" or len(obj.data.vertices) != m.get("mesh_vertices"):
+        return f"the mesh has {len(obj.data.vertices)} vertices, it had {m.get('mesh_vertices')} at bind: rebind"
+    import bpy
+    cage = bpy.data.objects.get(m.get("cage", ""))
+    if cage is None:
+        return f"the cage '{m.get('cage')}' no longer exists: pick a cage and rebind"
+    if cage.type != "MESH" or len(cage.data.vertices) != m.get("cage_vertices"):
+        return f"the cage has {len(cage.data.vertices)} vertices, it had {m.get('cage_vertices')} at bind: rebind"
+    return None

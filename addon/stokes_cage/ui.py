@@ -1,0 +1,42 @@
+"""Sidebar panel (View3D > Sidebar > Stokes Cage) and Object menu entries."""
+import bpy
+
+from . import storage
+from .operators import OBJECT_OT_stokes_cage_bake, OBJECT_OT_stokes_cage_bind, OBJECT_OT_stokes_cage_unbind
+
+
+class VIEW3D_PT_stokes_cage(bpy.types.Panel):
+    bl_label = "Stokes Cage"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Stokes Cage"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        layout.operator(OBJECT_OT_stokes_cage_bind.bl_idname, icon="MOD_MESHDEFORM")
+        if obj is None:
+            return
+        meta = storage.metadata(obj)
+        if meta is None:
+            layout.label(text="Select meshes, then the cage (active)")
+            return
+        box = layout.box()
+        box.label(text=f"Bound to {meta.get('cage')}", icon="LINKED")
+        box.label(text=f"{meta.get('method', '').title()}, resolution {meta.get('resolution')}")
+        problem = storage.binding_problem(obj)
+        if problem:
+            box.label(text=problem, icon="ERROR")
+            box.operator(OBJECT_OT_stokes_cage_bind.bl_idname, text="Rebind", icon="FILE_REFRESH")
+        layout.operator(OBJECT_OT_stokes_cage_bake.bl_idname, icon="REC")
+        layout.operator(OBJECT_OT_stokes_cage_unbind.bl_idname, icon="X")
+
+
+def menu(self, context):
+    self.layout.separator()
+    self.layout.operator(OBJECT_OT_stokes_cage_bind.bl_idname)
+    self.layout.operator(OBJECT_OT_stokes_cage_unbind.bl_idname)
+    self.layout.operator(OBJECT_OT_stokes_cage_bake.bl_idname)
+
+
+classes = (VIEW3D_PT_stokes_cage,)

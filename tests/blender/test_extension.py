@@ -1,0 +1,188 @@
+"""The extension end to end in headless Blender: bind, live deformer, unbind, bake, save and reopen."""
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import stokes_cage as sc  # noqa: E402
+
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+
+
+def mesh_object(name, verts, faces):
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(v) for v in verts], [], [tuple(f) for f in faces])
+    me.update()
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def evaluated_positions(ob):
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    me = ob.evaluated_get(dg).data
+    out = np.empty(len(me.vertices) * 3, dtype=np.float32)
+    me.attributes["position"].data.foreach_get("vector", out)
+    return out.reshape(-1, 3).astype(np.float64)
+
+
+def set_cage(cage, co):
+    cage.data.vertices.foreach_set("co", np.ascontiguousarray(co, dtype=np.float32).ravel())
+    cage.data.update()
+
+
+def select_for_bind(mesh, cage):
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    cage.select_set(True)
+    bpy.context.view_layer.objects.active = cage
+
+
+@pytest.fixture()
+def armadillo(extension, data):
+    # A clean scene without touching preferences (factory settings would disable the extension).
+    for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.node_groups, bpy.data.actions, bpy.data.shape_keys):
+        for item in list(coll):
+            try:
+                coll.remove(item)
+            except (AttributeError, RuntimeError):
+                pass
+    bpy.context.scene.frame_set(1)
+    mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
+    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
+    mesh = mesh_object("Armadillo", mv, mf)
+    cage = mesh_object("Cage", cv, cf)
+    # Object transforms on both, so the bind must work in the mesh's local space.
+    mesh.location = (3.0, -1.0, 0.5)
+    mesh.rotation_euler = (0.2, 0.0, 0.4)
+    mesh.scale = (0.01, 0.01, 0.01)
+    cage.location = (3.0, -1.0, 0.5)
+    cage.rotation_euler = (0.2, 0.0, 0.4)
+    cage.scale = (0.01, 0.01, 0.01)
+    bpy.context.view_layer.update()
+    return mesh, cage, mv, cv, cf
+
+
+def snapshot(ob):
+    me = ob.data
+    co = np.empty(len(me.vertices) * 3, dtype=np.float32)
+    me.vertices.foreach_get("co", co)
+    return (co.tobytes(), sorted(a.name for a in me.attributes), [m.name for m in ob.modifiers], sorted(ob.keys()))
+
+
+def test_extension_is_enabled(extension):
+    import addon_utils
+    assert addon_utils.check(extension) == (True, True)
+
+
+def test_live_deformer_matches_native_deform_for_every_pose(armadillo, data):
+    mesh, cage, mv, cv, cf = armadillo
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=32) == {"FINISHED"}
+    assert mesh.modifiers[0].type == "NODES" and mesh.modifiers[0].name == "StokesCage Cage"
+    meta = dict(mesh["stokes_cage"])
+    assert meta["cage_vertices"] == 110 and meta["mesh_vertices"] == 15002
+    from bl_ext.user_default.stokes_cage import storage
+    w = storage.read_weights(mesh.data, 110).astype(np.float64)
+    np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-5)
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    # Rest pose: the deformer leaves the mesh where it was.
+    assert np.abs(evaluated_positions(mesh) - mv).max() < 1e-5 * diag
+    poses = sorted((data / "armadillo").glob("cage_deformed_*.obj"))
+    assert len(poses) == 10
+    for p in poses:
+        pose = sc.load_obj(p)[0]
+        set_cage(cage, pose)
+        expected = sc.deform(w, pose, rest_points=mv, rest_cage=cv)  # same transforms on both objects
+        err = np.abs(evaluated_positions(mesh) - expected).max() / diag
+        assert err < 1e-5, f"{p.name}: GN result off native deform by {err:.2e} of the diagonal"
+    set_cage(cage, cv)
+
+
+def test_unbind_restores_the_mesh_bit_for_bit(armadillo):
+    mesh, cage, *_ = armadillo
+    before = snapshot(mesh)
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    assert snapshot(mesh) != before
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
+    assert snapshot(mesh) == before
+
+
+def test_failed_bind_leaves_the_mesh_unchanged(armadillo):
+    mesh, cage, mv, cv, cf = armadillo
+    open_cage = mesh_object("OpenCage", cv, cf[1:])
+    open_cage.matrix_world = cage.matrix_world
+    before = snapshot(mesh)
+    select_for_bind(mesh, open_cage)
+    with pytest.raises(RuntimeError, match="not closed"):
+        bpy.ops.object.stokes_cage_bind(resolution=16)
+    assert snapshot(mesh) == before
+
+
+def test_bake_to_shape_keys_equals_the_live_result(armadillo):
+    mesh, cage, mv, cv, cf = armadillo
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    scene = bpy.context.scene
+    # Animate the cage: a scale squash and a shape key that pulls one side.
+    cage.shape_key_add(name="Basis")
+    kb = cage.shape_key_add(name="Pull")
+    co = cv.copy()
+    co[cv[:, 0] > np.median(cv[:, 0])] += [10.0, 0.0, 5.0]
+    kb.data.foreach_set("co", co.astype(np.float32).ravel())
+    for f, v in ((1, 0.0), (4, 1.0)):
+        kb.value = v
+        kb.keyframe_insert("value", frame=f)
+    for f, s in ((1, 0.01), (4, 0.013)):
+        cage.scale = (s, s, 0.01)
+        cage.keyframe_insert("scale", frame=f)
+    live = []
+    for f in range(1, 5):
+        scene.frame_set(f)
+        live.append(evaluated_positions(mesh))
+    assert np.abs(live[3] - live[0]).max() > 1.0  # the cage animation moves the mesh
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=4, target="SHAPE_KEYS") == {"FINISHED"}
+    assert "stokes_cage" in mesh  # the live binding stays
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    for f in range(1, 5):
+        scene.frame_set(f)
+        err = np.abs(evaluated_positions(mesh) - live[f - 1]).max() / diag
+        assert err < 1e-6, f"frame {f}: baked playback off the live result by {err:.2e}"
+
+
+def test_saved_file_evaluates_the_same_without_the_extension(armadillo, tmp_path, data):
+    mesh, cage, mv, cv, cf = armadillo
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    set_cage(cage, sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0])
+    here = evaluated_positions(mesh)
+    path = tmp_path / "bound.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    out = tmp_path / "positions.npy"
+    script = textwrap.dedent(f"""
+        import bpy, numpy as np, addon_utils
+        bpy.ops.wm.open_mainfile(filepath={str(path)!r})
+        assert not any(m.__name__.endswith("stokes_cage") for m in addon_utils.modules() if addon_utils.check(m.__name__)[1])
+        ob = bpy.data.objects["Armadillo"]
+        dg = bpy.context.evaluated_depsgraph_get()
+        me = ob.evaluated_get(dg).data
+        a = np.empty(len(me.vertices) * 3, dtype=np.float32)
+        me.attributes["position"].data.foreach_get("vector", a)
+        np.save({str(out)!r}, a.reshape(-1, 3))
+    """)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "fresh_user"))
+    subprocess.run([sys.executable, "-c", script], check=True, env=env, capture_output=True)
+    there = np.load(out).astype(np.float64)
+    np.testing.assert_array_equal(there, here)
