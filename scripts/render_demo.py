@@ -1,0 +1,196 @@
+"""Main job: build and install the extension into a sandboxed Blender user folder, bind a mesh to a cage
+with it, animate the cage and render the posed frames headless with Cycles (CPU), plus a contact sheet.
+
+    .venv/bin/python scripts/render_demo.py                         # Suzanne (subdivided) in a box cage
+    .venv/bin/python scripts/render_demo.py --data ../shared/data/armadillo   # its cage_deformed_NN poses
+
+Writes out/frame_NNN.png, out/contact_sheet.png, out/demo.blend (renders on any machine, no add-on
+needed) and out/render_report.json.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "scripts"))
+from demo import box_cage, procedural_poses  # noqa: E402  (the same generated cage and poses)
+
+
+def install_extension():
+    import addon_utils
+    subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--blender-python", sys.executable],
+                   check=True, capture_output=True)
+    zip_path = sorted((ROOT / "dist").glob("stokes_cage-*.zip"))[-1]
+    bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo="user_default", enable_on_install=True)
+    if addon_utils.check("bl_ext.user_default.stokes_cage") != (True, True):
+        raise SystemExit("the Stokes Cage extension did not enable")
+
+
+def mesh_object(name, verts, faces):
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(v) for v in verts], [], [tuple(f) for f in faces])
+    me.update()
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def suzanne():
+    bpy.ops.mesh.primitive_monkey_add(size=2.0)
+    ob = bpy.context.active_object
+    ob.name = "Suzanne"
+    mod = ob.modifiers.new("sub", "SUBSURF")
+    mod.levels = 2
+    bpy.ops.object.modifier_apply(modifier=mod.name)
+    ob.rotation_euler = (0.0, 0.0, 0.0)
+    bpy.ops.object.shade_smooth()
+    return ob
+
+
+def stage(scene, target, size):
+    """A floor under the model, a sun, and a camera framing it."""
+    co = np.array([target.matrix_world @ v.co for v in target.data.vertices])
+    lo, hi = co.min(0), co.max(0)
+    centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
+    bpy.ops.mesh.primitive_plane_add(size=radius * 12, location=(centre[0], centre[1], lo[2] - 0.02 * radius))
+    floor = bpy.context.active_object
+    floor.name = "Floor"
+    mat = bpy.data.materials.new("Floor")
+    mat.diffuse_color = (0.6, 0.6, 0.62, 1.0)
+    floor.data.materials.append(mat)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy = 3.0
+    sun.rotation_euler = (0.7, 0.2, 0.8)
+    scene.collection.objects.link(sun)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    d = 3.4 * radius
+    cam.location = (centre[0] + 0.0, centre[1] - d, centre[2] + 0.35 * d)
+    direction = centre - np.array(cam.location)
+    cam.rotation_euler = _look_at(direction)
+    scene.camera = cam
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 16
+    scene.cycles.seed = 1
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.world = bpy.data.worlds.new("World")
+    scene.world.color = (0.35, 0.4, 0.5)
+
+
+def _look_at(direction):
+    from mathutils import Vector
+    return Vector(direction).to_track_quat("-Z", "Y").to_euler()
+
+
+def key_cage_poses(cage, poses):
+    """One shape key per pose, keyed so frame k shows pose k."""
+    cage.shape_key_add(name="Basis")
+    for k, (name, co) in enumerate(poses):
+        kb = cage.shape_key_add(name=name)
+        kb.data.foreach_set("co", np.ascontiguousarray(co, dtype=np.float32).ravel())
+        for f in range(1, len(poses) + 1):
+            kb.value = 1.0 if f == k + 1 else 0.0
+            kb.keyframe_insert("value", frame=f)
+
+
+def contact_sheet(paths, out, cols=4):
+    imgs = []
+    for p in paths:
+        im = bpy.data.images.load(str(p))
+        w, h = im.size
+        px = np.array(im.pixels[:], dtype=np.float32).reshape(h, w, 4)
+        imgs.append(px)
+        bpy.data.images.remove(im)
+    h, w, _ = imgs[0].shape
+    rows = (len(imgs) + cols - 1) // cols
+    sheet = np.ones((rows * h, cols * w, 4), dtype=np.float32)
+    for i, px in enumerate(imgs):
+        r, c = divmod(i, cols)
+        # Image rows run bottom-up: the first frame goes to the top-left.
+        sheet[(rows - 1 - r) * h:(rows - r) * h, c * w:(c + 1) * w] = px
+    im = bpy.data.images.new("sheet", cols * w, rows * h, alpha=True)
+    im.pixels[:] = sheet.ravel()
+    im.filepath_raw = str(out)
+    im.file_format = "PNG"
+    im.save()
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, help="folder with mesh.obj, cage.obj and cage_deformed_*.obj")
+    ap.add_argument("--resolution", type=int, default=40)
+    ap.add_argument("--method", default="STOKES", choices=["STOKES", "HARMONIC", "MVC"])
+    ap.add_argument("--size", type=int, nargs=2, default=[320, 240])
+    ap.add_argument("--out", type=Path, default=ROOT / "out")
+    a = ap.parse_args()
+    a.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    install_extension()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    import stokes_cage as sc
+    if a.data:
+        mv, mf = sc.load_obj(a.data / "mesh.obj")
+        cv, cf = sc.load_obj(a.data / "cage.obj")
+        mesh = mesh_object("Model", mv, mf)
+        cage = mesh_object("Cage", cv, cf)
+        s = 2.0 / np.linalg.norm(mv.max(0) - mv.min(0))
+        for ob in (mesh, cage):  # a Blender-sized scene, Z up
+            ob.scale = (s, s, s)
+            ob.rotation_euler = (1.5708, 0.0, 0.0)
+        poses = [("rest", cv)] + [(p.stem, sc.load_obj(p)[0]) for p in sorted(a.data.glob("cage_deformed_*.obj"))]
+    else:
+        mesh = suzanne()
+        co = np.array([v.co[:] for v in mesh.data.vertices])
+        lo, hi = co.min(0), co.max(0)
+        pad = 0.08 * (hi - lo).max()
+        cv, cf = box_cage(lo - pad, hi + pad, segs=(3, 3, 3))
+        cage = mesh_object("Cage", cv, cf)
+        # procedural_poses bends and twists about z; Suzanne faces -y, so her height is z: good as is.
+        poses = procedural_poses(cv)
+    bpy.context.view_layer.update()
+    cage.display_type = "WIRE"
+    cage.hide_render = True
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    cage.select_set(True)
+    bpy.context.view_layer.objects.active = cage
+    tb = time.perf_counter()
+    if bpy.ops.object.stokes_cage_bind(resolution=a.resolution, method=a.method) != {"FINISHED"}:
+        raise SystemExit("bind failed")
+    bind_s = time.perf_counter() - tb
+    key_cage_poses(cage, poses)
+    scene.frame_start, scene.frame_end = 1, len(poses)
+    stage(scene, mesh, a.size)
+    frames = []
+    for k, (name, _) in enumerate(poses):
+        scene.frame_set(k + 1)
+        path = a.out / f"frame_{k + 1:03d}.png"
+        scene.render.filepath = str(path)
+        bpy.ops.render.render(write_still=True)
+        frames.append({"frame": k + 1, "pose": name, "file": path.name})
+        print(f"rendered {path} ({name})", flush=True)
+    contact_sheet([a.out / f["file"] for f in frames], a.out / "contact_sheet.png")
+    bpy.ops.wm.save_as_mainfile(filepath=str(a.out / "demo.blend"))
+    report = {"bind_seconds": bind_s, "total_seconds": time.perf_counter() - t0, "frames": frames,
+              "mesh_vertices": len(mesh.data.vertices), "cage_vertices": len(cage.data.vertices),
+              "binding": dict(mesh["stokes_cage"])}
+    (a.out / "render_report.json").write_text(json.dumps(report, indent=1))
+    print(f"wrote {len(frames)} frames, {a.out / 'contact_sheet.png'} and {a.out / 'demo.blend'} "
+          f"in {report['total_seconds']:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
