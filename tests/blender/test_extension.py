@@ -186,3 +186,97 @@ def test_saved_file_evaluates_the_same_without_the_extension(armadillo, tmp_path
     subprocess.run([sys.executable, "-c", script], check=True, env=env, capture_output=True)
     there = np.load(out).astype(np.float64)
     np.testing.assert_array_equal(there, here)
+
+
+def _render(scene, path):
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    im = bpy.data.images.load(str(path))
+    w, h = im.size
+    px = np.array(im.pixels[:], dtype=np.float32).reshape(h, w, 4)[..., :3]
+    bpy.data.images.remove(im)
+    return px
+
+
+def _stage(scene, target):
+    from mathutils import Vector
+    co = np.array([target.matrix_world @ v.co for v in target.data.vertices])
+    lo, hi = co.min(0), co.max(0)
+    centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.rotation_euler = (0.7, 0.2, 0.8)
+    scene.collection.objects.link(sun)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    cam.location = Vector(centre) + Vector((0.0, -3.0 * radius, 0.8 * radius))
+    cam.rotation_euler = (Vector(centre) - cam.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 8
+    scene.cycles.seed = 3
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 96, 72, 100
+
+
+def test_rendered_frames_match_the_expected_geometry(armadillo, data, tmp_path):
+    mesh, cage, mv, cv, cf = armadillo
+    scene = bpy.context.scene
+    cage.hide_render = True
+    _stage(scene, mesh)
+    unbound = _render(scene, tmp_path / "unbound.png")
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    rest = _render(scene, tmp_path / "rest.png")
+    assert np.abs(rest - unbound).max() < 0.02, "the rest pose must render like the unbound mesh"
+    from bl_ext.user_default.stokes_cage import storage
+    w = storage.read_weights(mesh.data, len(cv)).astype(np.float64)
+    pose = sc.load_obj(data / "armadillo" / "cage_deformed_02.obj")[0]
+    set_cage(cage, pose)
+    posed = _render(scene, tmp_path / "posed.png")
+    moved = np.abs(posed - rest).max(axis=2) > 0.05
+    assert moved.mean() > 0.01, "the posed frame should differ where the cage moved"
+    # The same picture from a plain mesh whose vertices were set to the expected positions.
+    twin = mesh_object("Twin", sc.deform(w, pose, rest_points=mv, rest_cage=cv), [list(p.vertices) for p in mesh.data.polygons])
+    twin.matrix_world = mesh.matrix_world
+    mesh.hide_render = True
+    expected = _render(scene, tmp_path / "expected.png")
+    diff = np.abs(posed - expected).max(axis=2)
+    assert (diff > 0.05).mean() < 0.002, f"posed render differs from the expected mesh in {(diff > 0.05).mean():.2%} of pixels"
+
+
+def test_armature_and_shape_keys_on_the_cage_drive_the_mesh(armadillo):
+    mesh, cage, mv, cv, cf = armadillo
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    from bl_ext.user_default.stokes_cage import storage
+    w = storage.read_weights(mesh.data, len(cv)).astype(np.float64)
+    # A shape key on the cage.
+    cage.shape_key_add(name="Basis")
+    kb = cage.shape_key_add(name="Lift")
+    lifted = cv + np.where(cv[:, 2:3] > np.median(cv[:, 2]), [0.0, 0.0, 8.0], 0.0)
+    kb.data.foreach_set("co", lifted.astype(np.float32).ravel())
+    kb.value = 1.0
+    # An armature bending the upper half of the cage.
+    arm_data = bpy.data.armatures.new("Rig")
+    rig = bpy.data.objects.new("Rig", arm_data)
+    bpy.context.scene.collection.objects.link(rig)
+    rig.matrix_world = cage.matrix_world
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode="EDIT")
+    bone = arm_data.edit_bones.new("Bone")
+    bone.head = (0.0, 0.0, float(np.median(cv[:, 2])))
+    bone.tail = (0.0, 0.0, float(cv[:, 2].max()))
+    bpy.ops.object.mode_set(mode="OBJECT")
+    group = cage.vertex_groups.new(name="Bone")
+    upper = [i for i in range(len(cv)) if cv[i, 2] > np.median(cv[:, 2])]
+    group.add(upper, 1.0, "REPLACE")
+    mod = cage.modifiers.new("Armature", "ARMATURE")
+    mod.object = rig
+    rig.pose.bones["Bone"].rotation_mode = "XYZ"
+    rig.pose.bones["Bone"].rotation_euler = (0.5, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    cage_now = evaluated_positions(cage)
+    assert np.abs(cage_now - cv).max() > 5.0
+    expected = sc.deform(w, cage_now, rest_points=mv, rest_cage=cv)
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    assert np.abs(evaluated_positions(mesh) - expected).max() < 1e-5 * diag

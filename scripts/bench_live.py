@@ -1,0 +1,117 @@
+"""Live evaluation cost of the Geometry Nodes deformer against Blender's Mesh Deform, same process,
+same mesh and cage, and the time to bake 100 frames to shape keys.
+
+    .venv/bin/python scripts/bench_live.py [--data ../shared/data/armadillo]
+
+Cases: the armadillo (15,002 x 110) and a 50k-vertex UV sphere in a 98-vertex box cage. Per case: the
+mean modifier `execution_time` over 20 cage edits for our deformer (dense weights) and for Mesh Deform
+(bound at precision 5). Prints a Markdown table and writes bench_out/bench_live.json.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "scripts"))
+from demo import box_cage  # noqa: E402
+from render_demo import install_extension, mesh_object  # noqa: E402
+
+
+def exec_time(ob, cage, co, n=20):
+    """Mean execution time (s) of ob's first modifier over n edits of the cage."""
+    times = []
+    for k in range(n):
+        c = co.copy()
+        c[:, 2] *= 1.0 + 0.01 * (k % 5)
+        cage.data.vertices.foreach_set("co", c.astype(np.float32).ravel())
+        cage.data.update()
+        dg = bpy.context.evaluated_depsgraph_get()
+        dg.update()
+        ev = ob.evaluated_get(dg)
+        times.append(ev.modifiers[0].execution_time)
+    cage.data.vertices.foreach_set("co", co.astype(np.float32).ravel())
+    cage.data.update()
+    return float(np.mean(times[2:]))
+
+
+def case(name, mv, mf, cv, cf, resolution):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    mesh = mesh_object(name, mv, mf)
+    twin = mesh_object(name + " (Mesh Deform)", mv, mf)
+    cage = mesh_object("Cage", cv, cf)
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    cage.select_set(True)
+    bpy.context.view_layer.objects.active = cage
+    t = time.perf_counter()
+    assert bpy.ops.object.stokes_cage_bind(resolution=resolution) == {"FINISHED"}
+    bind_s = time.perf_counter() - t
+    md = twin.modifiers.new("md", "MESH_DEFORM")
+    md.object = cage
+    md.precision = 5
+    bpy.context.view_layer.objects.active = twin
+    t = time.perf_counter()
+    with bpy.context.temp_override(object=twin, active_object=twin):
+        bpy.ops.object.meshdeform_bind(modifier="md")
+    bpy.context.view_layer.update()
+    md_bind_s = time.perf_counter() - t
+    ours = exec_time(mesh, cage, cv)
+    theirs = exec_time(twin, cage, cv)
+    twin.hide_viewport = True
+    # Bake 100 frames of an animated cage.
+    scene = bpy.context.scene
+    for f, s in ((1, 1.0), (100, 1.3)):
+        cage.scale = (1.0, 1.0, s)
+        cage.keyframe_insert("scale", frame=f)
+    bpy.context.view_layer.objects.active = mesh
+    t = time.perf_counter()
+    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=100, target="SHAPE_KEYS") == {"FINISHED"}
+    bake_s = time.perf_counter() - t
+    scene.frame_set(50)
+    t = time.perf_counter()
+    for f in range(1, 101):
+        scene.frame_set(f)
+    playback = (time.perf_counter() - t) / 100
+    return {"case": name, "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
+            "gn_eval_ms": 1e3 * ours, "mesh_deform_eval_ms": 1e3 * theirs, "mesh_deform_bind_p5_s": md_bind_s,
+            "bake_100_s": bake_s, "baked_playback_ms_per_frame": 1e3 * playback}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "armadillo")
+    ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_live.json")
+    a = ap.parse_args()
+    install_extension()
+    import stokes_cage as sc
+    rows = []
+    mv, mf = sc.load_obj(a.data / "mesh.obj")
+    cv, cf = sc.load_obj(a.data / "cage.obj")
+    rows.append(case("armadillo", mv, mf, cv, cf, 48))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=256, ring_count=196, radius=1.0)
+    sph = bpy.context.active_object
+    sv = np.array([v.co[:] for v in sph.data.vertices])
+    sf = [list(p.vertices) for p in sph.data.polygons]
+    bv, bf = box_cage(sv.min(0) - 0.1, sv.max(0) + 0.1, segs=(4, 4, 4))
+    rows.append(case("sphere 50k", sv, sf, bv, bf, 48))
+    print("| case | vertices | cage | ours: GN ms/update | Mesh Deform ms/update | our bind s | Mesh Deform bind (p5) s | bake 100 frames s | baked playback ms/frame |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['case']} | {r['vertices']:,} | {r['cage_vertices']} | {r['gn_eval_ms']:.1f} | {r['mesh_deform_eval_ms']:.1f} | "
+              f"{r['bind_s']:.1f} | {r['mesh_deform_bind_p5_s']:.1f} | {r['bake_100_s']:.2f} | {r['baked_playback_ms_per_frame']:.1f} |")
+    a.json.parent.mkdir(parents=True, exist_ok=True)
+    a.json.write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
