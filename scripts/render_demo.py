@@ -74,7 +74,7 @@ def stage(scene, target, size):
     scene.collection.objects.link(sun)
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(cam)
-    d = 3.4 * radius
+    d = 3.9 * radius
     cam.location = (centre[0] + 0.0, centre[1] - d, centre[2] + 0.35 * d)
     direction = centre - np.array(cam.location)
     cam.rotation_euler = _look_at(direction)

@@ -9,3 +9,10 @@ bash scripts/setup.sh
 .venv/bin/python -c "import bpy" 2>/dev/null || .venv/bin/python -m pip install -q "bpy==5.0.1"
 cargo test --release --manifest-path native/Cargo.toml
 .venv/bin/python -m pytest -q tests
+# Blender 4.2 LTS: the same extension tests in a second venv (its Python API differs from 5.0 in places).
+PY=${PYTHON:-python3.11}
+command -v "$PY" >/dev/null || PY=python3
+[ -x .venv42/bin/python ] || "$PY" -m venv .venv42
+.venv42/bin/python -c "import bpy" 2>/dev/null || .venv42/bin/python -m pip install -q "bpy==4.2.*" "numpy>=1.24" "pytest>=7"
+.venv42/bin/python -m pip install -q --force-reinstall --no-deps target/wheels/stokes_cage-*.whl
+.venv42/bin/python -m pytest -q tests/blender

@@ -15,6 +15,9 @@ TREE_NAME = "Stokes Cage Deformer"
 TREE_VERSION = 1
 WEIGHT_PREFIX = ".sc_w_"
 REST_ATTRIBUTE = ".sc_rest"
+TOPK_TREE_NAME = "Stokes Cage Deformer (Top K)"
+TOPK_INDEX_PREFIX = ".sc_i_"
+TOPK_WEIGHT_PREFIX = ".sc_t_"
 
 
 def _socket(tree, name, in_out, socket_type, default=None, min_value=None, max_value=None):
@@ -28,13 +31,16 @@ def _socket(tree, name, in_out, socket_type, default=None, min_value=None, max_v
     return s
 
 
-def ensure_tree() -> bpy.types.NodeTree:
-    """The shared deformer tree, built once per .blend."""
-    tree = bpy.data.node_groups.get(TREE_NAME)
+def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
+    """The shared deformer tree, built once per .blend. Dense: the zone runs over the cage points and
+    reads weight ``.sc_w_<i>``. Top-k: it runs K times (modifier input) and reads per-point index
+    ``.sc_i_<j>`` and weight ``.sc_t_<j>``, sampling the cage at a per-point index."""
+    name = TOPK_TREE_NAME if topk else TREE_NAME
+    tree = bpy.data.node_groups.get(name)
     if tree is not None and tree.get("stokes_cage_tree_version") == TREE_VERSION:
         return tree
     if tree is None:
-        tree = bpy.data.node_groups.new(TREE_NAME, "GeometryNodeTree")
+        tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
     tree.nodes.clear()
     tree.interface.clear()
     tree["stokes_cage_tree_version"] = TREE_VERSION
@@ -43,6 +49,8 @@ def ensure_tree() -> bpy.types.NodeTree:
     _socket(tree, "Strength", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
     mask = _socket(tree, "Mask", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
     mask.description = "Pick a vertex group here (the arrow next to the value) to limit the deformation"
+    if topk:
+        _socket(tree, "K", "INPUT", "NodeSocketInt", 16, 1, 64)
     _socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
 
     n, link = tree.nodes, tree.links.new
@@ -61,19 +69,25 @@ def ensure_tree() -> bpy.types.NodeTree:
     rout.repeat_items.clear()
     rout.repeat_items.new("VECTOR", "Sum")
     rout.repeat_items.new("INT", "Index")
-    link(size.outputs["Point Count"], rin.inputs["Iterations"])
+    if topk:
+        link(gi.outputs["K"], rin.inputs["Iterations"])
+    else:
+        link(size.outputs["Point Count"], rin.inputs["Iterations"])
 
-    # Weight attribute name ".sc_w_<index>". Join Strings joins in reverse link order: number first.
-    to_str = n.new("FunctionNodeValueToString")
-    link(rin.outputs["Index"], to_str.inputs["Value"])
-    prefix = n.new("FunctionNodeInputString")
-    prefix.string = WEIGHT_PREFIX
-    join = n.new("GeometryNodeStringJoin")
-    link(to_str.outputs["String"], join.inputs["Strings"])
-    link(prefix.outputs["String"], join.inputs["Strings"])
+    def attribute_name(prefix):
+        # Join Strings joins in reverse link order: link the number first, then the prefix.
+        to_str = n.new("FunctionNodeValueToString")
+        link(rin.outputs["Index"], to_str.inputs["Value"])
+        pre = n.new("FunctionNodeInputString")
+        pre.string = prefix
+        join = n.new("GeometryNodeStringJoin")
+        link(to_str.outputs["String"], join.inputs["Strings"])
+        link(pre.outputs["String"], join.inputs["Strings"])
+        return join.outputs["String"]
+
     weight = n.new("GeometryNodeInputNamedAttribute")
     weight.data_type = "FLOAT"
-    link(join.outputs["String"], weight.inputs["Name"])
+    link(attribute_name(TOPK_WEIGHT_PREFIX if topk else WEIGHT_PREFIX), weight.inputs["Name"])
 
     position = n.new("GeometryNodeInputPosition")
     sample = n.new("GeometryNodeSampleIndex")
@@ -81,7 +95,13 @@ def ensure_tree() -> bpy.types.NodeTree:
     sample.domain = "POINT"
     link(info.outputs["Geometry"], sample.inputs["Geometry"])
     link(position.outputs["Position"], sample.inputs["Value"])
-    link(rin.outputs["Index"], sample.inputs["Index"])
+    if topk:
+        index = n.new("GeometryNodeInputNamedAttribute")
+        index.data_type = "INT"
+        link(attribute_name(TOPK_INDEX_PREFIX), index.inputs["Name"])
+        link(index.outputs["Attribute"], sample.inputs["Index"])
+    else:
+        link(rin.outputs["Index"], sample.inputs["Index"])
 
     scaled = n.new("ShaderNodeVectorMath")
     scaled.operation = "SCALE"
@@ -117,8 +137,7 @@ def ensure_tree() -> bpy.types.NodeTree:
     link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
     link(offset.outputs["Vector"], setpos.inputs["Offset"])
     link(setpos.outputs["Geometry"], go.inputs["Geometry"])
-    for i, node in enumerate([gi, info, size, rin, to_str, prefix, join, weight, position, sample, scaled, acc,
-                              inc, rout, rest, delta, gain, offset, setpos, go]):
+    for i, node in enumerate(tree.nodes):
         node.location = (220 * (i % 10), -260 * (i // 10))
     return tree
 

@@ -62,12 +62,19 @@ def remove_binding(obj) -> bool:
 
 def apply_binding(obj, cage, weights, cage_local, options: dict) -> None:
     remove_binding(obj)
-    rest = weights @ cage_local
-    storage.write_weights(obj.data, weights, rest)
-    tree = nodes.ensure_tree()
+    topk = options.get("storage") == "TOPK"
+    if topk:
+        idx, w = storage.top_k(weights, options.get("top_k", 16))
+        rest = np.einsum("nk,nkd->nd", w, cage_local[idx])
+        storage.write_topk(obj.data, idx, w, rest)
+    else:
+        storage.write_weights(obj.data, weights, weights @ cage_local)
+    tree = nodes.ensure_tree(topk)
     mod = obj.modifiers.new(modifier_name(cage), "NODES")
     mod.node_group = tree
     mod[nodes.input_identifier(tree, "Cage")] = cage
+    if topk:
+        mod[nodes.input_identifier(tree, "K")] = int(min(options.get("top_k", 16), weights.shape[1]))
     # First in the stack: it deforms the original vertices the weights were computed for.
     if hasattr(obj.modifiers, "move"):
         obj.modifiers.move(len(obj.modifiers) - 1, 0)
@@ -99,7 +106,9 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
     tolerance: FloatProperty(name="Tolerance", description="Relative residual of every solve",
                              default=1e-10, min=1e-14, max=1e-3, precision=12)
     boundary: EnumProperty(name="Boundary Data", items=BOUNDARY, default="MVC")
-    storage: EnumProperty(name="Storage", items=[("DENSE", "Dense", "Every weight (exact)")], default="DENSE")
+    storage: EnumProperty(name="Storage", items=[("DENSE", "Dense", "Every weight (exact)"),
+                                                 ("TOPK", "Top K", "The K largest weights per vertex, renormalised "
+                                                  "(faster playback with many cage vertices)")], default="DENSE")
     top_k: IntProperty(name="Top K", description="Weights kept per vertex with top-k storage",
                        default=16, min=4, max=32)
 
@@ -139,7 +148,7 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
                 self.report({"ERROR"}, f"{failed[0].obj.name}: {e}")
             return {"CANCELLED"}
         options = dict(method=self.method, resolution=self.resolution, boundary=self.boundary,
-                       tolerance=self.tolerance, storage=self.storage)
+                       tolerance=self.tolerance, storage=self.storage, top_k=self.top_k)
         for j in self._jobs_list:
             apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, options)
             for w in j.result.report.get("warnings", []):

@@ -8,7 +8,7 @@ Everything is plain Blender data, so the file evaluates and renders without the 
 """
 import numpy as np
 
-from .nodes import REST_ATTRIBUTE, WEIGHT_PREFIX
+from .nodes import REST_ATTRIBUTE, TOPK_INDEX_PREFIX, TOPK_WEIGHT_PREFIX, WEIGHT_PREFIX
 
 FORMAT = 1
 META = "stokes_cage"
@@ -23,8 +23,28 @@ def write_weights(mesh, weights: np.ndarray, rest_term: np.ndarray) -> None:
     r.data.foreach_set("vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
 
 
+def top_k(weights: np.ndarray, k: int):
+    """The k largest weights per row, renormalised to sum to 1: (indices (N, k) int32, weights (N, k))."""
+    k = min(k, weights.shape[1])
+    idx = np.argpartition(-weights, k - 1, axis=1)[:, :k]
+    w = np.take_along_axis(weights, idx, axis=1)
+    w = w / w.sum(axis=1, keepdims=True)
+    return idx.astype(np.int32), w
+
+
+def write_topk(mesh, idx: np.ndarray, w: np.ndarray, rest_term: np.ndarray) -> None:
+    attrs = mesh.attributes
+    for j in range(idx.shape[1]):
+        attrs.new(f"{TOPK_INDEX_PREFIX}{j}", "INT", "POINT").data.foreach_set("value", np.ascontiguousarray(idx[:, j]))
+        attrs.new(f"{TOPK_WEIGHT_PREFIX}{j}", "FLOAT", "POINT").data.foreach_set(
+            "value", np.ascontiguousarray(w[:, j], dtype=np.float32))
+    attrs.new(REST_ATTRIBUTE, "FLOAT_VECTOR", "POINT").data.foreach_set(
+        "vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
+
+
 def remove_weights(mesh) -> int:
-    names = [a.name for a in mesh.attributes if a.name.startswith(WEIGHT_PREFIX) or a.name == REST_ATTRIBUTE]
+    ours = (WEIGHT_PREFIX, TOPK_INDEX_PREFIX, TOPK_WEIGHT_PREFIX)
+    names = [a.name for a in mesh.attributes if a.name.startswith(ours) or a.name == REST_ATTRIBUTE]
     for name in names:
         mesh.attributes.remove(mesh.attributes[name])
     return len(names)

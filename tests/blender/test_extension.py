@@ -280,3 +280,21 @@ def test_armature_and_shape_keys_on_the_cage_drive_the_mesh(armadillo):
     expected = sc.deform(w, cage_now, rest_points=mv, rest_cage=cv)
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     assert np.abs(evaluated_positions(mesh) - expected).max() < 1e-5 * diag
+
+
+def test_top_k_storage_deforms_with_the_renormalised_sparse_weights(armadillo, data):
+    mesh, cage, mv, cv, cf = armadillo
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC", storage="TOPK", top_k=8) == {"FINISHED"}
+    names = {a.name for a in mesh.data.attributes}
+    assert {f".sc_i_{j}" for j in range(8)} <= names and ".sc_w_0" not in names
+    w = np.asarray(sc.bind(cv, cf, mv, method="mvc").weights)
+    from bl_ext.user_default.stokes_cage import storage
+    idx, t = storage.top_k(w, 8)
+    sparse = np.zeros_like(w)
+    np.put_along_axis(sparse, idx, t, axis=1)
+    pose = sc.load_obj(data / "armadillo" / "cage_deformed_05.obj")[0]
+    set_cage(cage, pose)
+    expected = sc.deform(sparse, pose, rest_points=mv, rest_cage=cv)
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    assert np.abs(evaluated_positions(mesh) - expected).max() < 1e-5 * diag
