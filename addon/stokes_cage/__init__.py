@@ -10,10 +10,12 @@ from . import operators, ui
 def register():
     for cls in operators.classes + ui.classes:
         bpy.utils.register_class(cls)
+    bpy.types.WindowManager.stokes_cage_progress = bpy.props.FloatProperty(default=0.0, min=0.0, max=1.0)
     bpy.types.VIEW3D_MT_object.append(ui.menu)
 
 
 def unregister():
     bpy.types.VIEW3D_MT_object.remove(ui.menu)
+    del bpy.types.WindowManager.stokes_cage_progress
     for cls in reversed(operators.classes + ui.classes):
         bpy.utils.unregister_class(cls)

@@ -85,6 +85,58 @@ def apply_binding(obj, cage, weights, cage_local, options: dict) -> None:
                              mesh_vertices=len(obj.data.vertices), cage_vertices=int(weights.shape[1]), **options)
 
 
+def compute(jobs, progress=None):
+    """Runs every job's bind (in the calling thread). Raises the first error; writes nothing."""
+    sc = _native()
+    for j in jobs:
+        j.result = sc.bind(j.cage_local, j.faces, j.points, progress=progress, **j.kwargs)
+
+
+def apply_all(jobs, options: dict) -> None:
+    """Writes the bindings, only once every job has a result: a cancelled or failed bind changes nothing."""
+    if any(j.result is None for j in jobs):
+        raise RuntimeError("not every mesh has bound; nothing was written")
+    for j in jobs:
+        apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, options)
+
+
+def select_problem(cage, message: str) -> bool:
+    """Selects the edge or face an error names on the cage, for Edit Mode. True if it did."""
+    import re
+    me = cage.data
+    m = re.search(r"edge \((\d+), (\d+)\)", message)
+    f = re.search(r"face (\d+)", message)
+    if m is None and f is None:
+        return False
+    # Through the selection attributes: setting .select element by element creates them mid-iteration,
+    # which crashed Blender 5.0.
+    n_v, n_e, n_f = len(me.vertices), len(me.edges), len(me.polygons)
+    sel_v, sel_e, sel_f = np.zeros(n_v, bool), np.zeros(n_e, bool), np.zeros(n_f, bool)
+    if m is not None:
+        a, b = int(m.group(1)), int(m.group(2))
+        if max(a, b) >= n_v:
+            return False
+        sel_v[[a, b]] = True
+        ev = np.empty(2 * n_e, dtype=np.int32)
+        me.edges.foreach_get("vertices", ev)
+        ev = ev.reshape(-1, 2)
+        sel_e[((ev[:, 0] == a) & (ev[:, 1] == b)) | ((ev[:, 0] == b) & (ev[:, 1] == a))] = True
+    else:
+        i = int(f.group(1))
+        if i >= n_f:
+            return False
+        sel_f[i] = True
+        sel_v[list(me.polygons[i].vertices)] = True
+    for name, domain, values in ((".select_vert", "POINT", sel_v), (".select_edge", "EDGE", sel_e),
+                                 (".select_poly", "FACE", sel_f)):
+        attr = me.attributes.get(name) or me.attributes.new(name, "BOOLEAN", domain)
+        if attr.data_type != "BOOLEAN" or len(attr.data) != len(values):
+            continue  # seen in 5.0 for .select_edge after from_pydata; selected vertices still show the edge
+        attr.data.foreach_set("value", values.tolist())
+    me.update()
+    return True
+
+
 class _BindJob:
     """One mesh's bind, computed in a worker thread (the native core releases the GIL)."""
 
@@ -145,12 +197,15 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
             if isinstance(e, sc.Cancelled):
                 self.report({"WARNING"}, "Bind cancelled; nothing was changed")
             else:
-                self.report({"ERROR"}, f"{failed[0].obj.name}: {e}")
+                hint = ""
+                if select_problem(failed[0].cage, str(e)):
+                    hint = " (selected on the cage: Tab into Edit Mode to see it)"
+                self.report({"ERROR"}, f"{failed[0].obj.name}: {e}{hint}")
             return {"CANCELLED"}
         options = dict(method=self.method, resolution=self.resolution, boundary=self.boundary,
                        tolerance=self.tolerance, storage=self.storage, top_k=self.top_k)
+        apply_all(self._jobs_list, options)
         for j in self._jobs_list:
-            apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, options)
             for w in j.result.report.get("warnings", []):
                 self.report({"WARNING"}, f"{j.obj.name}: {w}")
         secs = sum(j.result.report.get("seconds", 0.0) for j in self._jobs_list)
@@ -189,6 +244,7 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
+        wm.stokes_cage_progress = 0.0
         if context.workspace is not None:
             context.workspace.status_text_set(None)
 
@@ -203,6 +259,10 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
             job = self._jobs_list[self._index]
             done = (self._index + job.fraction) / len(self._jobs_list)
             context.window_manager.progress_update(int(100 * done))
+            context.window_manager.stokes_cage_progress = done
+            for area in context.screen.areas if context.screen else []:
+                if area.type == "VIEW_3D":
+                    area.tag_redraw()
             if context.workspace is not None:
                 context.workspace.status_text_set(f"Stokes Cage: binding {job.obj.name} {100 * job.fraction:.0f}% (Esc to cancel)")
             return {"RUNNING_MODAL"}

@@ -14,6 +14,9 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         obj = context.active_object
+        progress = context.window_manager.stokes_cage_progress
+        if progress > 0.0:
+            layout.label(text=f"Binding... {100 * progress:.0f}% (Esc cancels)", icon="TIME")
         layout.operator(OBJECT_OT_stokes_cage_bind.bl_idname, icon="MOD_MESHDEFORM")
         if obj is None:
             return

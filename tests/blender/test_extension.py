@@ -298,3 +298,34 @@ def test_top_k_storage_deforms_with_the_renormalised_sparse_weights(armadillo, d
     expected = sc.deform(sparse, pose, rest_points=mv, rest_cage=cv)
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     assert np.abs(evaluated_positions(mesh) - expected).max() < 1e-5 * diag
+
+
+def test_cancel_mid_bind_writes_nothing(armadillo):
+    mesh, cage, *_ = armadillo
+    from bl_ext.user_default.stokes_cage import operators
+    before = snapshot(mesh)
+    co, faces = operators.evaluated_cage_local(bpy.context, mesh, cage)
+    job = operators._BindJob(mesh, cage, operators.mesh_points(mesh), co, faces,
+                             dict(method="stokes", resolution=48, boundary="mvc", tol=1e-10))
+    seen = []
+
+    def progress(f):
+        seen.append(f)
+        return f < 0.3  # the user presses Esc part-way through the solve
+
+    with pytest.raises(sc.Cancelled):
+        operators.compute([job], progress)
+    assert max(seen) > 0.1
+    with pytest.raises(RuntimeError, match="nothing was written"):
+        operators.apply_all([job], {})
+    assert snapshot(mesh) == before
+
+
+def test_open_cage_error_selects_the_edge(armadillo):
+    mesh, cage, mv, cv, cf = armadillo
+    open_cage = mesh_object("OpenCage", cv, cf[1:])
+    select_for_bind(mesh, open_cage)
+    with pytest.raises(RuntimeError, match="selected on the cage"):
+        bpy.ops.object.stokes_cage_bind(resolution=16)
+    sel = [v.index for v in open_cage.data.vertices if v.select]
+    assert len(sel) == 2 and set(sel) <= set(cf[0])
