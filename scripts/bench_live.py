@@ -43,7 +43,7 @@ def exec_time(ob, cage, co, n=20):
     return float(np.mean(times[2:]))
 
 
-def case(name, mv, mf, cv, cf, resolution):
+def case(name, mv, mf, cv, cf, resolution, storage="DENSE"):
     bpy.ops.wm.read_homefile(use_empty=True)
     mesh = mesh_object(name, mv, mf)
     twin = mesh_object(name + " (Mesh Deform)", mv, mf)
@@ -53,7 +53,7 @@ def case(name, mv, mf, cv, cf, resolution):
     cage.select_set(True)
     bpy.context.view_layer.objects.active = cage
     t = time.perf_counter()
-    assert bpy.ops.object.stokes_cage_bind(resolution=resolution) == {"FINISHED"}
+    assert bpy.ops.object.stokes_cage_bind(resolution=resolution, storage=storage, top_k=16) == {"FINISHED"}
     bind_s = time.perf_counter() - t
     md = twin.modifiers.new("md", "MESH_DEFORM")
     md.object = cage
@@ -81,7 +81,7 @@ def case(name, mv, mf, cv, cf, resolution):
     for f in range(1, 101):
         scene.frame_set(f)
     playback = (time.perf_counter() - t) / 100
-    return {"case": name, "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
+    return {"case": name + (" top-16" if storage == "TOPK" else " dense"), "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
             "gn_eval_ms": 1e3 * ours, "mesh_deform_eval_ms": 1e3 * theirs, "mesh_deform_bind_p5_s": md_bind_s,
             "bake_100_s": bake_s, "baked_playback_ms_per_frame": 1e3 * playback}
 
@@ -97,13 +97,15 @@ def main():
     mv, mf = sc.load_obj(a.data / "mesh.obj")
     cv, cf = sc.load_obj(a.data / "cage.obj")
     rows.append(case("armadillo", mv, mf, cv, cf, 48))
+    rows.append(case("armadillo", mv, mf, cv, cf, 48, "TOPK"))
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.ops.mesh.primitive_uv_sphere_add(segments=256, ring_count=196, radius=1.0)
     sph = bpy.context.active_object
     sv = np.array([v.co[:] for v in sph.data.vertices])
     sf = [list(p.vertices) for p in sph.data.polygons]
     bv, bf = box_cage(sv.min(0) - 0.1, sv.max(0) + 0.1, segs=(4, 4, 4))
-    rows.append(case("sphere 50k", sv, sf, bv, bf, 48))
+    rows.append(case("sphere 50k", sv, sf, bv, bf, 32))
+    rows.append(case("sphere 50k", sv, sf, bv, bf, 32, "TOPK"))
     print("| case | vertices | cage | ours: GN ms/update | Mesh Deform ms/update | our bind s | Mesh Deform bind (p5) s | bake 100 frames s | baked playback ms/frame |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:

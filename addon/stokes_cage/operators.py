@@ -137,6 +137,21 @@ def select_problem(cage, message: str) -> bool:
     return True
 
 
+_cancel_requested = False
+
+
+class OBJECT_OT_stokes_cage_cancel(bpy.types.Operator):
+    """Cancel the running bind (nothing is written)"""
+
+    bl_idname = "object.stokes_cage_cancel"
+    bl_label = "Cancel Bind"
+
+    def execute(self, context):
+        global _cancel_requested
+        _cancel_requested = True
+        return {"FINISHED"}
+
+
 class _BindJob:
     """One mesh's bind, computed in a worker thread (the native core releases the GIL)."""
 
@@ -221,6 +236,8 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
         return self._finish(context)
 
     def invoke(self, context, event):
+        global _cancel_requested
+        _cancel_requested = False
         self._jobs_list = self._jobs(context)
         self._cancel = False
         self._index = 0
@@ -249,7 +266,7 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
             context.workspace.status_text_set(None)
 
     def modal(self, context, event):
-        if event.type == "ESC":
+        if event.type == "ESC" or _cancel_requested:
             self._cancel = True
         if event.type != "TIMER":
             return {"RUNNING_MODAL"}
@@ -370,4 +387,5 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (OBJECT_OT_stokes_cage_bind, OBJECT_OT_stokes_cage_unbind, OBJECT_OT_stokes_cage_bake)
+classes = (OBJECT_OT_stokes_cage_bind, OBJECT_OT_stokes_cage_cancel, OBJECT_OT_stokes_cage_unbind,
+           OBJECT_OT_stokes_cage_bake)

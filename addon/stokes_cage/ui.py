@@ -16,7 +16,9 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         obj = context.active_object
         progress = context.window_manager.stokes_cage_progress
         if progress > 0.0:
-            layout.label(text=f"Binding... {100 * progress:.0f}% (Esc cancels)", icon="TIME")
+            row = layout.row()
+            row.label(text=f"Binding... {100 * progress:.0f}%", icon="TIME")
+            row.operator("object.stokes_cage_cancel", text="", icon="CANCEL")
         layout.operator(OBJECT_OT_stokes_cage_bind.bl_idname, icon="MOD_MESHDEFORM")
         if obj is None:
             return

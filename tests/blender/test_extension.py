@@ -329,3 +329,103 @@ def test_open_cage_error_selects_the_edge(armadillo):
         bpy.ops.object.stokes_cage_bind(resolution=16)
     sel = [v.index for v in open_cage.data.vertices if v.select]
     assert len(sel) == 2 and set(sel) <= set(cf[0])
+
+
+def test_strength_scales_the_offset_and_pc2_bake_plays_back(armadillo, data, tmp_path):
+    mesh, cage, mv, cv, cf = armadillo
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    pose = sc.load_obj(data / "armadillo" / "cage_deformed_04.obj")[0]
+    set_cage(cage, pose)
+    full = evaluated_positions(mesh)
+    from bl_ext.user_default.stokes_cage import nodes
+    mod = mesh.modifiers[0]
+    mod[nodes.input_identifier(mod.node_group, "Strength")] = 0.5
+    mesh.data.update()
+    half = evaluated_positions(mesh)
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    assert np.abs(half - (mv + 0.5 * (full - mv))).max() < 1e-5 * diag
+    mod[nodes.input_identifier(mod.node_group, "Strength")] = 1.0
+    mesh.data.update()
+    # Animate the cage between rest and the pose, bake to a PC2 cache, and play it back.
+    cage.shape_key_add(name="Basis")
+    kb = cage.shape_key_add(name="Pose")
+    kb.data.foreach_set("co", pose.astype(np.float32).ravel())
+    set_cage(cage, cv)
+    for f, v in ((1, 0.0), (3, 1.0)):
+        kb.value = v
+        kb.keyframe_insert("value", frame=f)
+    scene = bpy.context.scene
+    live = []
+    for f in (1, 2, 3):
+        scene.frame_set(f)
+        live.append(evaluated_positions(mesh))
+    bpy.context.view_layer.objects.active = mesh
+    cache = tmp_path / "anim.pc2"
+    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=3, target="CACHE", filepath=str(cache)) == {"FINISHED"}
+    assert cache.stat().st_size == 32 + 3 * len(mv) * 12
+    assert mesh.modifiers[-1].type == "MESH_CACHE" and not mesh.modifiers[0].show_viewport
+    for f in (1, 2, 3):
+        scene.frame_set(f)
+        assert np.abs(evaluated_positions(mesh) - live[f - 1]).max() < 1e-6 * diag
+
+
+def test_rebind_is_asked_for_when_the_cage_changes(armadillo):
+    mesh, cage, *_ = armadillo
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    from bl_ext.user_default.stokes_cage import storage
+    assert storage.binding_problem(mesh) is None
+    import bmesh
+    bm = bmesh.new()
+    bm.from_mesh(cage.data)
+    bmesh.ops.subdivide_edges(bm, edges=bm.edges[:3], cuts=1)
+    bm.to_mesh(cage.data)
+    bm.free()
+    problem = storage.binding_problem(mesh)
+    assert problem is not None and "rebind" in problem and "110" in problem
+    evaluated_positions(mesh)  # evaluating the stale binding must not crash
+
+
+def _undo_context():
+    return bpy.context.temp_override(window=bpy.context.window_manager.windows[0])
+
+
+def test_undo_reverts_bind_unbind_and_bake(armadillo):
+    """In background mode Blender makes no undo step after an operator by itself, so the steps the UI
+    makes for operators with the UNDO flag are pushed here by hand; what is tested is that every change
+    the operators make lives in undoable data and comes back exactly."""
+    from bl_ext.user_default.stokes_cage import operators
+    for op in (operators.OBJECT_OT_stokes_cage_bind, operators.OBJECT_OT_stokes_cage_unbind,
+               operators.OBJECT_OT_stokes_cage_bake):
+        assert {"REGISTER", "UNDO"} <= set(op.bl_options)
+    mesh, cage, mv, cv, cf = armadillo
+    before = snapshot(mesh)
+    with _undo_context():
+        bpy.ops.ed.undo_push(message="scene built")
+        select_for_bind(mesh, cage)
+        assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+        bpy.ops.ed.undo_push(message="Bind to Cage")
+        bound = snapshot(bpy.data.objects["Armadillo"])
+        assert bound != before
+        # Bake, then undo it: the shape keys go, the binding stays.
+        bpy.context.view_layer.objects.active = bpy.data.objects["Armadillo"]
+        assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=2) == {"FINISHED"}
+        bpy.ops.ed.undo_push(message="Bake")
+        assert bpy.data.objects["Armadillo"].data.shape_keys is not None
+        bpy.ops.ed.undo()
+        mesh = bpy.data.objects["Armadillo"]
+        assert mesh.data.shape_keys is None and snapshot(mesh) == bound
+        assert mesh.modifiers[0].show_viewport
+        # Unbind, then undo it: the binding is back.
+        bpy.ops.object.select_all(action="DESELECT")
+        mesh.select_set(True)
+        bpy.context.view_layer.objects.active = mesh
+        assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
+        bpy.ops.ed.undo_push(message="Unbind")
+        assert snapshot(bpy.data.objects["Armadillo"]) == before
+        bpy.ops.ed.undo()
+        assert snapshot(bpy.data.objects["Armadillo"]) == bound
+        # Undo the bind itself: the unbound mesh, bit for bit.
+        bpy.ops.ed.undo()
+        assert snapshot(bpy.data.objects["Armadillo"]) == before
