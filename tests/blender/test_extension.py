@@ -429,3 +429,22 @@ def test_undo_reverts_bind_unbind_and_bake(armadillo):
         # Undo the bind itself: the unbound mesh, bit for bit.
         bpy.ops.ed.undo()
         assert snapshot(bpy.data.objects["Armadillo"]) == before
+
+
+def test_vertex_group_mask_limits_the_deformation(armadillo, data):
+    mesh, cage, mv, cv, cf = armadillo
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    group = mesh.vertex_groups.new(name="Left")
+    left = np.flatnonzero(mv[:, 0] < np.median(mv[:, 0]))
+    group.add(left.tolist(), 1.0, "REPLACE")
+    from bl_ext.user_default.stokes_cage import nodes
+    mod = mesh.modifiers[0]
+    ident = nodes.input_identifier(mod.node_group, "Mask")
+    mod[ident + "_use_attribute"] = True
+    mod[ident + "_attribute_name"] = "Left"
+    mesh.data.update()
+    set_cage(cage, sc.load_obj(data / "armadillo" / "cage_deformed_06.obj")[0])
+    moved = np.linalg.norm(evaluated_positions(mesh) - mv, axis=1)
+    right = np.setdiff1d(np.arange(len(mv)), left)
+    assert moved[right].max() < 1e-4 and moved[left].max() > 1.0
