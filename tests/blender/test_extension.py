@@ -84,6 +84,18 @@ def test_extension_is_enabled(extension):
 
 def test_live_deformer_matches_native_deform_for_every_pose(armadillo, data):
     mesh, cage, mv, cv, cf = armadillo
+    # Give the cage its own object transform A on top of the mesh's (its data pre-multiplied by A^-1, so
+    # it still encloses the mesh): the bind and the deformer must both work in the mesh's local space.
+    from mathutils import Matrix
+    A = Matrix.Translation((0.4, -0.2, 0.1)) @ Matrix.Rotation(0.7, 4, "Z") @ Matrix.Scale(1.7, 4)
+    Ainv = np.array(A.inverted())
+
+    def to_cage_data(points):
+        return points @ Ainv[:3, :3].T + Ainv[:3, 3]
+
+    cage.matrix_world = mesh.matrix_world @ A
+    set_cage(cage, to_cage_data(cv))
+    bpy.context.view_layer.update()
     select_for_bind(mesh, cage)
     assert bpy.ops.object.stokes_cage_bind(resolution=32) == {"FINISHED"}
     assert mesh.modifiers[0].type == "NODES" and mesh.modifiers[0].name == "StokesCage Cage"
@@ -98,12 +110,12 @@ def test_live_deformer_matches_native_deform_for_every_pose(armadillo, data):
     poses = sorted((data / "armadillo").glob("cage_deformed_*.obj"))
     assert len(poses) == 10
     for p in poses:
-        pose = sc.load_obj(p)[0]
-        set_cage(cage, pose)
-        expected = sc.deform(w, pose, rest_points=mv, rest_cage=cv)  # same transforms on both objects
+        pose = sc.load_obj(p)[0]  # in the mesh's local space
+        set_cage(cage, to_cage_data(pose))
+        expected = sc.deform(w, pose, rest_points=mv, rest_cage=cv)
         err = np.abs(evaluated_positions(mesh) - expected).max() / diag
         assert err < 1e-5, f"{p.name}: GN result off native deform by {err:.2e} of the diagonal"
-    set_cage(cage, cv)
+        assert np.abs(expected - mv).max() > 1e-3 * diag
 
 
 def test_unbind_restores_the_mesh_bit_for_bit(armadillo):
