@@ -84,7 +84,7 @@ def test_bad_options(kwargs, message):
 
 def test_bad_inputs_name_the_problem():
     v, f = cube()
-    with pytest.raises(sc.StokesCageError, match=r"not closed: edge .* \(4 open edges"):
+    with pytest.raises(sc.StokesCageError, match=r"not closed: edge .*loop has 4 edges.* 4 open edges in all"):
         sc.bind(v, f[1:], [[0.5, 0.5, 0.5]])
     with pytest.raises(sc.StokesCageError, match="shape \\(N, 3\\)"):
         sc.bind(v, f, [[0.5, 0.5]])

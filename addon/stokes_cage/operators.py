@@ -106,6 +106,7 @@ def select_problem(cage, message: str) -> bool:
     me = cage.data
     m = re.search(r"edge \((\d+), (\d+)\)", message)
     f = re.search(r"face (\d+)", message)
+    loop = re.search(r"through vertices ([\d, ]+)", message)
     if m is None and f is None:
         return False
     # Through the selection attributes: setting .select element by element creates them mid-iteration,
@@ -117,10 +118,13 @@ def select_problem(cage, message: str) -> bool:
         if max(a, b) >= n_v:
             return False
         sel_v[[a, b]] = True
+        if loop is not None:  # the whole boundary loop of a hole
+            ids = [int(x) for x in loop.group(1).replace(" ", "").split(",") if x]
+            sel_v[[i for i in ids if i < n_v]] = True
         ev = np.empty(2 * n_e, dtype=np.int32)
         me.edges.foreach_get("vertices", ev)
         ev = ev.reshape(-1, 2)
-        sel_e[((ev[:, 0] == a) & (ev[:, 1] == b)) | ((ev[:, 0] == b) & (ev[:, 1] == a))] = True
+        sel_e[sel_v[ev[:, 0]] & sel_v[ev[:, 1]]] = True
     else:
         i = int(f.group(1))
         if i >= n_f:

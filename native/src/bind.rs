@@ -207,8 +207,9 @@ pub fn bind(
         let timer = Timer::start();
         let w = mvc::mvc_matrix(&cage, &pts);
         timer.stop("mvc", &mut report);
-        let weights = Array2::from_shape_vec((pts.len(), cage.vertices.len()), w)
+        let mut weights = Array2::from_shape_vec((pts.len(), cage.vertices.len()), w)
             .map_err(|e| Error::Internal(e.to_string()))?;
+        share_welded(&cage, &mut weights);
         report.points_outside_cage = count_outside(&cage, &pts, None);
         return finish(weights, report, t0, progress);
     }
@@ -350,6 +351,7 @@ pub fn bind(
     } else if opts.method == Method::Stokes && kind == BoundaryKind::Mvc {
         polish(&cage, &pts, &mut weights, &mut report)?;
     }
+    share_welded(&cage, &mut weights);
     timer.stop("sample", &mut report);
     finish(weights, report, t0, progress)
 }
@@ -380,6 +382,19 @@ fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) 
     report.linear_precision_defect = defect;
     report.polished = true;
     Ok(())
+}
+
+/// Welded duplicates carry no faces, so their weight went to the vertex the faces use: share it equally,
+/// so moving all copies together moves the mesh exactly as one vertex would.
+fn share_welded(cage: &Cage, w: &mut Array2<f64>) {
+    for g in &cage.weld_groups {
+        for mut row in w.rows_mut() {
+            let total: f64 = g.iter().map(|&i| row[i as usize]).sum();
+            for &i in g {
+                row[i as usize] = total / g.len() as f64;
+            }
+        }
+    }
 }
 
 fn progress_of(rel: f64, tol: f64) -> f64 {

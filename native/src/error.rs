@@ -15,12 +15,14 @@ pub enum Error {
     TooSmall { vertices: usize, faces: usize },
     /// A face has fewer than 3 distinct corners or (numerically) zero area.
     DegenerateFace { face: usize, reason: &'static str },
-    /// An edge is used by a single face: the cage has a hole.
-    OpenEdge { a: u32, b: u32, face: usize, boundary_edges: usize },
+    /// An edge is used by a single face: the cage has a hole. `loop_vertices` walks the hole's boundary.
+    OpenEdge { a: u32, b: u32, face: usize, boundary_edges: usize, loop_vertices: Vec<u32> },
     /// An edge is used by more than two faces.
     NonManifoldEdge { a: u32, b: u32, faces: usize },
-    /// Two faces traverse an edge in the same direction.
+    /// The faces cannot be oriented consistently (a Möbius-like surface).
     InconsistentOrientation { a: u32, b: u32, face1: usize, face2: usize },
+    /// Two separate pieces of the cage overlap (one inside the other, or intersecting).
+    OverlappingPieces { first: usize, second: usize, vertex: u32 },
     /// The grid would have no interior node.
     EmptyInterior { resolution: usize },
     /// A resolution outside the supported range.
@@ -62,12 +64,19 @@ impl fmt::Display for Error {
                 "cage face {face} is degenerate ({reason}); merge or dissolve it (Mesh > Clean Up > Degenerate \
                  Dissolve in Blender) and bind again"
             ),
-            OpenEdge { a, b, face, boundary_edges } => write!(
-                f,
-                "the cage is not closed: edge ({a}, {b}) of face {face} belongs to only one face \
-                 ({boundary_edges} open edges in all); fill the hole (select the boundary loop, then Face > \
-                 Fill in Blender) so the cage encloses a volume"
-            ),
+            OpenEdge { a, b, face, boundary_edges, loop_vertices } => {
+                let shown: Vec<String> = loop_vertices.iter().take(12).map(|v| v.to_string()).collect();
+                let more = if loop_vertices.len() > 12 { ", ..." } else { "" };
+                write!(
+                    f,
+                    "the cage is not closed: edge ({a}, {b}) of face {face} belongs to only one face; its \
+                     boundary loop has {} edges (through vertices {}{more}), {boundary_edges} open edges in all; \
+                     fill the hole (select the boundary loop, then Face > Fill in Blender) so the cage encloses \
+                     a volume",
+                    loop_vertices.len(),
+                    shown.join(", ")
+                )
+            }
             NonManifoldEdge { a, b, faces } => write!(
                 f,
                 "the cage is not manifold: edge ({a}, {b}) is shared by {faces} faces (at most 2 allowed); \
@@ -75,9 +84,14 @@ impl fmt::Display for Error {
             ),
             InconsistentOrientation { a, b, face1, face2 } => write!(
                 f,
-                "the cage's faces are not consistently oriented: faces {face1} and {face2} both run along edge \
-                 ({a}, {b}) in the same direction; recalculate normals (Mesh > Normals > Recalculate Outside in \
-                 Blender)"
+                "the cage's faces cannot be oriented consistently (it is one-sided, like a Möbius strip): faces \
+                 {face1} and {face2} meet at edge ({a}, {b}); rebuild that part of the cage as a closed, \
+                 two-sided surface"
+            ),
+            OverlappingPieces { first, second, vertex } => write!(
+                f,
+                "the cage has separate pieces that overlap: vertex {vertex} of piece {first} lies inside piece \
+                 {second}; join them into one closed surface or move them apart"
             ),
             EmptyInterior { resolution } => write!(
                 f,

@@ -156,3 +156,44 @@ fn points_outside_the_cage_get_finite_weights_that_sum_to_one() {
     assert!(linear_precision_error(&b.weights, &v, &pts) < 1e-9);
     assert!(b.report.warnings.iter().any(|w| w.contains("2 of 3 points lie outside")));
 }
+
+#[test]
+fn welded_duplicates_share_their_weight() {
+    let (mut v, mut f) = cube();
+    v.push(v[7]); // an exact duplicate of vertex 7, used by one face
+    f[1] = vec![4, 5, 8, 6];
+    let o = Options { tol: 1e-12, ..opts(16) };
+    let b = bind(&v, &f, &[[0.5, 0.5, 0.5], [0.8, 0.9, 0.7]], &o, &Progress::none()).unwrap();
+    assert_eq!(b.weights.ncols(), 9);
+    for r in b.weights.rows() {
+        assert!((r[7] - r[8]).abs() < 1e-15 && r[7] > 0.0);
+        assert!((r.sum() - 1.0).abs() < 1e-10);
+    }
+    assert!((b.weights[(0, 7)] * 2.0 - 0.125).abs() < 1e-10, "the pair shares the centre's 1/8");
+    assert!(b.report.warnings.iter().any(|w| w.contains("welded")));
+}
+
+#[test]
+fn quads_ngons_and_inward_normals_bind() {
+    // A hexagonal prism: two hexagon caps (n-gons) and six quads, all facing inward.
+    let mut v = Vec::new();
+    for z in [0.0, 1.0] {
+        for i in 0..6 {
+            let t = i as f64 * std::f64::consts::PI / 3.0;
+            v.push([t.cos(), t.sin(), z]);
+        }
+    }
+    let mut f: Vec<Vec<i64>> = vec![(0..6).collect(), (6..12).rev().collect()];
+    for i in 0..6 {
+        let j = (i + 1) % 6;
+        f.push(vec![i, i + 6, j + 6, j]);
+    }
+    let inward: Vec<Vec<i64>> = f.iter().map(|p| p.iter().rev().copied().collect()).collect();
+    let pts = [[0.0, 0.0, 0.5], [0.5, 0.2, 0.3]];
+    let a = bind(&v, &f, &pts, &Options { tol: 1e-12, ..opts(24) }, &Progress::none()).unwrap();
+    let b = bind(&v, &inward, &pts, &Options { tol: 1e-12, ..opts(24) }, &Progress::none()).unwrap();
+    let flipped = |r: &stokes_cage::Report| r.warnings.iter().any(|w| w.contains("pointed inward"));
+    assert!(flipped(&a.report) != flipped(&b.report), "exactly one orientation is inward");
+    assert!((&a.weights - &b.weights).iter().all(|d| d.abs() < 1e-12));
+    assert!(linear_precision_error(&a.weights, &v, &pts) < 1e-9);
+}

@@ -340,7 +340,7 @@ def test_open_cage_error_selects_the_edge(armadillo):
     with pytest.raises(RuntimeError, match="selected on the cage"):
         bpy.ops.object.stokes_cage_bind(resolution=16)
     sel = [v.index for v in open_cage.data.vertices if v.select]
-    assert len(sel) == 2 and set(sel) <= set(cf[0])
+    assert set(sel) == set(cf[0]), "the hole's boundary loop (the missing triangle) is selected"
 
 
 def test_strength_scales_the_offset_and_pc2_bake_plays_back(armadillo, data, tmp_path):
