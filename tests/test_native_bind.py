@@ -183,3 +183,21 @@ def test_offset_form_makes_rest_pose_exact(armadillo):
     np.testing.assert_allclose(moved - mv, np.broadcast_to([1.0, 2.0, 3.0], mv.shape), atol=1e-9)
     with pytest.raises(sc.StokesCageError, match="shape"):
         sc.deform(b.weights, cv[:5])
+
+
+def test_outside_rules_and_memory_budget(data):
+    v, f = cube()
+    pts = [[0.5, 0.5, 0.5], [0.5, 0.5, 1.4]]
+    b = sc.bind(v, f, pts, resolution=16, outside="fixed")
+    assert b.outside.tolist() == [False, True] and b.outside.dtype == bool
+    assert (b.weights[1] == 0).all() and abs(b.weights[0].sum() - 1) < 1e-9
+    with pytest.raises(sc.StokesCageError, match="1 of 2 mesh vertices lie outside the cage"):
+        sc.bind(v, f, pts, resolution=16, outside="refuse")
+    with pytest.raises(sc.StokesCageError, match="all 1 mesh vertices lie outside"):
+        sc.bind(v, f, [[3.0, 3.0, 3.0]], resolution=16)
+    with pytest.raises(sc.StokesCageError, match="unknown outside rule"):
+        sc.bind(v, f, pts, outside="ignore")
+    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
+    mv, _ = sc.load_obj(data / "armadillo" / "mesh.obj")
+    with pytest.raises(sc.StokesCageError, match=r"over the memory budget of 0\.10 GB; use resolution \d+ or lower"):
+        sc.bind(cv, cf, mv, resolution=128, memory_budget=100_000_000)

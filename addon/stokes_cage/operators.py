@@ -182,6 +182,10 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
                                                   "(faster playback with many cage vertices)")], default="DENSE")
     top_k: IntProperty(name="Top K", description="Weights kept per vertex with top-k storage",
                        default=16, min=4, max=32)
+    outside: EnumProperty(name="Outside Vertices", default="DEFORM", items=[
+        ("DEFORM", "Deform", "Extend the weights outside the cage (finite, sum to one, continuous)"),
+        ("FIXED", "Leave Fixed", "Vertices outside the cage do not move"),
+        ("REFUSE", "Refuse", "Stop with an error if any vertex lies outside the cage")])
 
     @classmethod
     def poll(cls, context):
@@ -192,7 +196,7 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
     def _jobs(self, context):
         cage = context.active_object
         kwargs = dict(method=self.method.lower(), resolution=self.resolution, boundary=self.boundary.lower(),
-                      tol=self.tolerance)
+                      tol=self.tolerance, outside=self.outside.lower())
         jobs = []
         for obj in context.selected_objects:
             if obj.type != "MESH" or obj is cage:
@@ -222,7 +226,7 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
                 self.report({"ERROR"}, f"{failed[0].obj.name}: {e}{hint}")
             return {"CANCELLED"}
         options = dict(method=self.method, resolution=self.resolution, boundary=self.boundary,
-                       tolerance=self.tolerance, storage=self.storage, top_k=self.top_k)
+                       tolerance=self.tolerance, storage=self.storage, top_k=self.top_k, outside=self.outside)
         apply_all(self._jobs_list, options)
         for j in self._jobs_list:
             for w in j.result.report.get("warnings", []):

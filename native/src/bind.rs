@@ -55,6 +55,37 @@ pub struct Options {
     pub max_iterations: Option<usize>,
     /// Damping of the Jacobi reference.
     pub jacobi_omega: f64,
+    /// What to do with points outside the cage.
+    pub outside: Outside,
+    /// Refuse a bind whose estimated memory exceeds this many bytes; `None`: half the physical memory.
+    pub memory_budget: Option<usize>,
+}
+
+/// Points outside the cage (winding number below 1/2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outside {
+    /// Weights from the boundary data extended outside (mean value coordinates or the closest hat):
+    /// finite, summing to one, continuous across the cage.
+    Deform,
+    /// Zero weight rows: in the offset form p' = p + W (C' − C) these points stay where they are.
+    Fixed,
+    /// Refuse the bind, saying how many points lie outside.
+    Refuse,
+}
+
+impl std::str::FromStr for Outside {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "deform" => Ok(Outside::Deform),
+            "fixed" => Ok(Outside::Fixed),
+            "refuse" => Ok(Outside::Refuse),
+            _ => Err(Error::BadOption(format!(
+                "unknown outside rule '{s}'; use \"deform\" (extend the weights), \"fixed\" (leave those points in place) or \"refuse\""
+            ))),
+        }
+    }
 }
 
 impl Default for Options {
@@ -67,6 +98,8 @@ impl Default for Options {
             tol: 1e-10,
             max_iterations: None,
             jacobi_omega: 0.8,
+            outside: Outside::Deform,
+            memory_budget: None,
         }
     }
 }
@@ -115,6 +148,11 @@ pub struct Report {
     pub points_outside_cage: usize,
     /// max |Σ_l w_l − 1| of the weights as solved (before any polish).
     pub partition_of_unity_error: f64,
+    /// Points given zero rows by `outside = fixed`.
+    pub points_fixed: usize,
+    /// Estimated peak memory of the bind, and the budget it was checked against (bytes).
+    pub estimated_bytes: usize,
+    pub memory_budget: usize,
     /// max |Σ_l w_l c_l − p| / cage diagonal as solved, for Stokes with mean value data (before the polish).
     pub linear_precision_defect: f64,
     /// Whether the weights were projected onto Σw = 1, Σwc = p (Stokes with mean value data).
@@ -129,6 +167,8 @@ pub struct Report {
 pub struct Binding {
     /// Points x cage vertices.
     pub weights: Array2<f64>,
+    /// Per point: outside the cage (winding number below 1/2).
+    pub outside: Vec<bool>,
     pub report: Report,
 }
 
@@ -200,6 +240,8 @@ pub fn bind(
     report.cage_vertices = cage.vertices.len();
     report.cage_triangles = cage.triangles.len();
     report.warnings.extend(cage.warnings.iter().cloned());
+    // Outside points first, so refusing (or an entirely outside mesh) costs no solve.
+    let outside = classify_outside(&cage, &pts, opts.outside, &mut report)?;
     timer.stop("validate", &mut report);
     progress.report(0.01)?;
 
@@ -210,8 +252,7 @@ pub fn bind(
         let mut weights = Array2::from_shape_vec((pts.len(), cage.vertices.len()), w)
             .map_err(|e| Error::Internal(e.to_string()))?;
         share_welded(&cage, &mut weights);
-        report.points_outside_cage = count_outside(&cage, &pts, None);
-        return finish(weights, report, t0, progress);
+        return finish(weights, outside, opts.outside, report, t0, progress);
     }
 
     // Voxelize.
@@ -228,6 +269,25 @@ pub fn bind(
     report.interior_nodes = dom.n();
     report.exterior_nodes = dom.exterior.len();
     report.unknowns = 4 * dom.n();
+    let budget = opts.memory_budget.unwrap_or_else(default_budget);
+    let (volume_part, surface_part, point_part) =
+        estimate_bytes(dom.n(), dom.exterior.len(), cage.vertices.len(), pts.len());
+    let estimate = volume_part + surface_part + point_part;
+    report.estimated_bytes = estimate;
+    report.memory_budget = budget;
+    if estimate > budget {
+        // Interior storage scales like resolution³, the exterior layer's like resolution²: the largest
+        // scale s = r / resolution with volume s³ + surface s² within the room left, by bisection.
+        let room = budget.saturating_sub(point_part) as f64;
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..60 {
+            let s = 0.5 * (lo + hi);
+            if volume_part as f64 * s.powi(3) + surface_part as f64 * s.powi(2) <= room { lo = s } else { hi = s }
+        }
+        let fit = (opts.resolution as f64 * lo * 0.97).floor() as usize; // a little slack for rounding of the grid
+        let fit = if fit >= MIN_RESOLUTION { fit } else { 0 };
+        return Err(Error::TooBig { resolution: opts.resolution, estimated: estimate, budget, max_resolution: fit });
+    }
     let plan = SamplePlan::new(&dom, &pts);
     report.points_all_corners_inside = plan.all_interior;
     report.points_outside_grid_interior = plan.none_interior;
@@ -340,7 +400,6 @@ pub fn bind(
     }
     let mut weights =
         Array2::from_shape_vec((pts.len(), hcount), weights).map_err(|e| Error::Internal(e.to_string()))?;
-    report.points_outside_cage = count_outside(&cage, &pts, Some(&plan));
     let converged = report.rel_residual_max <= opts.tol;
     if !converged {
         // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
@@ -353,7 +412,7 @@ pub fn bind(
     }
     share_welded(&cage, &mut weights);
     timer.stop("sample", &mut report);
-    finish(weights, report, t0, progress)
+    finish(weights, outside, opts.outside, report, t0, progress)
 }
 
 /// The exact discrete solution with mean value data satisfies Σ_l w_l = 1 and Σ_l w_l c_l = p at every
@@ -397,6 +456,44 @@ fn share_welded(cage: &Cage, w: &mut Array2<f64>) {
     }
 }
 
+/// Peak memory of a bind, from the sizes it works on (calibrated against the report's measured peaks:
+/// 849 MB measured for 1.2x less estimated at resolution 128 on the armadillo). Per interior node: the
+/// domain and multigrid hierarchy (~200 B) and, per solving thread, a block of CG and V-cycle vectors
+/// (~880 B); boundary data φ and ∇φ per exterior node and handle; weights and sampling per point.
+/// Returns (interior part, exterior-layer part, part set by the points and handles), bytes.
+pub fn estimate_bytes(interior: usize, exterior: usize, handles: usize, points: usize) -> (usize, usize, usize) {
+    let threads = rayon::current_num_threads().min(handles.div_ceil(LANES)).max(1);
+    let f = |b: usize| (b as f64 * 1.2) as usize;
+    (f(interior * (200 + threads * 880)), f(exterior * handles * 32), f(points * (handles * 24 + 200)))
+}
+
+/// Half the machine's physical memory (Linux: /proc/meminfo), or 8 GiB where it cannot be read.
+pub fn default_budget() -> usize {
+    let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        m.lines()
+            .find(|l| l.starts_with("MemTotal:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|kb| kb.parse::<usize>().ok())
+            .map(|kb| kb * 1024)
+    });
+    total.unwrap_or(16 << 30) / 2
+}
+
+/// Which points lie outside the cage (winding number below 1/2); refuses where the rule or the input says so.
+fn classify_outside(cage: &Cage, pts: &[DVec3], rule: Outside, report: &mut Report) -> Result<Vec<bool>> {
+    let flags: Vec<bool> = pts.par_iter().map(|p| winding_number(cage, *p) < 0.5).collect();
+    let n_out = flags.iter().filter(|&&f| f).count();
+    report.points_outside_cage = n_out;
+    if n_out == pts.len() {
+        return Err(Error::AllOutside { points: pts.len() });
+    }
+    if rule == Outside::Refuse && n_out > 0 {
+        let first = flags.iter().position(|&f| f).unwrap_or(0);
+        return Err(Error::PointsOutside { count: n_out, total: pts.len(), first });
+    }
+    Ok(flags)
+}
+
 fn progress_of(rel: f64, tol: f64) -> f64 {
     if rel <= tol { 1.0 } else { (rel.max(1e-300).ln() / tol.ln()).clamp(0.0, 1.0) }
 }
@@ -431,24 +528,14 @@ pub fn coupled_residual(dom: &Domain, phi: &[Row], g: &[Vec<Row>; 3], bphi: &[Ro
     std::array::from_fn(|l| if bn[l] > 0.0 { (rn[l] / bn[l]).sqrt() } else { 0.0 })
 }
 
-/// Points with winding number below 1/2 (outside the cage). Points whose corners are all interior are
-/// inside by construction and skip the test.
-fn count_outside(cage: &Cage, pts: &[DVec3], plan: Option<&SamplePlan>) -> usize {
-    pts.par_iter()
-        .enumerate()
-        .filter(|(i, p)| {
-            if let Some(plan) = plan {
-                let all_int = plan.corners[*i].iter().all(|(c, _)| matches!(c, crate::weights::Corner::Interior(_)));
-                if all_int {
-                    return false;
-                }
-            }
-            winding_number(cage, **p) < 0.5
-        })
-        .count()
-}
-
-fn finish(weights: Array2<f64>, mut report: Report, t0: Instant, progress: &Progress) -> Result<Binding> {
+fn finish(
+    mut weights: Array2<f64>,
+    outside: Vec<bool>,
+    rule: Outside,
+    mut report: Report,
+    t0: Instant,
+    progress: &Progress,
+) -> Result<Binding> {
     // Partition of unity holds to round-off because the scheme reproduces constants; a violation means a
     // bug, so it is an error, never silently rescaled away.
     let err = weights.rows().into_iter().map(|r| (r.sum() - 1.0).abs()).fold(0.0, f64::max);
@@ -459,7 +546,16 @@ fn finish(weights: Array2<f64>, mut report: Report, t0: Instant, progress: &Prog
     if !err.is_finite() || (err > 1e-6 && !capped) {
         return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
     }
-    if report.points_outside_cage > 0 {
+    if rule == Outside::Fixed && report.points_outside_cage > 0 {
+        for (mut row, _) in weights.rows_mut().into_iter().zip(&outside).filter(|(_, f)| **f) {
+            row.fill(0.0);
+        }
+        report.points_fixed = report.points_outside_cage;
+        report.warnings.push(format!(
+            "{} of {} points lie outside the cage and were left fixed (zero weights: they stay put in the offset form)",
+            report.points_outside_cage, report.points
+        ));
+    } else if report.points_outside_cage > 0 {
         report.warnings.push(format!(
             "{} of {} points lie outside the cage; their weights extend the boundary data ({}) and still sum to 1",
             report.points_outside_cage,
@@ -474,7 +570,7 @@ fn finish(weights: Array2<f64>, mut report: Report, t0: Instant, progress: &Prog
     report.seconds = t0.elapsed().as_secs_f64();
     report.peak_bytes = report.stages.iter().map(|s| s.peak_bytes).max().unwrap_or(0);
     progress.report(1.0)?;
-    Ok(Binding { weights, report })
+    Ok(Binding { weights, outside, report })
 }
 
 impl Report {

@@ -25,6 +25,12 @@ pub enum Error {
     OverlappingPieces { first: usize, second: usize, vertex: u32 },
     /// The grid would have no interior node.
     EmptyInterior { resolution: usize },
+    /// Every point lies outside the cage.
+    AllOutside { points: usize },
+    /// Points outside the cage with `outside = refuse`.
+    PointsOutside { count: usize, total: usize, first: usize },
+    /// The grid would need more memory than the budget allows.
+    TooBig { resolution: usize, estimated: usize, budget: usize, max_resolution: usize },
     /// A resolution outside the supported range.
     BadOption(String),
     /// The progress callback asked to stop.
@@ -97,6 +103,31 @@ impl fmt::Display for Error {
                 f,
                 "at resolution {resolution} no grid node lies inside the cage; raise the resolution or check that \
                  the cage is a closed volume rather than a flat sheet"
+            ),
+            AllOutside { points } => write!(
+                f,
+                "all {points} mesh vertices lie outside the cage; move the cage over the mesh (or the mesh into \
+                 the cage) and bind again"
+            ),
+            PointsOutside { count, total, first } => write!(
+                f,
+                "{count} of {total} mesh vertices lie outside the cage (the first is vertex {first}); enlarge the \
+                 cage to enclose them, or bind with outside=\"deform\" or \"fixed\""
+            ),
+            TooBig { resolution, estimated, budget, max_resolution } if *max_resolution > 0 => write!(
+                f,
+                "resolution {resolution} would need about {:.2} GB, over the memory budget of {:.2} GB; use \
+                 resolution {max_resolution} or lower, or raise the budget",
+                *estimated as f64 / 1e9,
+                *budget as f64 / 1e9
+            ),
+            TooBig { resolution, estimated, budget, .. } => write!(
+                f,
+                "resolution {resolution} would need about {:.2} GB, over the memory budget of {:.2} GB, and even \
+                 the lowest resolution would not fit (the weights of this many vertices alone need most of it); \
+                 raise the budget",
+                *estimated as f64 / 1e9,
+                *budget as f64 / 1e9
             ),
             BadOption(m) => write!(f, "{m}"),
             Cancelled => write!(f, "the bind was cancelled; nothing was changed"),

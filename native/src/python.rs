@@ -49,7 +49,7 @@ fn points3<'a>(a: &'a PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<&'a [[f
 }
 
 #[pyfunction]
-#[pyo3(signature = (cage_vertices, cage_faces, points, method, resolution, boundary, solver, tol, max_iterations=None, progress=None))]
+#[pyo3(signature = (cage_vertices, cage_faces, points, method, resolution, boundary, solver, tol, max_iterations=None, progress=None, outside="deform", memory_budget=None))]
 #[allow(clippy::too_many_arguments)]
 fn bind<'py>(
     py: Python<'py>,
@@ -63,7 +63,9 @@ fn bind<'py>(
     tol: f64,
     max_iterations: Option<usize>,
     progress: Option<Py<PyAny>>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, String)> {
+    outside: &str,
+    memory_budget: Option<usize>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<bool>, String)> {
     let opts = Options {
         method: method.parse().map_err(to_py)?,
         resolution,
@@ -71,6 +73,8 @@ fn bind<'py>(
         solver: solver.parse().map_err(to_py)?,
         tol,
         max_iterations,
+        outside: outside.parse().map_err(to_py)?,
+        memory_budget,
         ..Options::default()
     };
     let cv = points3(&cage_vertices, "cage_vertices")?;
@@ -97,7 +101,7 @@ fn bind<'py>(
     }
     let b = result.map_err(to_py)?;
     let json = b.report.to_json();
-    Ok((PyArray2::from_owned_array(py, b.weights), json))
+    Ok((PyArray2::from_owned_array(py, b.weights), b.outside, json))
 }
 
 #[pyfunction]

@@ -197,3 +197,49 @@ fn quads_ngons_and_inward_normals_bind() {
     assert!((&a.weights - &b.weights).iter().all(|d| d.abs() < 1e-12));
     assert!(linear_precision_error(&a.weights, &v, &pts) < 1e-9);
 }
+
+#[test]
+fn outside_rules_deform_fix_or_refuse() {
+    use stokes_cage::bind::Outside;
+    let (v, f) = cube();
+    let pts = [[0.5, 0.5, 0.5], [0.5, 0.5, 1.3], [1.6, 0.5, 0.5]];
+    let fixed = bind(&v, &f, &pts, &Options { outside: Outside::Fixed, ..opts(16) }, &Progress::none()).unwrap();
+    assert_eq!(fixed.outside, vec![false, true, true]);
+    assert_eq!(fixed.report.points_fixed, 2);
+    assert!(fixed.weights.row(1).iter().all(|&w| w == 0.0) && fixed.weights.row(2).iter().all(|&w| w == 0.0));
+    assert!((fixed.weights.row(0).sum() - 1.0).abs() < 1e-9);
+    let e = bind(&v, &f, &pts, &Options { outside: Outside::Refuse, ..opts(16) }, &Progress::none()).unwrap_err();
+    assert_eq!(e, Error::PointsOutside { count: 2, total: 3, first: 1 });
+    assert!(e.to_string().contains("2 of 3 mesh vertices lie outside the cage (the first is vertex 1)"));
+    let e = bind(&v, &f, &[[2.0, 2.0, 2.0], [-1.0, 0.5, 0.5]], &opts(16), &Progress::none()).unwrap_err();
+    assert_eq!(e, Error::AllOutside { points: 2 });
+}
+
+#[test]
+fn a_grid_over_the_memory_budget_is_refused_before_allocating() {
+    let Some(d) = data_dir() else { return };
+    let (cv, cf) = load(&d.join("armadillo"), "cage.obj");
+    let (mv, _) = load(&d.join("armadillo"), "mesh.obj");
+    let o = Options { memory_budget: Some(120 << 20), ..opts(128) };
+    let e = bind(&cv, &cf, &mv, &o, &Progress::none()).unwrap_err();
+    let Error::TooBig { estimated, max_resolution, .. } = e else { panic!("expected TooBig, got {e}") };
+    assert!(estimated > 120 << 20 && (16..128).contains(&max_resolution), "{estimated} {max_resolution}");
+    assert!(e.to_string().contains(&format!("use resolution {max_resolution} or lower")));
+    // The suggested resolution does fit, and the estimate is the right size against the measured peak.
+    let b = bind(&cv, &cf, &mv, &Options { memory_budget: Some(120 << 20), ..opts(max_resolution) }, &Progress::none()).unwrap();
+    let (est, peak) = (b.report.estimated_bytes as f64, b.report.peak_bytes as f64);
+    assert!(est <= (120 << 20) as f64 && est > 0.8 * peak && est < 3.0 * peak, "estimate {est:.3e} vs peak {peak:.3e}");
+}
+
+#[test]
+fn binds_are_bit_identical_across_runs_and_thread_counts() {
+    let Some(d) = data_dir() else { return };
+    let (cv, cf) = load(&d.join("sphere"), "cage.obj");
+    let (mv, _) = load(&d.join("sphere"), "mesh.obj");
+    let a = bind(&cv, &cf, &mv, &opts(24), &Progress::none()).unwrap();
+    let b = bind(&cv, &cf, &mv, &opts(24), &Progress::none()).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let c = pool.install(|| bind(&cv, &cf, &mv, &opts(24), &Progress::none()).unwrap());
+    assert!(a.weights.iter().zip(b.weights.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(a.weights.iter().zip(c.weights.iter()).all(|(x, y)| x.to_bits() == y.to_bits()), "1 thread differs");
+}

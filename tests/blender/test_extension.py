@@ -460,3 +460,21 @@ def test_vertex_group_mask_limits_the_deformation(armadillo, data):
     moved = np.linalg.norm(evaluated_positions(mesh) - mv, axis=1)
     right = np.setdiff1d(np.arange(len(mv)), left)
     assert moved[right].max() < 1e-4 and moved[left].max() > 1.0
+
+
+def test_vertices_outside_a_tight_cage_refuse_or_stay_fixed(armadillo, data):
+    mesh, cage, mv, cv, cf = armadillo
+    centre = cv.mean(0)
+    tight = centre + 0.8 * (cv - centre)  # shrunk: some of the mesh now pokes out
+    set_cage(cage, tight)
+    before = snapshot(mesh)
+    select_for_bind(mesh, cage)
+    with pytest.raises(RuntimeError, match="lie outside the cage"):
+        bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC", outside="REFUSE")
+    assert snapshot(mesh) == before
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC", outside="FIXED") == {"FINISHED"}
+    out = sc.bind(tight, cf, mv, method="mvc").outside
+    assert 0 < out.sum() < len(mv)
+    set_cage(cage, tight * 1.1)
+    moved = np.linalg.norm(evaluated_positions(mesh) - mv, axis=1)
+    assert moved[out].max() < 1e-4 and moved[~out].max() > 1.0

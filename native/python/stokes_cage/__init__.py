@@ -25,10 +25,12 @@ __all__ = ["bind", "deform", "load_obj", "Binding", "StokesCageError", "Cancelle
 
 @dataclass
 class Binding:
-    """Result of :func:`bind`: ``weights`` (points x cage vertices, rows sum to 1) and ``report``."""
+    """Result of :func:`bind`: ``weights`` (points x cage vertices, rows sum to 1), ``outside`` (per point:
+    outside the cage) and ``report``."""
 
     weights: np.ndarray
     report: dict = field(default_factory=dict)
+    outside: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
 
 def _points(a, what: str) -> np.ndarray:
@@ -54,7 +56,8 @@ def _faces(f) -> list:
 def bind(cage_vertices, cage_faces, points, *, method: str = "stokes", resolution: int = 64,
          boundary: str = "mvc", solver: str = "multigrid", tol: float = 1e-10,
          max_iterations: Optional[int] = None,
-         progress: Optional[Callable[[float], Optional[bool]]] = None) -> Binding:
+         progress: Optional[Callable[[float], Optional[bool]]] = None,
+         outside: str = "deform", memory_budget: Optional[int] = None) -> Binding:
     """Binds ``points`` (N, 3) to the cage (C vertices, polygon faces) and returns a :class:`Binding`.
 
     method: "stokes" (biharmonic, default), "harmonic" (like Blender's Mesh Deform) or "mvc" (no grid).
@@ -63,11 +66,14 @@ def bind(cage_vertices, cage_faces, points, *, method: str = "stokes", resolutio
     solver: "multigrid" (fast, default), "direct" (sparse Cholesky, small grids), "jacobi" (reference).
     progress: called with a fraction in [0, 1] from a worker thread; return False to cancel
     (raises :class:`Cancelled`).
+    outside: points outside the cage get weights extended from the boundary data ("deform"), zero rows
+    so the offset form leaves them in place ("fixed"), or the bind is refused ("refuse").
+    memory_budget: bytes; a bind estimated above it is refused before allocating (default: half the RAM).
     """
-    w, report = _native.bind(_points(cage_vertices, "cage_vertices"), _faces(cage_faces),
-                             _points(points, "points"), method, int(resolution), boundary, solver,
-                             float(tol), max_iterations, progress)
-    return Binding(weights=w, report=json.loads(report))
+    w, out, report = _native.bind(_points(cage_vertices, "cage_vertices"), _faces(cage_faces),
+                                  _points(points, "points"), method, int(resolution), boundary, solver,
+                                  float(tol), max_iterations, progress, outside, memory_budget)
+    return Binding(weights=w, report=json.loads(report), outside=np.asarray(out, dtype=bool))
 
 
 def deform(weights, cage_positions, *, rest_points=None, rest_cage=None) -> np.ndarray:
