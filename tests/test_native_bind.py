@@ -201,3 +201,22 @@ def test_outside_rules_and_memory_budget(data):
     mv, _ = sc.load_obj(data / "armadillo" / "mesh.obj")
     with pytest.raises(sc.StokesCageError, match=r"over the memory budget of 0\.10 GB; use resolution \d+ or lower"):
         sc.bind(cv, cf, mv, resolution=128, memory_budget=100_000_000)
+
+
+def test_a_panic_in_the_core_is_an_exception():
+    with pytest.raises(sc.StokesCageError, match="internal error in stokes_cage: panic: deliberate test panic"):
+        sc._native._panic_for_test()
+    # and the module keeps working afterwards
+    v, f = cube()
+    assert abs(sc.bind(v, f, [[0.5, 0.5, 0.5]], method="mvc").weights.sum() - 1) < 1e-12
+
+
+@pytest.mark.parametrize("model", ["cactus", "botijo", "arm"])
+def test_open_multi_piece_and_high_genus_meshes_bind(data, model):
+    cv, cf = sc.load_obj(data / model / "cage.obj")
+    mv, _ = sc.load_obj(data / model / "mesh.obj")
+    b = sc.bind(cv, cf, mv, resolution=32)
+    assert np.isfinite(b.weights).all()
+    np.testing.assert_allclose(b.weights.sum(1), 1.0, atol=1e-8)
+    pose = sc.load_obj(data / model / "cage_deformed_01.obj")[0]
+    assert np.isfinite(sc.deform(b.weights, pose)).all()

@@ -138,8 +138,15 @@ fn load_obj<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<(Bound<'
     Ok((PyArray2::from_owned_array(py, v), m.faces))
 }
 
+/// Panics inside the core on purpose, to test that a panic becomes an exception, never a crash.
+#[pyfunction]
+fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
+    py.detach(|| guarded(|| -> crate::Result<()> { panic!("deliberate test panic") })).map_err(to_py)
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add_function(wrap_pyfunction!(bind, m)?)?;
     m.add_function(wrap_pyfunction!(deform, m)?)?;
     m.add_function(wrap_pyfunction!(deform_stack, m)?)?;

@@ -478,3 +478,29 @@ def test_vertices_outside_a_tight_cage_refuse_or_stay_fixed(armadillo, data):
     set_cage(cage, tight * 1.1)
     moved = np.linalg.norm(evaluated_positions(mesh) - mv, axis=1)
     assert moved[out].max() < 1e-4 and moved[~out].max() > 1.0
+
+
+def test_shape_keys_and_modifiers_on_the_mesh_and_format_versions(armadillo, data):
+    mesh, cage, mv, cv, cf = armadillo
+    # A shape key on the mesh (applied before modifiers) and a modifier after ours.
+    mesh.shape_key_add(name="Basis")
+    kb = mesh.shape_key_add(name="Bulge")
+    bulged = mv * [1.02, 1.0, 1.0]
+    kb.data.foreach_set("co", bulged.astype(np.float32).ravel())
+    kb.value = 1.0
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    mesh.modifiers.new("Smooth", "SMOOTH").factor = 0.0  # below the deformer, a no-op deformation
+    assert mesh.modifiers[0].name.startswith("StokesCage")
+    from bl_ext.user_default.stokes_cage import storage
+    w = storage.read_weights(mesh.data, len(cv)).astype(np.float64)
+    pose = sc.load_obj(data / "armadillo" / "cage_deformed_07.obj")[0]
+    set_cage(cage, pose)
+    expected = bulged + sc.deform(w, pose - cv)  # offset form on top of the shape-keyed positions
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    assert np.abs(evaluated_positions(mesh) - expected).max() < 1e-5 * diag
+    # A binding written by a newer format is detected and explained.
+    meta = dict(mesh["stokes_cage"])
+    meta["format"] = storage.FORMAT + 1
+    mesh["stokes_cage"] = meta
+    assert "newer" in storage.binding_problem(mesh)
