@@ -243,3 +243,21 @@ fn binds_are_bit_identical_across_runs_and_thread_counts() {
     assert!(a.weights.iter().zip(b.weights.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
     assert!(a.weights.iter().zip(c.weights.iter()).all(|(x, y)| x.to_bits() == y.to_bits()), "1 thread differs");
 }
+
+#[test]
+fn weights_move_continuously_across_the_cage_surface() {
+    // Points on a segment from inside the cube to outside through its face x = 1, 2001 steps.
+    let (v, f) = cube();
+    let pts: Vec<[f64; 3]> = (0..=2000).map(|i| [0.8 + 0.4 * i as f64 / 2000.0, 0.43, 0.57]).collect();
+    for method in [Method::Stokes, Method::Harmonic] {
+        let b = bind(&v, &f, &pts, &Options { method, tol: 1e-12, ..opts(16) }, &Progress::none()).unwrap();
+        assert_eq!(b.report.points_outside_cage, 1000);
+        let mut worst: f64 = 0.0;
+        for i in 1..pts.len() {
+            let d = (&b.weights.row(i) - &b.weights.row(i - 1)).mapv(f64::abs).fold(0.0, |a: f64, &x| a.max(x));
+            worst = worst.max(d);
+        }
+        // Step 2e-4 of the cage size; a jump would be of the order of the weights themselves (~0.1).
+        assert!(worst < 2e-3, "{method:?}: weights jump by {worst:.2e} between neighbouring points");
+    }
+}

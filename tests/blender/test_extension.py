@@ -504,3 +504,18 @@ def test_shape_keys_and_modifiers_on_the_mesh_and_format_versions(armadillo, dat
     meta["format"] = storage.FORMAT + 1
     mesh["stokes_cage"] = meta
     assert "newer" in storage.binding_problem(mesh)
+
+
+def test_loose_vertices_and_open_meshes_bind(extension, data):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    mv, mf = sc.load_obj(data / "cactus" / "mesh.obj")  # open, three pieces
+    cv, cf = sc.load_obj(data / "cactus" / "cage.obj")
+    loose = np.vstack([mv, mv.mean(0)])  # plus one vertex that belongs to no face
+    mesh = mesh_object("Cactus", loose, mf)
+    cage = mesh_object("CactusCage", cv, cf)
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=24) == {"FINISHED"}
+    pose = sc.load_obj(data / "cactus" / "cage_deformed_01.obj")[0]
+    set_cage(cage, pose)
+    got = evaluated_positions(mesh)
+    assert np.isfinite(got).all() and np.abs(got - loose).max() > 1e-3
