@@ -149,7 +149,7 @@ def main():
         s = 2.0 / np.linalg.norm(mv.max(0) - mv.min(0))
         for ob in (mesh, cage):  # a Blender-sized scene, Z up
             ob.scale = (s, s, s)
-            ob.rotation_euler = (1.5708, 0.0, 0.0)
+            ob.rotation_euler = (1.5708, 0.0, 3.14159)  # face the camera
         poses = [("rest", cv)] + [(p.stem, sc.load_obj(p)[0]) for p in sorted(a.data.glob("cage_deformed_*.obj"))]
     else:
         mesh = suzanne()
