@@ -206,9 +206,8 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
         return jobs
 
     def _run(self, job, progress):
-        sc = _native()
         try:
-            job.result = sc.bind(job.cage_local, job.faces, job.points, progress=progress, **job.kwargs)
+            compute([job], progress)
         except Exception as e:  # reported on the main thread
             job.error = e
 
