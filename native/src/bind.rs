@@ -542,7 +542,8 @@ fn finish(
     if !report.polished {
         report.partition_of_unity_error = err;
     }
-    let capped = report.warnings.iter().any(|w| w.contains("iteration cap"));
+    // A capped solve (max_iterations) stopped above the tolerance; the grid-free MVC path has no solve.
+    let capped = report.rel_residual_max > report.tol;
     if !err.is_finite() || (err > 1e-6 && !capped) {
         return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
     }
