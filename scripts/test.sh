@@ -7,6 +7,8 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 # Headless Blender for the extension tests (tests/blender); STOKES_REQUIRE_BPY=1 makes its absence fail.
 .venv/bin/python -c "import bpy" 2>/dev/null || .venv/bin/python -m pip install -q "bpy==5.0.1"
+# matplotlib draws the comparison's pictures (scripts/compare.py, run reduced by tests/test_compare.py).
+.venv/bin/python -c "import matplotlib" 2>/dev/null || .venv/bin/python -m pip install -q "matplotlib>=3.7"
 cargo test --release --manifest-path native/Cargo.toml
 .venv/bin/python -m pytest -q tests
 # Blender 4.2 LTS: the same extension tests in a second venv (its Python API differs from 5.0 in places).

@@ -1,0 +1,89 @@
+"""The comparison script (scripts/compare.py) in a reduced run: one small model, a coarse grid, Mesh Deform
+at precision 3, small pictures. Checks that every measure is there and means what it says."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def reduced(data, tmp_path_factory):
+    try:
+        import bpy  # noqa: F401
+        import matplotlib  # noqa: F401
+    except ImportError as e:
+        if os.environ.get("STOKES_REQUIRE_BPY") == "1":
+            pytest.fail(f"the comparison needs bpy and matplotlib: {e}")
+        pytest.skip(f"the comparison needs bpy and matplotlib: {e}")
+    out = tmp_path_factory.mktemp("compare")
+    cmd = [sys.executable, str(ROOT / "scripts" / "compare.py"), "--data", str(data), "--models", "sphere",
+           "--resolutions", "16", "--md-precisions", "3", "--md7", "--live-resolution", "16",
+           "--picture-size", "64", "--picture-models", "sphere", "--out", str(out), "--docs", str(out / "docs")]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return out, json.loads((out / "compare.json").read_text())
+
+
+def rows(result, deformer):
+    return [r for r in result["models"]["sphere"]["rows"] if r["deformer"] == deformer]
+
+
+def test_every_bind_ran_and_was_measured(reduced):
+    _, result = reduced
+    for r in result["models"]["sphere"]["rows"]:
+        assert "error" not in r, r
+        assert r["bind_s"] > 0 and r["peak_rss_mb"] >= 0
+        assert all(p["finite"] for p in r["poses"]) and len(r["poses"]) == 1
+        assert 0.0 < r["locality_mean"] <= r["locality_max"] <= 1.0
+    assert {r["deformer"] for r in result["models"]["sphere"]["rows"]} == {"Stokes", "Harmonic", "Mean Value", "Mesh Deform"}
+
+
+def test_reproduction_measures_separate_the_boundary_data(reduced):
+    _, result = reduced
+    stokes = {r["boundary"]: r for r in rows(result, "Stokes")}
+    # Mean value data reproduces the identity and affine maps to round-off (the polish projection) ...
+    assert stokes["mvc"]["table1"]["max"] < 1e-12 and stokes["mvc"]["affine"]["max"] < 1e-12
+    # ... clamped data cannot (the paper's Table 1 error), and Mesh Deform's offset form is between.
+    assert stokes["clamped"]["table1"]["rms"] > 1e-3
+    md = rows(result, "Mesh Deform")[0]
+    assert md["rest_max"] < 1e-6                  # it stores an offset: the rest pose is exact
+    assert 1e-6 < md["affine"]["max"] < 1e-1
+    assert md["affine"]["rms"] <= md["affine"]["max"]
+
+
+def test_smoothness_is_zero_for_no_motion_and_positive_for_a_pose(reduced, data):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import numpy as np
+    import compare
+    import stokes_cage as sc
+    _, result = reduced
+    v, f = sc.load_obj(data / "sphere" / "mesh.obj")
+    tris = compare.triangles(f)
+    edges = compare.interior_edges(tris)
+    assert len(edges) == 3 * len(tris) // 2       # a closed triangle mesh: every edge has two triangles
+    diag = compare.diagonal(v)
+    R = compare.R_AFFINE
+    still = compare.pose_metrics(v, v @ R.T, tris, edges, diag)   # rotation and uniform scale: no bending
+    assert still["dihedral_rms_deg"] < 1e-6
+    squashed = compare.pose_metrics(v, v * np.array([1.0, 1.0, 0.3]), tris, edges, diag)
+    assert squashed["dihedral_rms_deg"] > 1.0
+    assert all(r["poses"][0]["dihedral_rms_deg"] > 0 for r in result["models"]["sphere"]["rows"])
+
+
+def test_live_timings_tables_and_pictures_are_written(reduced):
+    out, result = reduced
+    live = result["models"]["sphere"]["live"]
+    assert live["ours_dense_ms"] > 0 and live["ours_top16_ms"] > 0 and live["mesh_deform_p3_ms"] > 0
+    md = (out / "compare.md").read_text()
+    for heading in ("### Bind and reproduction", "### Poses", "### Live evaluation", "### Targets"):
+        assert heading in md
+    assert "| sphere | Mesh Deform | hat (offset) | p3 (10) |" in md
+    assert [t["met"] for t in result["targets"] if "affine" in t["target"]] == [True]
+    for name in ("compare_poses", "compare_error", "compare_weight", "compare_bind"):
+        png = out / "docs" / f"{name}.png"
+        assert png.stat().st_size > 5000, png
