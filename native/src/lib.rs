@@ -4,10 +4,12 @@
 //! [`boundary`] (per-handle data on the exterior layer) → [`stencil`] (the compact biharmonic scheme) →
 //! [`solve`] (multigrid-preconditioned CG, Jacobi and direct references) → [`weights`] (trilinear sampling)
 //! → [`deform`]. [`coords`] holds the baselines (mean value and harmonic coordinates). [`bind::bind`] runs
-//! the whole pipeline and reports on every stage.
+//! the whole pipeline and reports on every stage. [`capture`] generates a cage for a mesh that has none and
+//! fits cage poses to a captured mesh sequence.
 
 pub mod bind;
 pub mod boundary;
+pub mod capture;
 pub mod coords;
 pub mod deform;
 pub mod error;
