@@ -80,16 +80,7 @@ fn bind<'py>(
     let cv = points3(&cage_vertices, "cage_vertices")?;
     let pts = points3(&points, "points")?;
     let raised: Mutex<Option<PyErr>> = Mutex::new(None);
-    let callback = |f: f64| -> bool {
-        let Some(cb) = progress.as_ref() else { return true };
-        Python::attach(|py| match cb.call1(py, (f,)) {
-            Ok(v) => !v.bind(py).is(&*pyo3::types::PyBool::new(py, false)),
-            Err(e) => {
-                *raised.lock().unwrap() = Some(e);
-                false
-            }
-        })
-    };
+    let callback = py_callback(&progress, &raised);
     let result = py.detach(|| {
         guarded(|| {
             let prog = Progress::new(Some(&callback));
@@ -144,6 +135,79 @@ fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
     py.detach(|| guarded(|| -> crate::Result<()> { panic!("deliberate test panic") })).map_err(to_py)
 }
 
+/// Progress callback adapter: a Python callable returning False cancels; its exception is kept.
+fn py_callback<'a>(progress: &'a Option<Py<PyAny>>, raised: &'a Mutex<Option<PyErr>>) -> impl Fn(f64) -> bool + Sync + 'a {
+    move |f: f64| -> bool {
+        let Some(cb) = progress.as_ref() else { return true };
+        Python::attach(|py| match cb.call1(py, (f,)) {
+            Ok(v) => !v.bind(py).is(&*pyo3::types::PyBool::new(py, false)),
+            Err(e) => {
+                *raised.lock().unwrap() = Some(e);
+                false
+            }
+        })
+    }
+}
+
+#[pyfunction]
+#[pyo3(signature = (points, faces, target_vertices=100, offset=None, progress=None))]
+fn generate_cage<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    faces: Vec<Vec<u32>>,
+    target_vertices: usize,
+    offset: Option<f64>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<u32>>, String)> {
+    use crate::capture::generate_cage::{generate_cage as core, CageOptions};
+    let pts = points3(&points, "vertices")?;
+    let raised = Mutex::new(None);
+    let callback = py_callback(&progress, &raised);
+    let opts = CageOptions { target_vertices, offset, ..CageOptions::default() };
+    let result = py.detach(|| guarded(|| core(pts, &faces, &opts, &Progress::new(Some(&callback)))));
+    if let Some(e) = raised.lock().unwrap().take() {
+        return Err(e);
+    }
+    let g = result.map_err(to_py)?;
+    let nv = g.vertices.len();
+    let nf = g.faces.len();
+    let v = ndarray::Array2::from_shape_vec((nv, 3), g.vertices.into_iter().flatten().collect()).expect("shape");
+    let f = ndarray::Array2::from_shape_vec((nf, 3), g.faces.into_iter().flatten().collect()).expect("shape");
+    let json = serde_json::to_string(&g.report).expect("report serializes");
+    Ok((PyArray2::from_owned_array(py, v), PyArray2::from_owned_array(py, f), json))
+}
+
+#[pyfunction]
+#[pyo3(signature = (weights, frames, rest_cage, cage_edges, regularization))]
+fn fit_cage_sequence<'py>(
+    py: Python<'py>,
+    weights: PyReadonlyArray2<'py, f64>,
+    frames: PyReadonlyArray3<'py, f64>,
+    rest_cage: PyReadonlyArray2<'py, f64>,
+    cage_edges: Vec<[u32; 2]>,
+    regularization: f64,
+) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>, String)> {
+    let shape = weights.as_array().shape().to_vec();
+    let (n, c) = (shape[0], shape[1]);
+    let fshape = frames.as_array().shape().to_vec();
+    if fshape[1] != n || fshape[2] != 3 {
+        return Err(StokesCageError::new_err(format!(
+            "frames must have shape (frames, {n}, 3) for weights bound to {n} vertices; got {fshape:?}"
+        )));
+    }
+    let w = weights.as_slice().map_err(|_| StokesCageError::new_err("weights must be C-contiguous float64"))?;
+    let p = frames.as_slice().map_err(|_| StokesCageError::new_err("frames must be C-contiguous float64"))?;
+    let rc = rest_cage.as_slice().map_err(|_| StokesCageError::new_err("rest_cage must be C-contiguous float64"))?;
+    let fit = py
+        .detach(|| guarded(|| crate::capture::fit_sequence::fit_cage_sequence(w, n, c, p, rc, &cage_edges, regularization)))
+        .map_err(to_py)?;
+    let nf = fit.report.frames;
+    let cages = ndarray::Array3::from_shape_vec((nf, c, 3), fit.cages).expect("shape");
+    let res = ndarray::Array3::from_shape_vec((nf, n, 3), fit.residuals).expect("shape");
+    let json = serde_json::to_string(&fit.report).expect("report serializes");
+    Ok((PyArray3::from_owned_array(py, cages), PyArray3::from_owned_array(py, res), json))
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
@@ -152,6 +216,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(deform_stack, m)?)?;
     m.add_function(wrap_pyfunction!(deform_offset, m)?)?;
     m.add_function(wrap_pyfunction!(load_obj, m)?)?;
+    m.add_function(wrap_pyfunction!(generate_cage, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_cage_sequence, m)?)?;
     m.add("StokesCageError", m.py().get_type::<StokesCageError>())?;
     m.add("Cancelled", m.py().get_type::<Cancelled>())?;
     m.add("MIN_RESOLUTION", crate::bind::MIN_RESOLUTION)?;
