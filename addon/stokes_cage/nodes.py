@@ -147,3 +147,75 @@ def input_identifier(tree, name: str) -> str:
         if getattr(item, "in_out", None) == "INPUT" and item.name == name:
             return item.identifier
     raise KeyError(name)
+
+
+EDIT_TREE_NAME = "Stokes Cage Edit"
+EDIT_TREE_VERSION = 1
+MEAN_ATTRIBUTE = ".sc_mean"
+
+
+def ensure_edit_tree() -> bpy.types.NodeTree:
+    """The cage-motion edit, applied to the (fitted, animated) cage by a modifier, so every input can be
+    keyframed and the mesh follows live:
+
+        e  = m + Exaggerate (c - m)              m: the temporal mean pose, attribute ``.sc_mean``
+        c' = q + s a(a·(e - q)) + (e - q - a(a·(e - q))) / sqrt(s)
+
+    with q the Pivot, a the unit Axis and s the Stretch: a volume-preserving squash and stretch (det 1).
+    Without ``.sc_mean`` (a cage that was never fitted) exaggeration does nothing."""
+    tree = bpy.data.node_groups.get(EDIT_TREE_NAME)
+    if tree is not None and tree.get("stokes_cage_tree_version") == EDIT_TREE_VERSION:
+        return tree
+    if tree is None:
+        tree = bpy.data.node_groups.new(EDIT_TREE_NAME, "GeometryNodeTree")
+    tree.nodes.clear()
+    tree.interface.clear()
+    tree["stokes_cage_tree_version"] = EDIT_TREE_VERSION
+    _socket(tree, "Geometry", "INPUT", "NodeSocketGeometry")
+    _socket(tree, "Exaggerate", "INPUT", "NodeSocketFloat", 1.0, 0.0, 10.0)
+    _socket(tree, "Stretch", "INPUT", "NodeSocketFloat", 1.0, 0.05, 20.0)
+    _socket(tree, "Axis", "INPUT", "NodeSocketVector", (0.0, 0.0, 1.0))
+    _socket(tree, "Pivot", "INPUT", "NodeSocketVector", (0.0, 0.0, 0.0))
+    _socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
+    n, link = tree.nodes, tree.links.new
+    gi = n.new("NodeGroupInput")
+    go = n.new("NodeGroupOutput")
+    pos = n.new("GeometryNodeInputPosition")
+    mean = n.new("GeometryNodeInputNamedAttribute")
+    mean.data_type = "FLOAT_VECTOR"
+    mean.inputs["Name"].default_value = MEAN_ATTRIBUTE
+    switch = n.new("GeometryNodeSwitch")
+    switch.input_type = "VECTOR"
+    link(mean.outputs["Exists"], switch.inputs["Switch"])
+    link(pos.outputs["Position"], switch.inputs["False"])
+    link(mean.outputs["Attribute"], switch.inputs["True"])
+
+    def vmath(op, a, b=None, scale=None):
+        node = n.new("ShaderNodeVectorMath")
+        node.operation = op
+        link(a, node.inputs[0])
+        if b is not None:
+            link(b, node.inputs[1])
+        if scale is not None:
+            link(scale, node.inputs["Scale"])
+        return node.outputs["Value" if op == "DOT_PRODUCT" else "Vector"]
+
+    m = switch.outputs["Output"]
+    e = vmath("ADD", m, vmath("SCALE", vmath("SUBTRACT", pos.outputs["Position"], m), scale=gi.outputs["Exaggerate"]))
+    d = vmath("SUBTRACT", e, gi.outputs["Pivot"])
+    a = vmath("NORMALIZE", gi.outputs["Axis"])
+    along = vmath("SCALE", a, scale=vmath("DOT_PRODUCT", d, a))
+    across = vmath("SUBTRACT", d, along)
+    inv = n.new("ShaderNodeMath")
+    inv.operation = "POWER"
+    link(gi.outputs["Stretch"], inv.inputs[0])
+    inv.inputs[1].default_value = -0.5
+    moved = vmath("ADD", vmath("SCALE", along, scale=gi.outputs["Stretch"]), vmath("SCALE", across, scale=inv.outputs["Value"]))
+    final = vmath("ADD", moved, gi.outputs["Pivot"])
+    setpos = n.new("GeometryNodeSetPosition")
+    link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
+    link(final, setpos.inputs["Position"])
+    link(setpos.outputs["Geometry"], go.inputs["Geometry"])
+    for i, node in enumerate(tree.nodes):
+        node.location = (200 * (i % 8), -220 * (i // 8))
+    return tree

@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import nodes, storage
+from . import nodes, shapekeys, storage
 
 METHODS = [("STOKES", "Stokes", "Biharmonic Stokes coordinates (smooth, exactly linearly precise)"),
            ("HARMONIC", "Harmonic", "Harmonic coordinates on the same grid (what Mesh Deform computes)"),
@@ -379,17 +379,7 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
             cache.filepath = self.filepath
             cache.frame_start = self.frame_start
         else:
-            if obj.data.shape_keys is None:
-                obj.shape_key_add(name="Basis", from_mix=False)
-            keys = []
-            for f in range(self.frame_start, self.frame_end + 1):
-                kb = obj.shape_key_add(name=f"StokesCage {f}", from_mix=False)
-                keys.append(kb)
-            for kb, f, co in zip(keys, range(self.frame_start, self.frame_end + 1), frames):
-                kb.points.foreach_set("co", co.reshape(-1)) if hasattr(kb, "points") else kb.data.foreach_set("co", co.reshape(-1))
-                for t, v in ((f - 1, 0.0), (f, 1.0), (f + 1, 0.0)):
-                    kb.value = v
-                    kb.keyframe_insert("value", frame=t)
+            shapekeys.write_frame_keys(obj, "StokesCage", frames, self.frame_start)
         self.report({"INFO"}, f"Baked {len(frames)} frames of {obj.name}")
         return {"FINISHED"}
 

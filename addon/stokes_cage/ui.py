@@ -22,6 +22,7 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         layout.operator(OBJECT_OT_stokes_cage_bind.bl_idname, icon="MOD_MESHDEFORM")
         if obj is None:
             return
+        self.draw_capture(layout, obj)
         meta = storage.metadata(obj)
         if meta is None:
             layout.label(text="Select meshes, then the cage (active)")
@@ -37,11 +38,26 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         layout.operator(OBJECT_OT_stokes_cage_unbind.bl_idname, icon="X")
 
 
+    @staticmethod
+    def draw_capture(layout, obj):
+        box = layout.box()
+        box.label(text="Performance Capture", icon="ARMATURE_DATA")
+        box.operator("object.stokes_cage_generate", icon="MESH_ICOSPHERE")
+        if storage.META in obj:
+            box.operator("object.stokes_cage_fit_sequence", icon="ANIM")
+        if obj.get("stokes_cage_capture") is not None and "mesh" in obj["stokes_cage_capture"]:
+            box.operator("object.stokes_cage_squash_stretch", icon="FULLSCREEN_ENTER")
+            box.operator("object.stokes_cage_exaggerate", icon="FORCE_HARMONIC")
+            box.operator("object.stokes_cage_smooth_motion", icon="SMOOTHCURVE")
+
+
 def menu(self, context):
     self.layout.separator()
     self.layout.operator(OBJECT_OT_stokes_cage_bind.bl_idname)
     self.layout.operator(OBJECT_OT_stokes_cage_unbind.bl_idname)
     self.layout.operator(OBJECT_OT_stokes_cage_bake.bl_idname)
+    self.layout.operator("object.stokes_cage_generate")
+    self.layout.operator("object.stokes_cage_fit_sequence")
 
 
 classes = (VIEW3D_PT_stokes_cage,)
