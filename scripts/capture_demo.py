@@ -1,0 +1,180 @@
+"""Performance-capture demo, headless: a captured-looking sequence is encoded by a generated cage, edited
+with a volume-preserving squash and stretch (plus a little exaggeration), and rendered before and after.
+
+    .venv/bin/python scripts/capture_demo.py                  # the embedded default: a swaying Suzanne
+    .venv/bin/python scripts/capture_demo.py --data ../shared/data/armadillo
+
+The default capture is made here: subdivided Suzanne bent, swayed and nodded by a smooth procedural
+motion (not a cage motion, so the cage can only approximate it and the residual carries the rest), with a
+little per-vertex jitter, played by a Mesh Cache modifier from a PC2 file like a real capture. With --data,
+the model is driven through its shipped cage poses instead. Every step uses the extension's operators:
+Generate Cage, Bind, Fit Cage to Sequence, Squash and Stretch (keyed), Exaggerate Motion.
+
+Writes out/capture/sheet.png (top row: the capture; bottom row: edited), the frames, capture.blend and
+report.json (fit error, times, and the volume of the mesh per frame, captured and edited).
+"""
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "scripts"))
+from render_demo import contact_sheet, install_extension, mesh_object, stage, suzanne  # noqa: E402
+
+
+def procedural_capture(v, frames, seed=0):
+    """A smooth non-cage motion of the points v (N, 3), z up: sway, bend, nod and breathe, plus jitter."""
+    lo, hi = v.min(0), v.max(0)
+    h = (v[:, 2] - lo[2]) / (hi[2] - lo[2])                      # 0 at the bottom, 1 at the top
+    out = []
+    rng = np.random.default_rng(seed)
+    for f in range(frames):
+        t = 2 * np.pi * f / frames
+        p = v.copy()
+        bend = 0.35 * np.sin(t) * h ** 2                          # sway sideways, more at the top
+        p[:, 0] += bend * (hi[2] - lo[2]) * 0.6
+        nod = 0.25 * np.sin(2 * t) * np.clip(h - 0.5, 0, None)    # the upper half nods forward
+        p[:, 1] -= nod * (hi[2] - lo[2])
+        p *= 1 + 0.03 * np.sin(3 * t)                             # breathing
+        out.append(p + 2e-4 * (hi - lo).max() * rng.standard_normal(p.shape))
+    return np.array(out)
+
+
+def cage_pose_capture(data, mv, frames, seed=0):
+    import stokes_cage as sc
+    cv, cf = sc.load_obj(data / "cage.obj")
+    keys = np.array([cv] + [sc.load_obj(p)[0] for p in sorted(data.glob("cage_deformed_*.obj"))] + [cv])
+    w = sc.bind(cv, cf, mv, method="mvc").weights
+    t = np.linspace(0, len(keys) - 1, frames)
+    i = np.minimum(t.astype(int), len(keys) - 2)
+    a = (t - i)[:, None, None]
+    poses = (1 - a) * keys[i] + a * keys[i + 1]
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    return np.einsum("nc,fcd->fnd", w, poses) + 2e-4 * diag * np.random.default_rng(seed).standard_normal((frames, len(mv), 3))
+
+
+def evaluated(ob):
+    dg = bpy.context.evaluated_depsgraph_get()
+    me = ob.evaluated_get(dg).data
+    co = np.empty(len(me.vertices) * 3, dtype=np.float32)
+    me.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3).astype(np.float64)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, help="a model folder (mesh.obj, cage.obj, cage_deformed_*.obj)")
+    ap.add_argument("--frames", type=int, default=48)
+    ap.add_argument("--shown", type=int, default=6, help="frames in the contact sheet")
+    ap.add_argument("--stretch", type=float, default=1.45)
+    ap.add_argument("--resolution", type=int, default=40)
+    ap.add_argument("--size", type=int, nargs=2, default=[240, 240])
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "capture")
+    a = ap.parse_args()
+    a.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    install_extension()
+    import stokes_cage as sc
+    from bl_ext.user_default.stokes_cage import operators
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    if a.data:
+        mv, mf = sc.load_obj(a.data / "mesh.obj")
+        frames = cage_pose_capture(a.data, mv, a.frames)
+        mesh = mesh_object("Capture", mv, mf)
+        s = 2.0 / np.linalg.norm(mv.max(0) - mv.min(0))
+        mesh.scale = (s, s, s)
+        mesh.rotation_euler = (1.5708, 0.0, 3.14159)
+        axis = "Y"   # the model's own up axis (y-up data)
+    else:
+        mesh = suzanne()
+        mesh.name = "Capture"
+        mv = np.array([v.co[:] for v in mesh.data.vertices])
+        mf = [list(p.vertices) for p in mesh.data.polygons]
+        frames = procedural_capture(mv, a.frames)
+        axis = "Z"
+    pc2 = a.out / "capture.pc2"
+    operators.write_pc2(str(pc2), frames.astype(np.float32), 1)
+    cache = mesh.modifiers.new("Capture", "MESH_CACHE")
+    cache.cache_format = "PC2"
+    cache.filepath = str(pc2)
+    cache.frame_start = 1          # PC2 frame 0 plays at scene frame 1
+    scene.frame_start, scene.frame_end = 1, a.frames
+    bpy.context.view_layer.update()
+
+    timing = {}
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    t = time.perf_counter()
+    assert bpy.ops.object.stokes_cage_generate(target_vertices=100) == {"FINISHED"}
+    timing["generate_s"] = time.perf_counter() - t
+    cage = bpy.context.active_object
+    t = time.perf_counter()
+    assert bpy.ops.object.stokes_cage_bind(resolution=a.resolution) == {"FINISHED"}
+    timing["bind_s"] = time.perf_counter() - t
+    bpy.context.view_layer.objects.active = mesh
+    t = time.perf_counter()
+    assert bpy.ops.object.stokes_cage_fit_sequence(source="MODIFIERS", frame_start=1, frame_end=a.frames) == {"FINISHED"}
+    timing["fit_s"] = time.perf_counter() - t
+    fit_meta = dict(mesh["stokes_cage_capture"])
+
+    shown = np.linspace(1, a.frames, a.shown).round().astype(int)
+    stage(scene, mesh, tuple(a.size))
+    cage.hide_render = True
+
+    def volumes():
+        out = []
+        for f in range(1, a.frames + 1):
+            scene.frame_set(f)
+            out.append(float(sc.mesh_volume(evaluated(mesh), mf)))
+        return np.array(out)
+
+    def render_row(tag):
+        paths = []
+        for f in shown:
+            scene.frame_set(int(f))
+            path = a.out / f"{tag}_{f:03d}.png"
+            scene.render.filepath = str(path)
+            bpy.ops.render.render(write_still=True)
+            paths.append(path)
+        return paths
+
+    before, vol_before = render_row("captured"), volumes()
+    # The edit: stretch along the up axis, keyed (1 -> s -> 1/s -> 1), and the motion exaggerated 1.3x.
+    bpy.context.view_layer.objects.active = cage
+    for f, s in ((1, 1.0), (a.frames // 3, a.stretch), (2 * a.frames // 3, 1 / a.stretch), (a.frames, 1.0)):
+        scene.frame_set(f)
+        assert bpy.ops.object.stokes_cage_squash_stretch(stretch=s, axis=axis, keyframe=True) == {"FINISHED"}
+    vol_stretched = volumes()
+    assert bpy.ops.object.stokes_cage_exaggerate(factor=1.3) == {"FINISHED"}
+    after, vol_after = render_row("edited"), volumes()
+    contact_sheet(before + after, a.out / "sheet.png", cols=len(shown))
+    bpy.ops.wm.save_as_mainfile(filepath=str(a.out / "capture.blend"))
+    # Volume is only meaningful for a closed mesh: every edge on exactly two faces.
+    edges = np.sort(np.concatenate([np.c_[f, np.roll(f, -1)] for f in map(np.array, mf)]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    report = {"mesh_vertices": len(mv), "cage_vertices": len(cage.data.vertices), "frames": a.frames,
+              "fit": fit_meta, **timing, "total_s": time.perf_counter() - t0, "mesh_closed": bool(np.all(counts == 2)),
+              "volume_captured": vol_before.tolist(), "volume_squash_stretch": vol_stretched.tolist(),
+              "volume_edited": vol_after.tolist(),
+              "volume_change_squash_stretch_max": float(np.abs(vol_stretched / vol_before - 1).max()),
+              "volume_change_with_exaggeration_max": float(np.abs(vol_after / vol_before - 1).max()),
+              "shown_frames": shown.tolist()}
+    (a.out / "report.json").write_text(json.dumps(report, indent=1))
+    print(f"capture: {len(mv):,} vertices, cage {report['cage_vertices']}, {a.frames} frames; fit RMS up to "
+          f"{fit_meta['rms_max']:.1e} of the diagonal; squash and stretch keeps the volume within "
+          f"{100 * report['volume_change_squash_stretch_max']:.2f}% (exaggerated: "
+          f"{100 * report['volume_change_with_exaggeration_max']:.2f}%; mesh closed: {report['mesh_closed']}); wrote {a.out / 'sheet.png'} in {report['total_s']:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
