@@ -10,7 +10,8 @@ little per-vertex jitter, played by a Mesh Cache modifier from a PC2 file like a
 the model is driven through its shipped cage poses instead. Every step uses the extension's operators:
 Generate Cage, Bind, Fit Cage to Sequence, Squash and Stretch (keyed), Exaggerate Motion.
 
-Writes out/capture/sheet.png (top row: the capture; bottom row: edited), the frames, capture.blend and
+Writes out/capture/sheet.png (top row: the capture; bottom row: edited), cage.png (the generated cage
+around the rest pose), the frames, capture.blend and
 report.json (fit error, times, and the volume of the mesh per frame, captured and edited).
 """
 import argparse
@@ -129,6 +130,25 @@ def main():
 
     shown = np.linspace(1, a.frames, a.shown).round().astype(int)
     stage(scene, mesh, tuple(a.size))
+    # The generated cage around the rest pose, drawn as a wireframe on a copy: a Wireframe modifier on
+    # the cage itself would change its vertices, which the deformer samples by index.
+    scene.frame_set(1)
+    shown_cage = bpy.data.objects.new("Cage (wireframe)", cage.data.copy())
+    scene.collection.objects.link(shown_cage)
+    shown_cage.matrix_world = cage.matrix_world
+    if shown_cage.data.shape_keys is not None:
+        shown_cage.shape_key_clear()
+    wire = shown_cage.modifiers.new("wire", "WIREFRAME")
+    wire.thickness = 0.006 / max(cage.scale)
+    mat = bpy.data.materials.new("cage wire")
+    mat.diffuse_color = (0.9, 0.35, 0.05, 1.0)
+    mat.use_nodes = True
+    mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.9, 0.35, 0.05, 1.0)
+    shown_cage.data.materials.clear()
+    shown_cage.data.materials.append(mat)
+    scene.render.filepath = str(a.out / "cage.png")
+    bpy.ops.render.render(write_still=True)
+    bpy.data.objects.remove(shown_cage)
     cage.hide_render = True
 
     def volumes():

@@ -80,4 +80,19 @@ def binding_problem(obj):
         return f"the cage '{m.get('cage')}' no longer exists: pick a cage and rebind"
     if cage.type != "MESH" or len(cage.data.vertices) != m.get("cage_vertices"):
         return f"the cage has {len(cage.data.vertices)} vertices, it had {m.get('cage_vertices')} at bind: rebind"
+    # The deformer samples the *evaluated* cage by vertex index: a modifier that adds or removes
+    # vertices (Subdivision, Wireframe, Remesh, ...) scrambles it.
+    ev = cage.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    n = len(ev.data.vertices) if ev.type == "MESH" else -1
+    if n != len(cage.data.vertices):
+        changers = [md.name for md in cage.modifiers if md.show_viewport and md.type not in DEFORM_ONLY]
+        return (f"a modifier on the cage ({', '.join(changers) or 'one of them'}) changes its vertex count "
+                f"({len(cage.data.vertices)} -> {n}); the deformer needs the cage's own vertices: switch it off "
+                "or move it to a copy of the cage")
     return None
+
+
+# Cage modifiers that move vertices without changing their number (safe under the deformer).
+DEFORM_ONLY = {"ARMATURE", "CAST", "CURVE", "DISPLACE", "HOOK", "LAPLACIANDEFORM", "LATTICE", "MESH_DEFORM",
+               "SHRINKWRAP", "SIMPLE_DEFORM", "SMOOTH", "CORRECTIVE_SMOOTH", "LAPLACIANSMOOTH", "SURFACE_DEFORM",
+               "WARP", "WAVE", "MESH_CACHE", "MESH_SEQUENCE_CACHE", "NODES"}

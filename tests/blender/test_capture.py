@@ -163,3 +163,71 @@ def test_generate_cage_operator_makes_a_bindable_cage(capture):
     assert made.name == "Capture Cage" and made.display_type == "WIRE" and mesh.select_get()
     assert len(made.data.vertices) <= 60 and all(len(p.vertices) == 3 for p in made.data.polygons)
     assert bpy.ops.object.stokes_cage_bind(method="MVC", outside="REFUSE") == {"FINISHED"}
+
+
+def write_mdd(path, frames):
+    """MDD (big-endian): frame count, point count, one time per frame, then the positions."""
+    f, n, _ = frames.shape
+    with open(path, "wb") as fh:
+        fh.write(np.array([f, n], dtype=">i4").tobytes())
+        fh.write((np.arange(f, dtype=">f4") / 24.0).tobytes())
+        fh.write(np.ascontiguousarray(frames, dtype=">f4").tobytes())
+
+
+def test_fit_from_mdd_and_from_alembic(capture, tmp_path):
+    mesh, cage, mv, mf, cv, cf, frames, truth, diag = capture
+    scene = bpy.context.scene
+    # MDD through Mesh Cache.
+    mdd = tmp_path / "capture.mdd"
+    write_mdd(mdd, frames.astype(np.float32))
+    cache = mesh.modifiers["Cache"]
+    cache.cache_format = "MDD"
+    cache.filepath = str(mdd)
+    played = []
+    for f in (1, 7, FRAMES):
+        scene.frame_set(f)
+        played.append(evaluated_positions(mesh))
+    assert np.abs(played[1] - frames[6]).max() < 1e-4 * diag     # Mesh Cache plays the MDD frames as written
+    bind_and_fit(mesh, cage)
+    for f, p in zip((1, 7, FRAMES), played):
+        scene.frame_set(f)
+        assert np.abs(evaluated_positions(mesh) - p).max() < 1e-5 * diag
+    # Alembic through Mesh Sequence Cache: export the fitted playback, import it as a new template.
+    abc = tmp_path / "capture.abc"
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.wm.alembic_export(filepath=str(abc), start=1, end=FRAMES, selected=True) == {"FINISHED"}
+    before = set(bpy.data.objects)
+    assert bpy.ops.wm.alembic_import(filepath=str(abc)) == {"FINISHED"}
+    imported = next(o for o in bpy.data.objects if o not in before and o.type == "MESH")
+    assert any(m.type == "MESH_SEQUENCE_CACHE" for m in imported.modifiers)
+    seq = []
+    for f in (1, 7, FRAMES):
+        scene.frame_set(f)
+        seq.append(evaluated_positions(imported))
+    assert np.abs(seq[1] - seq[0]).max() > 1e-2 * diag            # it moves
+    cage2 = mesh_object("Cage 2", cv, cf)
+    cage2.matrix_world = imported.matrix_world
+    select_for_bind(imported, cage2)
+    assert bpy.ops.object.stokes_cage_bind(method="MVC") == {"FINISHED"}
+    bpy.context.view_layer.objects.active = imported
+    assert bpy.ops.object.stokes_cage_fit_sequence(source="MODIFIERS", frame_start=1, frame_end=FRAMES) == {"FINISHED"}
+    assert not next(m for m in imported.modifiers if m.type == "MESH_SEQUENCE_CACHE").show_viewport
+    for f, p in zip((1, 7, FRAMES), seq):
+        scene.frame_set(f)
+        assert np.abs(evaluated_positions(imported) - p).max() < 1e-5 * diag
+
+
+def test_a_cage_modifier_that_changes_the_vertex_count_is_reported(capture):
+    mesh, cage, *_ = capture
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(method="MVC") == {"FINISHED"}
+    from bl_ext.user_default.stokes_cage import storage
+    assert storage.binding_problem(mesh) is None
+    cage.modifiers.new("Smooth it", "SUBSURF")
+    problem = storage.binding_problem(mesh)
+    assert problem is not None and "Smooth it" in problem and "changes its vertex count" in problem
+    cage.modifiers.new("Bend", "SIMPLE_DEFORM")
+    cage.modifiers.remove(cage.modifiers["Smooth it"])
+    assert storage.binding_problem(mesh) is None          # deforming modifiers are fine
