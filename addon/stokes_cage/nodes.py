@@ -31,19 +31,27 @@ def _socket(tree, name, in_out, socket_type, default=None, min_value=None, max_v
     return s
 
 
-def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
-    """The shared deformer tree, built once per .blend. Dense: the zone runs over the cage points and
-    reads weight ``.sc_w_<i>``. Top-k: it runs K times (modifier input) and reads per-point index
-    ``.sc_i_<j>`` and weight ``.sc_t_<j>``, sampling the cage at a per-point index."""
-    name = TOPK_TREE_NAME if topk else TREE_NAME
+def _tree(name: str, version: int):
+    """(tree, True) if this .blend already has the tree at this version; else (an emptied tree, False)
+    to build into, reusing the datablock so modifiers that point at it keep pointing at it."""
     tree = bpy.data.node_groups.get(name)
-    if tree is not None and tree.get("stokes_cage_tree_version") == TREE_VERSION:
-        return tree
+    if tree is not None and tree.get("stokes_cage_tree_version") == version:
+        return tree, True
     if tree is None:
         tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
     tree.nodes.clear()
     tree.interface.clear()
-    tree["stokes_cage_tree_version"] = TREE_VERSION
+    tree["stokes_cage_tree_version"] = version
+    return tree, False
+
+
+def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
+    """The shared deformer tree, built once per .blend. Dense: the zone runs over the cage points and
+    reads weight ``.sc_w_<i>``. Top-k: it runs K times (modifier input) and reads per-point index
+    ``.sc_i_<j>`` and weight ``.sc_t_<j>``, sampling the cage at a per-point index."""
+    tree, current = _tree(TOPK_TREE_NAME if topk else TREE_NAME, TREE_VERSION)
+    if current:
+        return tree
     _socket(tree, "Geometry", "INPUT", "NodeSocketGeometry")
     _socket(tree, "Cage", "INPUT", "NodeSocketObject")
     _socket(tree, "Strength", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
@@ -163,14 +171,9 @@ def ensure_edit_tree() -> bpy.types.NodeTree:
 
     with q the Pivot, a the unit Axis and s the Stretch: a volume-preserving squash and stretch (det 1).
     Without ``.sc_mean`` (a cage that was never fitted) exaggeration does nothing."""
-    tree = bpy.data.node_groups.get(EDIT_TREE_NAME)
-    if tree is not None and tree.get("stokes_cage_tree_version") == EDIT_TREE_VERSION:
+    tree, current = _tree(EDIT_TREE_NAME, EDIT_TREE_VERSION)
+    if current:
         return tree
-    if tree is None:
-        tree = bpy.data.node_groups.new(EDIT_TREE_NAME, "GeometryNodeTree")
-    tree.nodes.clear()
-    tree.interface.clear()
-    tree["stokes_cage_tree_version"] = EDIT_TREE_VERSION
     _socket(tree, "Geometry", "INPUT", "NodeSocketGeometry")
     _socket(tree, "Exaggerate", "INPUT", "NodeSocketFloat", 1.0, 0.0, 10.0)
     _socket(tree, "Stretch", "INPUT", "NodeSocketFloat", 1.0, 0.05, 20.0)

@@ -3,13 +3,16 @@
 //! Given weights W (N x C) binding the template to its cage, frames P_f (N x 3) of the same mesh and the
 //! rest cage C_0 (C x 3), each cage pose solves
 //!
-//!     min_{C_f}  |W C_f − P_f|²  +  λ |L (C_f − C_0)|²,      λ = regularization · tr(WᵀW) / tr(LᵀL),
+//! ```text
+//! min_{C_f}  |W C_f − P_f|²  +  λ |L (C_f − C_0)|²,      λ = regularization · tr(WᵀW) / tr(LᵀL),
+//! ```
 //!
 //! with L the uniform graph Laplacian of the cage's edges (each cage vertex minus the mean of its
 //! neighbours), or the identity without edges. The regularizer keeps a cage vertex that no mesh vertex
 //! pins down (small weights everywhere) near the shape the rest cage gives it instead of wandering off;
 //! being relative to tr(WᵀW) it is independent of the mesh's size and units. All frames share one
-//! factorization of the C x C system (WᵀW + λ LᵀL); the right-hand sides are one matrix product.
+//! factorization of the C x C system (WᵀW + λ LᵀL); the right-hand sides are one matrix product (faer,
+//! parallel over rayon's threads).
 //! The residuals R_f = P_f − W C_f are returned so that W C_f + R_f reproduces every frame exactly.
 //!
 //! Shapes: weights N x C, frames F x N x 3 (flat, frame-major), rest cage C x 3. Outputs: cages F x C x 3,

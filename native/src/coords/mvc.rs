@@ -38,7 +38,9 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
             theta[i] = 2.0 * (a - b).length().atan2((a + b).length());
         }
         let hh = 0.5 * (theta[0] + theta[1] + theta[2]);
-        if PI - hh < 1e-10 {
+        // (π − h) falls like the square of the distance to the triangle, so this only catches points
+        // within ~1e-7 of its size; a looser test snapped points 1e-5 away onto it.
+        if PI - hh < 1e-14 {
             // x lies on this triangle: barycentric interpolation, exactly the hat functions.
             if on == 0.0 {
                 w.iter_mut().for_each(|v| *v = 0.0);
@@ -77,6 +79,7 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
     }
     if on > 0.0 {
         w.iter_mut().for_each(|v| *v /= on);
+        project_linear(cage, x, w);
         return;
     }
     w.iter_mut().for_each(|v| *v /= total);
