@@ -12,7 +12,7 @@ the live evaluation time) run in Blender in the same worker or the same process 
 
 Measured per model:
   - bind time and peak memory; ours at --resolutions, Mesh Deform at --md-precisions (grid 2^p + 2 cells),
-    precision 7 only for the models named by --md7 (it took 442 s and 5 GB on the armadillo);
+    precision 7 only for the models named by --md7 (333 s and 4.9 GB on the armadillo here);
   - the paper's Table 1 measure |p - sum_l w_l c_l| / diagonal (RMS, min, max), for mean value and clamped
     boundary data (Mesh Deform stores an offset, so only the affine test applies to it);
   - the affine test: cage rotated 90 degrees about z and scaled 1.3x, distance of the deformed mesh from the
@@ -400,6 +400,16 @@ def targets(result):
     return out
 
 
+def md7_reason(result):
+    """Why precision 7 was skipped, with the cost measured on a model where it ran, if any."""
+    for n, e in result["models"].items():
+        r = _row(e, "Mesh Deform", precision=7)
+        if r:
+            return (f"precision 7 runs only for --md7 models; it took {r['bind_s']:.0f} s and "
+                    f"{r['peak_rss_mb'] / 1024:.1f} GB on the {n} here")
+    return "precision 7 runs only for --md7 models (it took 442 s and 5 GB on the armadillo in blender.md)"
+
+
 def _f(x, spec=".1e"):
     return "" if x is None else format(x, spec)
 
@@ -425,7 +435,7 @@ def markdown(result, a):
                      f"{_f(t1 and t1['rms'])} | {_f(t1 and t1['min'])} | {_f(t1 and t1['max'])} | "
                      f"{r['affine']['max']:.1e} | {r['affine']['rms']:.1e} |")
         if e.get("md7_skipped"):
-            L.append(f"| {n} | Mesh Deform | | p7 | skipped: {e['md7_skipped']} | | | | | | |")
+            L.append(f"| {n} | Mesh Deform | | p7 | skipped: {md7_reason(result)} | | | | | | |")
     L += ["", "### Poses (offset form, as Blender draws them)", "",
           "| model | deformer | grid | poses finite | dihedral change RMS, mean over poses (deg) | worst pose (deg) | "
           "locality: mean fraction moved | max |", "|---|---|---|---|---|---|---|---|"]
@@ -504,6 +514,7 @@ def main():
     ap.add_argument("--picture-size", type=int, default=300)
     ap.add_argument("--picture-models", nargs="+", default=["armadillo", "cactus", "botijo"])
     ap.add_argument("--pictures-only", action="store_true", help="redraw the pictures from the last run in --out")
+    ap.add_argument("--from-json", action="store_true", help="rewrite the Markdown (and README) from the last run")
     ap.add_argument("--out", type=Path, default=ROOT / "bench_out" / "compare")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs", help="where the pictures go")
     ap.add_argument("--update-readme", action="store_true", help="rewrite the README's comparison section")
@@ -522,6 +533,14 @@ def main():
     if not (a.data / "MANIFEST.json").exists() and not a.models:
         raise SystemExit(f"no data at {a.data}: pass --data (the models of ../shared/data)")
     sys.path.insert(0, str(ROOT / "scripts"))
+    if a.from_json:
+        result = json.loads((a.out / "compare.json").read_text())
+        md = markdown(result, a)
+        (a.out / "compare.md").write_text(md)
+        if a.update_readme:
+            update_readme(md)
+        print(md)
+        return
     if a.pictures_only:
         with open(a.out / "picture_data.pkl", "rb") as fh:
             draw(json.loads((a.out / "compare.json").read_text()), pickle.load(fh), a)
