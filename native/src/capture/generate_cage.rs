@@ -1,8 +1,9 @@
 //! Generate a cage around any point set (a mesh's vertices: closed or open, one piece or several).
 //!
-//! 1. f(x) = d(x) − offset on a grid of step h = 0.56·offset (< offset/√3), where d is the distance to the nearest mesh
-//!    vertex (capped a little beyond the offset). Nodes the offset shell encloses (found by a flood fill
-//!    from the grid's border) are set negative, so the inside of a closed mesh is solid.
+//! 1. f(x) = d(x) − offset on a grid of step h = 0.56·offset (< offset/√3), where d is the distance to
+//!    the nearest mesh vertex or point sampled on a face at the grid step (capped a little beyond the
+//!    offset). Nodes the offset shell encloses (found by a flood fill from the grid's border) are set
+//!    negative, so the inside of a closed mesh is solid.
 //! 2. The zero set of the piecewise-linear interpolant of f on the Kuhn subdivision of every cube
 //!    (6 tetrahedra, consistent across faces): a closed, oriented 2-manifold. Each mesh vertex lies in
 //!    tetrahedra whose corners are all within h·√3 < offset of it, so all negative: it is inside.
@@ -180,22 +181,9 @@ pub fn generate_cage(points: &[[f64; 3]], faces: &[Vec<u32>], opt: &CageOptions,
 
 /// Components and Euler characteristic V − E + F of a closed triangle mesh.
 pub fn topology(nv: usize, faces: &[[u32; 3]]) -> (usize, i64) {
-    let mut parent: Vec<usize> = (0..nv).collect();
-    fn find(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
-    for f in faces {
-        for k in 0..3 {
-            let (a, b) = (find(&mut parent, f[k] as usize), find(&mut parent, f[(k + 1) % 3] as usize));
-            parent[a] = b;
-        }
-    }
+    let piece = crate::mesh::pieces::piece_of_vertex(nv, faces);
     let used: std::collections::HashSet<usize> = faces.iter().flatten().map(|&v| v as usize).collect();
-    let components: std::collections::HashSet<usize> = used.iter().map(|&v| find(&mut parent, v)).collect();
+    let components: std::collections::HashSet<usize> = used.iter().map(|&v| piece[v]).collect();
     let edges = faces.len() * 3 / 2;
     (components.len(), used.len() as i64 - edges as i64 + faces.len() as i64)
 }

@@ -341,26 +341,11 @@ fn boundary_loop(open: &[(u32, u32)], a: u32, b: u32) -> Vec<u32> {
 
 /// Separate pieces are fine (several cages at once) but must not overlap each other.
 fn check_pieces(cage: &Cage, polys: &[Vec<u32>]) -> Result<()> {
-    // Union-find over vertices joined by faces.
-    let n = cage.vertices.len();
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn find(p: &mut [usize], mut x: usize) -> usize {
-        while p[x] != x {
-            p[x] = p[p[x]];
-            x = p[x];
-        }
-        x
-    }
-    for poly in polys {
-        for w in poly.windows(2) {
-            let (a, b) = (find(&mut parent, w[0] as usize), find(&mut parent, w[1] as usize));
-            parent[a] = b;
-        }
-    }
+    let piece = super::pieces::piece_of_vertex(cage.vertices.len(), polys);
     let mut piece_of_root: HashMap<usize, usize> = HashMap::new();
     let mut piece_tris: Vec<Vec<[u32; 3]>> = Vec::new();
     for t in &cage.triangles {
-        let r = find(&mut parent, t[0] as usize);
+        let r = piece[t[0] as usize];
         let id = *piece_of_root.entry(r).or_insert_with(|| {
             piece_tris.push(Vec::new());
             piece_tris.len() - 1
