@@ -10,7 +10,6 @@ mean modifier `execution_time` over 20 cage edits for our deformer (dense weight
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -23,7 +22,8 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "scripts"))
 from demo import box_cage  # noqa: E402
-from render_demo import install_extension, mesh_object  # noqa: E402
+from render_demo import install_extension  # noqa: E402
+from scene_data import mesh_object, set_positions  # noqa: E402
 
 
 def exec_time(ob, cage, co, n=20):
@@ -32,14 +32,12 @@ def exec_time(ob, cage, co, n=20):
     for k in range(n):
         c = co.copy()
         c[:, 2] *= 1.0 + 0.01 * (k % 5)
-        cage.data.vertices.foreach_set("co", c.astype(np.float32).ravel())
-        cage.data.update()
+        set_positions(cage, c)
         dg = bpy.context.evaluated_depsgraph_get()
         dg.update()
         ev = ob.evaluated_get(dg)
         times.append(ev.modifiers[0].execution_time)
-    cage.data.vertices.foreach_set("co", co.astype(np.float32).ravel())
-    cage.data.update()
+    set_positions(cage, co)
     return float(np.mean(times[2:]))
 
 

@@ -28,7 +28,8 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "scripts"))
-from render_demo import contact_sheet, install_extension, mesh_object, stage, suzanne  # noqa: E402
+from render_demo import contact_sheet, install_extension, stage, suzanne  # noqa: E402
+from scene_data import evaluated_positions, mesh_object  # noqa: E402
 
 
 def procedural_capture(v, frames, seed=0):
@@ -60,14 +61,6 @@ def cage_pose_capture(data, mv, frames, seed=0):
     poses = (1 - a) * keys[i] + a * keys[i + 1]
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     return np.einsum("nc,fcd->fnd", w, poses) + 2e-4 * diag * np.random.default_rng(seed).standard_normal((frames, len(mv), 3))
-
-
-def evaluated(ob):
-    dg = bpy.context.evaluated_depsgraph_get()
-    me = ob.evaluated_get(dg).data
-    co = np.empty(len(me.vertices) * 3, dtype=np.float32)
-    me.vertices.foreach_get("co", co)
-    return co.reshape(-1, 3).astype(np.float64)
 
 
 def main():
@@ -155,7 +148,7 @@ def main():
         out = []
         for f in range(1, a.frames + 1):
             scene.frame_set(f)
-            out.append(float(sc.mesh_volume(evaluated(mesh), mf)))
+            out.append(float(sc.mesh_volume(evaluated_positions(mesh), mf)))
         return np.array(out)
 
     def render_row(tag):

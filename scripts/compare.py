@@ -144,30 +144,9 @@ def work_ours(t):
 
 def _blender_objects(mv, mf, cv, cf):
     import bpy
+    from scene_data import mesh_object
     bpy.ops.wm.read_homefile(use_empty=True)
-    objs = []
-    for name, v, f in (("mesh", mv, mf), ("cage", cv, cf)):
-        me = bpy.data.meshes.new(name)
-        me.from_pydata([tuple(x) for x in v], [], [tuple(x) for x in f])
-        ob = bpy.data.objects.new(name, me)
-        bpy.context.scene.collection.objects.link(ob)
-        objs.append(ob)
-    return objs
-
-
-def _set_cage(cage, co):
-    cage.data.vertices.foreach_set("co", np.ascontiguousarray(co, dtype=np.float32).ravel())
-    cage.data.update()
-
-
-def _evaluated(ob):
-    import bpy
-    dg = bpy.context.evaluated_depsgraph_get()
-    dg.update()
-    me = ob.evaluated_get(dg).data
-    co = np.empty(3 * len(me.vertices), dtype=np.float32)
-    me.vertices.foreach_get("co", co)
-    return co.reshape(-1, 3).astype(np.float64)
+    return mesh_object("mesh", mv, mf), mesh_object("cage", cv, cf)
 
 
 def _md_bind(mesh, cage, precision):
@@ -183,6 +162,7 @@ def _md_bind(mesh, cage, precision):
 
 
 def work_md(t):
+    from scene_data import evaluated_positions, set_positions
     mv, mf, cv, cf, poses = load_model(Path(t["model"]))
     mesh, cage = _blender_objects(mv, mf, cv, cf)
     before = rss_mb()
@@ -191,21 +171,21 @@ def work_md(t):
     seconds = time.perf_counter() - t0
     peak = rss_mb("VmHWM") - before
     diag = diagonal(mv)
-    rest = _evaluated(mesh)
-    _set_cage(cage, cv @ R_AFFINE.T)
-    affine_co = _evaluated(mesh)
+    rest = evaluated_positions(mesh)
+    set_positions(cage, cv @ R_AFFINE.T)
+    affine_co = evaluated_positions(mesh)
     affine = np.linalg.norm(affine_co - mv @ R_AFFINE.T, axis=1) / diag
     posed = []
     for _, co in poses:
-        _set_cage(cage, co)
-        posed.append(_evaluated(mesh))
+        set_positions(cage, co)
+        posed.append(evaluated_positions(mesh))
     moved = []
     for l in range(len(cv)):
         co = cv.copy()
         co[l, 0] += MOVE * diag
-        _set_cage(cage, co)
-        moved.append(float((np.linalg.norm(_evaluated(mesh) - rest, axis=1) > MOVED * diag).mean()))
-    _set_cage(cage, cv)
+        set_positions(cage, co)
+        moved.append(float((np.linalg.norm(evaluated_positions(mesh) - rest, axis=1) > MOVED * diag).mean()))
+    set_positions(cage, cv)
     np.savez(t["poses"], poses=np.array(posed) if posed else np.zeros((0,) + mv.shape), affine=affine_co)
     return {"bind_s": seconds, "peak_rss_mb": peak, "rest_max": float(np.linalg.norm(rest - mv, axis=1).max() / diag),
             "affine": stats(affine), "locality": moved}
@@ -214,15 +194,16 @@ def work_md(t):
 def _exec_ms(ob, cage, cv, n=30):
     """Median execution time (ms) of ob's first modifier over n cage edits."""
     import bpy
+    from scene_data import set_positions
     times = []
     for k in range(n):
         c = cv.copy()
         c[:, 2] *= 1.0 + 0.01 * (k % 5)
-        _set_cage(cage, c)
+        set_positions(cage, c)
         dg = bpy.context.evaluated_depsgraph_get()
         dg.update()
         times.append(ob.evaluated_get(dg).modifiers[0].execution_time)
-    _set_cage(cage, cv)
+    set_positions(cage, cv)
     return 1e3 * float(np.median(times[3:]))
 
 

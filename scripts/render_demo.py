@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "scripts"))
 from demo import box_cage, procedural_poses  # noqa: E402  (the same generated cage and poses)
+from scene_data import mesh_object  # noqa: E402,F401  (also used by the other scripts through here)
 
 
 def install_extension():
@@ -34,15 +35,6 @@ def install_extension():
     bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo="user_default", enable_on_install=True)
     if addon_utils.check("bl_ext.user_default.stokes_cage") != (True, True):
         raise SystemExit("the Stokes Cage extension did not enable")
-
-
-def mesh_object(name, verts, faces):
-    me = bpy.data.meshes.new(name)
-    me.from_pydata([tuple(v) for v in verts], [], [tuple(f) for f in faces])
-    me.update()
-    ob = bpy.data.objects.new(name, me)
-    bpy.context.scene.collection.objects.link(ob)
-    return ob
 
 
 def suzanne():

@@ -1,29 +1,11 @@
-"""Small helpers shared by the Blender tests."""
+"""Small helpers shared by the Blender tests; the scene I/O is the scripts' own (scripts/scene_data.py)."""
+import sys
+from pathlib import Path
+
 import bpy
-import numpy as np
 
-
-def mesh_object(name, verts, faces):
-    me = bpy.data.meshes.new(name)
-    me.from_pydata([tuple(v) for v in verts], [], [tuple(f) for f in faces])
-    me.update()
-    ob = bpy.data.objects.new(name, me)
-    bpy.context.scene.collection.objects.link(ob)
-    return ob
-
-
-def evaluated_positions(ob):
-    dg = bpy.context.evaluated_depsgraph_get()
-    dg.update()
-    me = ob.evaluated_get(dg).data
-    out = np.empty(len(me.vertices) * 3, dtype=np.float32)
-    me.attributes["position"].data.foreach_get("vector", out)
-    return out.reshape(-1, 3).astype(np.float64)
-
-
-def set_cage(cage, co):
-    cage.data.vertices.foreach_set("co", np.ascontiguousarray(co, dtype=np.float32).ravel())
-    cage.data.update()
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+from scene_data import evaluated_positions, mesh_object, set_positions as set_cage  # noqa: E402,F401
 
 
 def select_for_bind(mesh, cage):

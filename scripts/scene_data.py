@@ -1,0 +1,29 @@
+"""Meshes into and out of a Blender scene as NumPy arrays; shared by the scripts and the Blender tests."""
+import bpy
+import numpy as np
+
+
+def mesh_object(name, verts, faces):
+    """A new mesh object linked to the scene, from vertices (N, 3) and faces (index lists)."""
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(v) for v in verts], [], [tuple(f) for f in faces])
+    me.update()
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def set_positions(ob, co):
+    """Writes the vertex positions (N, 3) of the object's own mesh."""
+    ob.data.vertices.foreach_set("co", np.ascontiguousarray(co, dtype=np.float32).ravel())
+    ob.data.update()
+
+
+def evaluated_positions(ob):
+    """The object's evaluated vertex positions (its local space, modifiers and shape keys applied)."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    me = ob.evaluated_get(dg).data
+    out = np.empty(len(me.vertices) * 3, dtype=np.float32)
+    me.attributes["position"].data.foreach_get("vector", out)
+    return out.reshape(-1, 3).astype(np.float64)
