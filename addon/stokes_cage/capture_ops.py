@@ -180,30 +180,14 @@ def _read_obj_folder(directory, n):
 def read_sequence_from_modifiers(context, obj, frame_start, frame_end):
     """The object's evaluated vertex positions (its local space) per frame, with our deformer switched off:
     what Mesh Cache (PC2/MDD), Mesh Sequence Cache (Alembic) or any other deforming modifier plays."""
-    ours = [m for m in obj.modifiers if m.type == "NODES" and m.node_group is not None
-            and m.node_group.name.startswith(nodes.TREE_NAME)]
-    state = [(m, m.show_viewport) for m in ours]
-    scene = context.scene
-    keep = scene.frame_current
-    n = len(obj.data.vertices)
-    frames = np.empty((frame_end - frame_start + 1, n, 3), dtype=np.float32)
-    wm = context.window_manager
+    state = [(m, m.show_viewport) for m in operators.our_modifiers(obj)]
     try:
-        for m in ours:
+        for m, _ in state:
             m.show_viewport = False
-        for k, f in enumerate(range(frame_start, frame_end + 1)):
-            scene.frame_set(f)
-            ev = obj.evaluated_get(context.evaluated_depsgraph_get()).data
-            if len(ev.vertices) != n:
-                raise ValueError(f"frame {f} has {len(ev.vertices)} vertices, the template {n}: the sequence must "
-                                 "keep the template's topology")
-            ev.attributes["position"].data.foreach_get("vector", frames[k].reshape(-1))
-            wm.progress_update(int(100 * k / max(1, len(frames))))
+        return operators.evaluated_frames(context, obj, frame_start, frame_end).astype(np.float64)
     finally:
         for m, s in state:
             m.show_viewport = s
-        scene.frame_set(keep)
-    return frames.astype(np.float64)
 
 
 class OBJECT_OT_stokes_cage_fit_sequence(_Worker, bpy.types.Operator):
@@ -254,15 +238,14 @@ class OBJECT_OT_stokes_cage_fit_sequence(_Worker, bpy.types.Operator):
         rest = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
         obj.data.attributes[nodes.REST_ATTRIBUTE].data.foreach_get("vector", rest)
         self._rest_term = rest.reshape(-1, 3).astype(np.float64)
+        self._start = self.frame_start
         try:
             if self.source == "OBJ_FOLDER":
                 self._frames = _read_obj_folder(self.directory, len(obj.data.vertices))
-                self._start = self.frame_start
             else:
                 if self.frame_end < self.frame_start:
                     return "End frame is before start frame"
                 self._frames = read_sequence_from_modifiers(context, obj, self.frame_start, self.frame_end)
-                self._start = self.frame_start
         except ValueError as e:
             return str(e)
         return None

@@ -1,10 +1,9 @@
 """Operators: bind (modal, in a worker thread, cancellable), unbind, bake."""
 import threading
-import time
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from . import nodes, shapekeys, storage
 
@@ -45,13 +44,41 @@ def mesh_points(mesh_obj):
     return co.reshape(-1, 3)
 
 
+def our_modifiers(obj) -> list:
+    """The Stokes Cage deformer modifiers on obj (dense or top-k tree)."""
+    return [m for m in obj.modifiers if m.type == "NODES" and m.node_group is not None
+            and m.node_group.name.startswith(nodes.TREE_NAME)]
+
+
+def evaluated_frames(context, obj, frame_start: int, frame_end: int) -> np.ndarray:
+    """obj's evaluated vertex positions (its local space) for each frame, (F, N, 3) float32; the current
+    frame is restored. Raises ValueError naming the first frame whose vertex count is not the mesh's."""
+    scene, wm = context.scene, context.window_manager
+    keep = scene.frame_current
+    n = len(obj.data.vertices)
+    frames = np.empty((frame_end - frame_start + 1, n, 3), dtype=np.float32)
+    wm.progress_begin(0, len(frames))
+    try:
+        for k, f in enumerate(range(frame_start, frame_end + 1)):
+            scene.frame_set(f)
+            ev = obj.evaluated_get(context.evaluated_depsgraph_get()).data
+            if len(ev.vertices) != n:
+                raise ValueError(f"frame {f} has {len(ev.vertices)} vertices, the template {n}: the sequence "
+                                 "must keep the template's topology")
+            ev.attributes["position"].data.foreach_get("vector", frames[k].reshape(-1))
+            wm.progress_update(k)
+    finally:
+        wm.progress_end()
+        scene.frame_set(keep)
+    return frames
+
+
 def remove_binding(obj) -> bool:
     """Removes our modifier(s), attributes and metadata. True if anything was there."""
     found = False
-    for mod in list(obj.modifiers):
-        if mod.type == "NODES" and mod.node_group is not None and mod.node_group.name.startswith(nodes.TREE_NAME):
-            obj.modifiers.remove(mod)
-            found = True
+    for mod in our_modifiers(obj):
+        obj.modifiers.remove(mod)
+        found = True
     if obj.type == "MESH" and storage.remove_weights(obj.data):
         found = True
     if storage.META in obj:
@@ -356,20 +383,12 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
         if mod is None:
             self.report({"ERROR"}, "The Stokes Cage modifier is missing: rebind first")
             return {"CANCELLED"}
-        scene = context.scene
-        keep = scene.frame_current
-        n = len(obj.data.vertices)
-        frames = np.empty((self.frame_end - self.frame_start + 1, n, 3), dtype=np.float32)
         # Read every frame first, then write: adding shape keys inside the loop slows every frame_set.
-        for k, f in enumerate(range(self.frame_start, self.frame_end + 1)):
-            scene.frame_set(f)
-            ev = obj.evaluated_get(context.evaluated_depsgraph_get()).data
-            if len(ev.vertices) != n:
-                scene.frame_set(keep)
-                self.report({"ERROR"}, "A modifier changes the vertex count; only deformations can be baked")
-                return {"CANCELLED"}
-            ev.attributes["position"].data.foreach_get("vector", frames[k].reshape(-1))
-        scene.frame_set(keep)
+        try:
+            frames = evaluated_frames(context, obj, self.frame_start, self.frame_end)
+        except ValueError:
+            self.report({"ERROR"}, "A modifier changes the vertex count; only deformations can be baked")
+            return {"CANCELLED"}
         mod.show_viewport = mod.show_render = False  # the binding stays; the bake plays instead
         if self.target == "CACHE":
             path = bpy.path.abspath(self.filepath)
