@@ -1,5 +1,4 @@
 """The extension end to end in headless Blender: bind, live deformer, unbind, bake, save and reopen."""
-import json
 import os
 import subprocess
 import sys
