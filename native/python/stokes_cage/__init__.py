@@ -17,6 +17,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import _native
+from ._inputs import faces as _faces, points3 as _points
 from ._native import Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION
 
 from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage, mesh_volume,  # noqa: E402
@@ -35,26 +36,6 @@ class Binding:
     weights: np.ndarray
     report: dict = field(default_factory=dict)
     outside: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-
-
-def _points(a, what: str) -> np.ndarray:
-    arr = np.asarray(a, dtype=np.float64)
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise StokesCageError(f"{what} must be an array of shape (N, 3); got shape {arr.shape}")
-    if arr.shape[0] == 0:
-        raise StokesCageError(f"{what} is empty; nothing to bind")
-    return np.ascontiguousarray(arr)  # copies only when the input is not already C-contiguous float64
-
-
-def _faces(f) -> list:
-    if isinstance(f, np.ndarray):
-        if f.ndim != 2:
-            raise StokesCageError(f"cage_faces as an array must have shape (F, k); got {f.shape}")
-        return f.astype(np.int64).tolist()
-    try:
-        return [[int(i) for i in face] for face in f]
-    except TypeError as e:
-        raise StokesCageError("cage_faces must be a list of index lists or an (F, 3) integer array") from e
 
 
 def bind(cage_vertices, cage_faces, points, *, method: str = "stokes", resolution: int = 64,

@@ -16,6 +16,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import _native
+from ._inputs import faces as index_lists, points3
 from ._native import StokesCageError
 
 
@@ -46,10 +47,8 @@ def generate_cage(vertices, faces=None, target_vertices: int = 100, offset: Opti
     (default 3% of the bounding-box diagonal). Returns ``(cage_vertices (C, 3), cage_faces (F, 3))``, and the
     report (vertices, faces, genus, components, clearance, seconds, warnings) third with ``report=True``.
     """
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise StokesCageError(f"vertices must have shape (N, 3); got {v.shape}")
-    fl = [] if faces is None else [[int(i) for i in f] for f in faces]
+    v = points3(vertices, "vertices", allow_empty=True)   # the core says "no vertices" in its own words
+    fl = [] if faces is None else index_lists(faces, "faces")
     cv, cf, rep = _native.generate_cage(v, fl, int(target_vertices), None if offset is None else float(offset), progress)
     out = (np.asarray(cv), np.asarray(cf, dtype=np.int64))
     return out + (json.loads(rep),) if report else out
