@@ -46,13 +46,10 @@ class Renderer:
         self.count = 0
 
     def _object(self, verts):
-        bpy = self.bpy
-        me = bpy.data.meshes.new("model")
-        me.from_pydata([tuple(v) for v in verts], [], self.faces)
-        me.shade_smooth()
-        ob = bpy.data.objects.new("model", me)
+        from scene_data import mesh_object
+        ob = mesh_object("model", verts, self.faces)
+        ob.data.shade_smooth()
         ob.scale, ob.rotation_euler = self.transform["scale"], self.transform["rotation_euler"]
-        bpy.context.scene.collection.objects.link(ob)
         return ob
 
     def render(self, verts, colors=None):
