@@ -16,6 +16,7 @@ pub mod error;
 pub mod memory;
 pub mod mesh;
 pub mod progress;
+pub mod skinning;
 pub mod solve;
 pub mod stencil;
 pub mod voxel;

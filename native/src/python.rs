@@ -208,6 +208,50 @@ fn fit_cage_sequence<'py>(
     Ok((PyArray3::from_owned_array(py, cages), PyArray3::from_owned_array(py, res), json))
 }
 
+#[pyfunction]
+#[pyo3(signature = (weights, cage_frames, rest_cage, max_influences, static_bone, regularization, rest_points=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+fn fit_skinning<'py>(
+    py: Python<'py>,
+    weights: PyReadonlyArray2<'py, f64>,
+    cage_frames: PyReadonlyArray3<'py, f64>,
+    rest_cage: PyReadonlyArray2<'py, f64>,
+    max_influences: usize,
+    static_bone: bool,
+    regularization: f64,
+    rest_points: Option<PyReadonlyArray2<'py, f64>>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<(Bound<'py, PyArray2<i32>>, Bound<'py, PyArray2<f64>>, String)> {
+    use crate::skinning::fit_skinning::{fit_skinning as core, SkinningInput, SkinningOptions};
+    let shape = weights.as_array().shape().to_vec();
+    let (n, c) = (shape[0], shape[1]);
+    let contiguous = |what: &str| StokesCageError::new_err(format!("{what} must be C-contiguous float64"));
+    let input = SkinningInput {
+        weights: weights.as_slice().map_err(|_| contiguous("weights"))?,
+        vertices: n,
+        cage_vertices: c,
+        cage_frames: cage_frames.as_slice().map_err(|_| contiguous("cage_frames"))?,
+        rest_cage: rest_cage.as_slice().map_err(|_| contiguous("rest_cage"))?,
+        rest_points: match &rest_points {
+            Some(p) => Some(p.as_slice().map_err(|_| contiguous("rest_points"))?),
+            None => None,
+        },
+    };
+    let opts = SkinningOptions { max_influences, static_bone, regularization };
+    let raised = Mutex::new(None);
+    let callback = py_callback(&progress, &raised);
+    let result = py.detach(|| guarded(|| core(&input, &opts, &Progress::new(Some(&callback)))));
+    if let Some(e) = raised.lock().unwrap().take() {
+        return Err(e);
+    }
+    let fit = result.map_err(to_py)?;
+    let k = fit.influences;
+    let idx = ndarray::Array2::from_shape_vec((n, k), fit.indices).expect("shape");
+    let w = ndarray::Array2::from_shape_vec((n, k), fit.weights).expect("shape");
+    let json = serde_json::to_string(&fit.report).expect("report serializes");
+    Ok((PyArray2::from_owned_array(py, idx), PyArray2::from_owned_array(py, w), json))
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
@@ -218,6 +262,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_obj, m)?)?;
     m.add_function(wrap_pyfunction!(generate_cage, m)?)?;
     m.add_function(wrap_pyfunction!(fit_cage_sequence, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_skinning, m)?)?;
     m.add("StokesCageError", m.py().get_type::<StokesCageError>())?;
     m.add("Cancelled", m.py().get_type::<Cancelled>())?;
     m.add("MIN_RESOLUTION", crate::bind::MIN_RESOLUTION)?;

@@ -22,10 +22,12 @@ from ._native import Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION
 
 from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage, mesh_volume,  # noqa: E402
                       rebuild_frames, smooth_trajectory, squash_stretch)
+from .skinning import fit_skinning, skin  # noqa: E402
 
 __all__ = ["bind", "deform", "load_obj", "Binding", "StokesCageError", "Cancelled",
            "MIN_RESOLUTION", "MAX_RESOLUTION", "generate_cage", "fit_cage_sequence", "SequenceFit",
-           "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume"]
+           "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume",
+           "fit_skinning", "skin"]
 
 
 @dataclass
