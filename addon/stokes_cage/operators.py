@@ -5,7 +5,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from . import nodes, shapekeys, storage
+from . import nodes, rig, shapekeys, storage
 
 METHODS = [("STOKES", "Stokes", "Biharmonic Stokes coordinates (smooth, exactly linearly precise)"),
            ("HARMONIC", "Harmonic", "Harmonic coordinates on the same grid (what Mesh Deform computes)"),
@@ -23,18 +23,21 @@ def modifier_name(cage) -> str:
     return f"StokesCage {cage.name}"
 
 
-def evaluated_cage_local(context, mesh_obj, cage_obj):
-    """Cage vertices in the mesh's local space, as the deformer's Object Info (relative) sees them."""
-    dg = context.evaluated_depsgraph_get()
-    ev = cage_obj.evaluated_get(dg)
+def evaluated_cage_points(context, mesh_obj, cage_obj) -> np.ndarray:
+    """Evaluated cage vertices (C, 3) in the mesh's local space, as the deformer's Object Info (relative)
+    sees them."""
+    ev = cage_obj.evaluated_get(context.evaluated_depsgraph_get())
     me = ev.data
-    co = np.empty(len(me.vertices) * 3, dtype=np.float64)
-    me.vertices.foreach_get("co", co)
-    co = co.reshape(-1, 3)
+    co = np.empty(len(me.vertices) * 3, dtype=np.float32)
+    me.attributes["position"].data.foreach_get("vector", co)
     m = np.array(mesh_obj.matrix_world.inverted() @ ev.matrix_world)
-    co = co @ m[:3, :3].T + m[:3, 3]
-    faces = [list(p.vertices) for p in me.polygons]
-    return co, faces
+    return co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+
+
+def evaluated_cage_local(context, mesh_obj, cage_obj):
+    """Cage vertices in the mesh's local space and the cage's faces (index lists)."""
+    ev = cage_obj.evaluated_get(context.evaluated_depsgraph_get())
+    return evaluated_cage_points(context, mesh_obj, cage_obj), [list(p.vertices) for p in ev.data.polygons]
 
 
 def mesh_points(mesh_obj):
@@ -50,32 +53,77 @@ def our_modifiers(obj) -> list:
             and m.node_group.name.startswith(nodes.TREE_NAME)]
 
 
-def evaluated_frames(context, obj, frame_start: int, frame_end: int) -> np.ndarray:
-    """obj's evaluated vertex positions (its local space) for each frame, (F, N, 3) float32; the current
-    frame is restored. Raises ValueError naming the first frame whose vertex count is not the mesh's."""
+def read_frames(context, frame_start: int, frame_end: int, read) -> list:
+    """[read(frame) for every frame in the range], with progress; the current frame is restored."""
     scene, wm = context.scene, context.window_manager
     keep = scene.frame_current
-    n = len(obj.data.vertices)
-    frames = np.empty((frame_end - frame_start + 1, n, 3), dtype=np.float32)
-    wm.progress_begin(0, len(frames))
+    out = []
+    wm.progress_begin(0, frame_end - frame_start + 1)
     try:
         for k, f in enumerate(range(frame_start, frame_end + 1)):
             scene.frame_set(f)
-            ev = obj.evaluated_get(context.evaluated_depsgraph_get()).data
-            if len(ev.vertices) != n:
-                raise ValueError(f"frame {f} has {len(ev.vertices)} vertices, the template {n}: the sequence "
-                                 "must keep the template's topology")
-            ev.attributes["position"].data.foreach_get("vector", frames[k].reshape(-1))
+            out.append(read(f))
             wm.progress_update(k)
     finally:
         wm.progress_end()
         scene.frame_set(keep)
-    return frames
+    return out
+
+
+def evaluated_frames(context, obj, frame_start: int, frame_end: int) -> np.ndarray:
+    """obj's evaluated vertex positions (its local space) for each frame, (F, N, 3) float32; the current
+    frame is restored. Raises ValueError naming the first frame whose vertex count is not the mesh's."""
+    n = len(obj.data.vertices)
+
+    def read(f):
+        ev = obj.evaluated_get(context.evaluated_depsgraph_get()).data
+        if len(ev.vertices) != n:
+            raise ValueError(f"frame {f} has {len(ev.vertices)} vertices, the template {n}: the sequence "
+                             "must keep the template's topology")
+        co = np.empty((n, 3), dtype=np.float32)
+        ev.attributes["position"].data.foreach_get("vector", co.reshape(-1))
+        return co
+
+    return np.array(read_frames(context, frame_start, frame_end, read), dtype=np.float32).reshape(-1, n, 3)
+
+
+def run_with_progress(context, work):
+    """Runs work(progress) in a thread (the native core releases the GIL) while the main thread shows its
+    progress; returns its result or raises its error."""
+    wm = context.window_manager
+    state = {"fraction": 0.0}
+
+    def progress(f):
+        state["fraction"] = f
+        return True
+
+    def run():
+        try:
+            state["result"] = work(progress)
+        except Exception as e:  # re-raised on the main thread
+            state["error"] = e
+
+    thread = threading.Thread(target=run, daemon=True)
+    wm.progress_begin(0, 100)
+    try:
+        thread.start()
+        while thread.is_alive():
+            thread.join(0.05)
+            wm.progress_update(int(100 * state["fraction"]))
+    finally:
+        wm.progress_end()
+    if "error" in state:
+        raise state["error"]
+    return state["result"]
 
 
 def remove_binding(obj) -> bool:
-    """Removes our modifier(s), attributes and metadata. True if anything was there."""
+    """Removes our modifier(s), attributes and metadata, and what an armature bake added. True if anything
+    was there."""
     found = False
+    bake = (storage.metadata(obj) or {}).get("rig")
+    if bake is not None:
+        rig.remove_rig(obj, dict(bake))
     for mod in our_modifiers(obj):
         obj.modifiers.remove(mod)
         found = True
@@ -109,7 +157,8 @@ def apply_binding(obj, cage, weights, cage_local, options: dict) -> None:
         with bpy.context.temp_override(object=obj):
             bpy.ops.object.modifier_move_to_index(modifier=mod.name, index=0)
     obj[storage.META] = dict(format=storage.FORMAT, cage=cage.name, modifier=mod.name,
-                             mesh_vertices=len(obj.data.vertices), cage_vertices=int(weights.shape[1]), **options)
+                             mesh_vertices=len(obj.data.vertices), cage_vertices=int(weights.shape[1]),
+                             rest_cage=np.ascontiguousarray(cage_local, dtype=np.float64).ravel().tolist(), **options)
 
 
 def compute(jobs, progress=None):
@@ -360,10 +409,25 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
 
     frame_start: IntProperty(name="Start", default=1)
     frame_end: IntProperty(name="End", default=250)
-    target: EnumProperty(name="Target", items=[("SHAPE_KEYS", "Shape Keys", "One shape key per frame, keyed"),
-                                               ("CACHE", "Point Cache", "A PC2 file played by a Mesh Cache modifier")],
-                         default="SHAPE_KEYS")
+    target: EnumProperty(name="Target", items=[
+        ("SHAPE_KEYS", "Shape Keys", "One shape key per frame, keyed"),
+        ("CACHE", "Point Cache", "A PC2 file played by a Mesh Cache modifier"),
+        ("ARMATURE", "Armature", "A rig with one bone per cage vertex, keyed per frame, and fitted skin weights "
+         "(vertex groups): exports to glTF and FBX for game engines")], default="SHAPE_KEYS")
     filepath: StringProperty(name="Cache File", subtype="FILE_PATH", default="//stokes_cage.pc2")
+    max_influences: IntProperty(name="Influences", description="Bones per vertex for the armature bake "
+                                "(game engines take 4, some 8)", default=4, min=1, max=16)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(self, "target")
+        row = layout.row(align=True)
+        row.prop(self, "frame_start")
+        row.prop(self, "frame_end")
+        if self.target == "CACHE":
+            layout.prop(self, "filepath")
+        elif self.target == "ARMATURE":
+            layout.prop(self, "max_influences")
 
     @classmethod
     def poll(cls, context):
@@ -383,6 +447,8 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
         if mod is None:
             self.report({"ERROR"}, "The Stokes Cage modifier is missing: rebind first")
             return {"CANCELLED"}
+        if self.target == "ARMATURE":
+            return self._bake_armature(context, obj, mod)
         # Read every frame first, then write: adding shape keys inside the loop slows every frame_set.
         try:
             frames = evaluated_frames(context, obj, self.frame_start, self.frame_end)
@@ -400,6 +466,51 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
         else:
             shapekeys.write_frame_keys(obj, "StokesCage", frames, self.frame_start)
         self.report({"INFO"}, f"Baked {len(frames)} frames of {obj.name}")
+        return {"FINISHED"}
+
+    def _bake_armature(self, context, obj, mod):
+        """Fits skin weights to the cage motion over the frame range and builds the rig (see rig.py)."""
+        meta = storage.metadata(obj)
+        problem = storage.binding_problem(obj)
+        if problem:
+            self.report({"ERROR"}, f"{obj.name}: {problem}")
+            return {"CANCELLED"}
+        cage = bpy.data.objects[meta["cage"]]
+        weights = storage.read_dense_weights(obj.data, meta)
+        rest = rig.rest_cage(obj, meta, weights)
+        # The deformer's Strength and Mask scale its offsets: scaled rows put the rest on the static bone.
+        scaled = weights * rig.deformer_gain(obj, mod)[:, None]
+        cages = np.array(read_frames(context, self.frame_start, self.frame_end,
+                                     lambda f: evaluated_cage_points(context, obj, cage)))
+        points = mesh_points(obj)
+        sc = _native()
+        try:
+            idx, skin, report = run_with_progress(context, lambda progress: sc.fit_skinning(
+                scaled, cages, rest, max_influences=self.max_influences, static_bone=True, rest_points=points,
+                progress=progress))
+        except sc.StokesCageError as e:
+            self.report({"ERROR"}, f"{obj.name}: {e}")
+            return {"CANCELLED"}
+        old = meta.get("rig")
+        if old is not None:
+            rig.remove_rig(obj, dict(old))
+        bake = rig.build_rig(context, obj, cage.name, rest, cages, self.frame_start, idx, skin)
+        # Right after the live deformer, where its offsets were added: later modifiers still apply on top.
+        arm = obj.modifiers[bake["modifier"]]
+        target = list(obj.modifiers).index(mod) + 1
+        if hasattr(obj.modifiers, "move"):
+            obj.modifiers.move(len(obj.modifiers) - 1, target)
+        else:
+            with context.temp_override(object=obj):
+                bpy.ops.object.modifier_move_to_index(modifier=arm.name, index=target)
+        mod.show_viewport = mod.show_render = False  # the binding stays; the rig plays instead
+        bake.update(frame_start=self.frame_start, frame_end=self.frame_end, influences=self.max_influences,
+                    rms=report["rms_all"], max=report["max_all"])
+        m = obj[storage.META]
+        m["rig"] = bake
+        self.report({"INFO"}, f"Baked {len(cages)} frames of {obj.name} to {bake['rig']} ({len(bake['groups'])} "
+                              f"bones, {self.max_influences} per vertex): RMS {report['rms_all']:.1e}, max "
+                              f"{report['max_all']:.1e} of the diagonal")
         return {"FINISHED"}
 
 

@@ -59,6 +59,24 @@ def read_weights(mesh, cage_vertices: int) -> np.ndarray:
     return w
 
 
+def read_dense_weights(mesh, meta: dict) -> np.ndarray:
+    """The stored weights as a dense (N, C) float64 matrix, whichever storage the bind used."""
+    c = int(meta["cage_vertices"])
+    if meta.get("storage") != "TOPK":
+        return read_weights(mesh, c).astype(np.float64)
+    n = len(mesh.vertices)
+    w = np.zeros((n, c))
+    idx, val = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.float32)
+    rows = np.arange(n)
+    j = 0
+    while f"{TOPK_INDEX_PREFIX}{j}" in mesh.attributes:
+        mesh.attributes[f"{TOPK_INDEX_PREFIX}{j}"].data.foreach_get("value", idx)
+        mesh.attributes[f"{TOPK_WEIGHT_PREFIX}{j}"].data.foreach_get("value", val)
+        np.add.at(w, (rows, idx), val)
+        j += 1
+    return w
+
+
 def metadata(obj):
     m = obj.get(META)
     return dict(m) if m is not None else None

@@ -17,10 +17,16 @@ def select_for_bind(mesh, cage):
 
 def clean_scene():
     """A clean scene without touching preferences (factory settings would disable the extension)."""
-    for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.node_groups, bpy.data.actions, bpy.data.shape_keys):
+    for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.armatures, bpy.data.node_groups, bpy.data.actions,
+                 bpy.data.shape_keys):
         for item in list(coll):
             try:
                 coll.remove(item)
             except (AttributeError, RuntimeError):
                 pass
     bpy.context.scene.frame_set(1)
+
+
+def undo_context():
+    """Undo needs a window in the context; headless Blender has one window manager window."""
+    return bpy.context.temp_override(window=bpy.context.window_manager.windows[0])

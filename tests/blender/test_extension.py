@@ -14,7 +14,7 @@ import stokes_cage as sc  # noqa: E402
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 
 
-from helpers import clean_scene, evaluated_positions, mesh_object, select_for_bind, set_cage  # noqa: E402
+from helpers import clean_scene, evaluated_positions, mesh_object, select_for_bind, set_cage, undo_context  # noqa: E402
 
 
 @pytest.fixture()
@@ -364,10 +364,6 @@ def test_rebind_is_asked_for_when_the_cage_changes(armadillo):
     evaluated_positions(mesh)  # evaluating the stale binding must not crash
 
 
-def _undo_context():
-    return bpy.context.temp_override(window=bpy.context.window_manager.windows[0])
-
-
 def test_undo_reverts_bind_unbind_and_bake(armadillo):
     """In background mode Blender makes no undo step after an operator by itself, so the steps the UI
     makes for operators with the UNDO flag are pushed here by hand; what is tested is that every change
@@ -378,7 +374,7 @@ def test_undo_reverts_bind_unbind_and_bake(armadillo):
         assert {"REGISTER", "UNDO"} <= set(op.bl_options)
     mesh, cage, mv, cv, cf = armadillo
     before = snapshot(mesh)
-    with _undo_context():
+    with undo_context():
         bpy.ops.ed.undo_push(message="scene built")
         select_for_bind(mesh, cage)
         assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}

@@ -1,0 +1,230 @@
+"""Bake to a game-engine skeleton: the rig reproduces the live deformer, carries at most k non-negative
+weights per vertex, survives glTF and FBX round trips, and Unbind and undo take it all away."""
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import stokes_cage as sc  # noqa: E402
+
+from helpers import clean_scene, evaluated_positions, mesh_object, select_for_bind, undo_context  # noqa: E402
+
+
+def world_positions(ob):
+    m = np.array(ob.matrix_world)
+    return evaluated_positions(ob) @ m[:3, :3].T + m[:3, 3]
+
+
+def key_cage_poses(cage, poses, start=1):
+    """Each pose (in the cage's data space) as a shape key shown on its own frame."""
+    from bl_ext.user_default.stokes_cage import shapekeys
+    shapekeys.write_frame_keys(cage, "Pose", np.asarray(poses), start)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = start, start + len(poses) - 1
+
+
+def frames_of(ob, frames, world=True):
+    out = []
+    for f in frames:
+        bpy.context.scene.frame_set(f)
+        out.append(world_positions(ob) if world else evaluated_positions(ob))
+    bpy.context.scene.frame_set(frames[0])
+    return np.array(out)
+
+
+def our_groups(mesh, prefix):
+    """Per vertex: {group name: weight} of the groups the bake made."""
+    names = {g.index: g.name for g in mesh.vertex_groups if g.name.startswith(prefix)}
+    return [{names[g.group]: g.weight for g in v.groups if g.group in names} for v in mesh.data.vertices]
+
+
+def bake_rig(mesh, start, end, k):
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_bake(target="ARMATURE", frame_start=start, frame_end=end,
+                                           max_influences=k) == {"FINISHED"}
+    return bpy.data.objects[mesh["stokes_cage"]["rig"]["rig"]]
+
+
+@pytest.fixture()
+def blob(extension):
+    """No shared data needed: a squashed UV sphere with an object transform in a box cage of its own,
+    keyed through a bend, a squash and a twist of the cage."""
+    clean_scene()
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, radius=1.0)
+    mesh = bpy.context.active_object
+    mesh.name = "Blob"
+    co = np.array([v.co for v in mesh.data.vertices]) * [1.0, 0.7, 1.3]
+    mesh.data.vertices.foreach_set("co", co.astype(np.float32).ravel())
+    mesh.location, mesh.rotation_euler, mesh.scale = (1.0, -2.0, 0.5), (0.3, 0.0, 0.6), (2.0, 2.0, 2.0)
+    g = np.linspace(-1.0, 1.0, 3)
+    cv = np.array([(x, y, z) for z in g for y in g for x in g]) * [1.3, 1.0, 1.6]
+    cv = cv[np.abs(cv).max(1) > 0]  # the 26 surface nodes of a 3x3x3 lattice, faces below
+    bpy.context.view_layer.update()  # the mesh's matrix_world, which the cage copies
+    cage = box_cage(cv, mesh)
+    key_cage_poses(cage, procedural_poses(cv))
+    bpy.context.view_layer.update()
+    return mesh, cage
+
+
+def box_cage(cv, mesh):
+    """The 3x3x3 lattice's surface as 24 quads, in the mesh's local space (same object transform)."""
+    idx = {tuple(np.round(p / [1.3, 1.0, 1.6]).astype(int)): i for i, p in enumerate(cv)}
+    faces = []
+    for axis in range(3):
+        for side in (-1, 1):
+            u, v = [a for a in range(3) if a != axis]
+            for a in (-1, 0):
+                for b in (-1, 0):
+                    quad = []
+                    for du, dv in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                        p = [0, 0, 0]
+                        p[axis], p[u], p[v] = side, a + du, b + dv
+                        quad.append(idx[tuple(p)])
+                    n = np.cross(cv[quad[1]] - cv[quad[0]], cv[quad[2]] - cv[quad[0]])
+                    faces.append(quad if n[axis] * side > 0 else quad[::-1])
+    cage = mesh_object("Box", cv, faces)
+    cage.matrix_world = mesh.matrix_world.copy()
+    return cage
+
+
+def procedural_poses(cv):
+    """Rest, then a bend, a squash and a twist of the cage (mesh-local coordinates)."""
+    z = cv[:, 2] / np.abs(cv[:, 2]).max()
+    bend = cv + np.outer(0.4 * z ** 2, [1.0, 0.0, 0.0])
+    squash = cv * [1.2, 1.2, 0.75]
+    a = 0.6 * z
+    twist = np.column_stack([cv[:, 0] * np.cos(a) - cv[:, 1] * np.sin(a), cv[:, 0] * np.sin(a) + cv[:, 1] * np.cos(a), cv[:, 2]])
+    return [cv, bend, squash, twist]
+
+
+def test_armature_bake_on_a_primitive_reproduces_the_live_deformer(blob):
+    mesh, cage = blob
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=24) == {"FINISHED"}
+    frames = [1, 2, 3, 4]
+    live = frames_of(mesh, frames, world=False)
+    rig = bake_rig(mesh, 1, 4, k=4)
+    assert rig.type == "ARMATURE" and rig.name == "Box Rig" and mesh.parent == rig
+    assert len(rig.data.bones) == len(cage.data.vertices) + 1          # one per cage vertex and the root
+    assert not mesh.modifiers["StokesCage Box"].show_viewport           # switched off, not removed
+    assert [m.type for m in mesh.modifiers] == ["NODES", "ARMATURE"]
+    baked = frames_of(mesh, frames, world=False)
+    diag = np.linalg.norm(live[0].max(0) - live[0].min(0))
+    err = np.linalg.norm(baked - live, axis=2) / diag
+    meta = mesh["stokes_cage"]["rig"]
+    # The bake's own report (mesh-local space, like this check) says the same.
+    assert abs(np.sqrt((err ** 2).mean()) - meta["rms"]) < 1e-4 and abs(err.max() - meta["max"]) < 1e-4
+    assert err[0].max() < 1e-5                                          # the rest frame is exact
+    groups = our_groups(mesh, "Box.")
+    assert all(0 < len(g) <= 4 for g in groups)
+    sums = np.array([sum(g.values()) for g in groups])
+    assert np.abs(sums - 1).max() < 1e-5 and min(min(g.values()) for g in groups) > 0
+    # The rig is exactly linear blend skinning of those groups with bones that follow the cage vertices.
+    from bl_ext.user_default.stokes_cage import operators, storage
+    rest = np.array(list(mesh["stokes_cage"]["rest_cage"])).reshape(-1, 3)
+    cages = np.array(operators.read_frames(bpy.context, 1, 4, lambda f: operators.evaluated_cage_points(bpy.context, mesh, cage)))
+    names = [b.name for b in rig.data.bones if b.name != "Box.root"]
+    assert names == [f"Box.{j:03d}" for j in range(len(cage.data.vertices))]
+    dense = np.array([[g.get(n, 0.0) for n in names] for g in groups])
+    skinned = live[0] + np.einsum("nj,fjd->fnd", dense, cages - rest[None])
+    assert np.abs(skinned - baked).max() < 1e-5 * diag
+    # Fitted weights beat the dense weights cut to their 4 largest (what a naive export would do).
+    w = storage.read_dense_weights(mesh.data, dict(mesh["stokes_cage"]))
+    top = np.argsort(-w, axis=1)[:, :4]
+    cut = np.zeros_like(w)
+    np.put_along_axis(cut, top, np.take_along_axis(w, top, 1), 1)
+    cut /= cut.sum(1, keepdims=True)
+    truncated = np.linalg.norm(live[0] + np.einsum("nj,fjd->fnd", cut, cages - rest[None]) - live, axis=2) / diag
+    assert np.sqrt((err ** 2).mean()) < 0.7 * np.sqrt((truncated ** 2).mean()), (err, truncated)
+
+
+def test_armature_bake_survives_gltf_and_fbx_round_trips(blob, tmp_path):
+    mesh, cage = blob
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=24) == {"FINISHED"}
+    rig = bake_rig(mesh, 1, 4, k=4)
+    frames = [1, 2, 3, 4]
+    baked = frames_of(mesh, frames)
+    diag = np.linalg.norm(baked[0].max(0) - baked[0].min(0))
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    rig.select_set(True)
+    glb, fbx = tmp_path / "blob.glb", tmp_path / "blob.fbx"
+    assert bpy.ops.export_scene.gltf(filepath=str(glb), export_format="GLB", use_selection=True,
+                                     export_animations=True) == {"FINISHED"}
+    assert bpy.ops.export_scene.fbx(filepath=str(fbx), use_selection=True, object_types={"ARMATURE", "MESH"},
+                                    add_leaf_bones=False, bake_anim=True, bake_anim_simplify_factor=0.0) == {"FINISHED"}
+    for path, load in ((glb, lambda p: bpy.ops.import_scene.gltf(filepath=p)),
+                       (fbx, lambda p: bpy.ops.import_scene.fbx(filepath=p))):
+        clean_scene()
+        assert load(str(path)) == {"FINISHED"}
+        imported = [o for o in bpy.data.objects if o.type == "MESH" and o.find_armature() is not None]
+        assert len(imported) == 1, [o.name for o in bpy.data.objects]
+        got = frames_of(imported[0], frames)
+        # The importer may split vertices along seams: match each to the baked rest position it sits on.
+        from mathutils import kdtree
+        tree = kdtree.KDTree(len(baked[0]))
+        for i, p in enumerate(baked[0]):
+            tree.insert(p, i)
+        tree.balance()
+        nearest = [tree.find(p) for p in got[0]]
+        assert max(d for _, _, d in nearest) < 1e-5 * diag
+        order = np.array([i for _, i, _ in nearest])
+        assert len(np.unique(order)) == len(baked[0])
+        err = np.linalg.norm(got - baked[:, order], axis=2).max() / diag
+        assert err < 1e-3, f"{path.suffix}: {err:.2e} of the diagonal"
+
+
+def test_unbind_removes_the_rig_and_undo_restores_the_bake(blob):
+    from bl_ext.user_default.stokes_cage import operators
+    mesh, cage = blob
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    before = (np.array(mesh.matrix_world), mesh.parent, [m.name for m in mesh.modifiers], len(mesh.vertex_groups))
+    live = frames_of(mesh, [1, 3])
+    with undo_context():
+        bpy.ops.ed.undo_push(message="bound")
+        rig = bake_rig(mesh, 1, 4, k=4)
+        rig_name = rig.name
+        bpy.ops.ed.undo_push(message="Bake")
+        bpy.ops.ed.undo()
+        mesh = bpy.data.objects["Blob"]
+        assert rig_name not in bpy.data.objects and "rig" not in mesh["stokes_cage"]
+        assert mesh.parent is None and len(mesh.vertex_groups) == 0 and mesh.modifiers[0].show_viewport
+        np.testing.assert_allclose(frames_of(mesh, [1, 3]), live, atol=1e-6)
+    # Bake again (twice: the second replaces the first), then unbind: nothing of the bake is left.
+    bake_rig(mesh, 1, 4, k=4)
+    bake_rig(mesh, 1, 4, k=8)
+    assert sum(o.type == "ARMATURE" for o in bpy.data.objects) == 1
+    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
+    assert not any(o.type == "ARMATURE" for o in bpy.data.objects) and not bpy.data.armatures
+    after = (np.array(mesh.matrix_world), mesh.parent, [m.name for m in mesh.modifiers], len(mesh.vertex_groups))
+    np.testing.assert_allclose(after[0], before[0], atol=1e-6)
+    assert after[1] is None and after[2] == [] and after[3] == 0
+    assert operators.our_modifiers(mesh) == []
+
+
+def test_armature_bake_of_the_armadillo_meets_the_engine_budget(extension, data):
+    """The issue's figure: rest and 4 shipped poses, 4 influences, RMS <= 5e-3 and max <= 5e-2 of the diagonal."""
+    clean_scene()
+    mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
+    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
+    poses = [cv] + [sc.load_obj(p)[0] for p in sorted((data / "armadillo").glob("cage_deformed_*.obj"))[:4]]
+    mesh, cage = mesh_object("Armadillo", mv, mf), mesh_object("Cage", cv, cf)
+    key_cage_poses(cage, poses)
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=48) == {"FINISHED"}
+    frames = list(range(1, 6))
+    live = frames_of(mesh, frames, world=False)
+    rig = bake_rig(mesh, 1, 5, k=4)
+    baked = frames_of(mesh, frames, world=False)
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    err = np.linalg.norm(baked - live, axis=2) / diag
+    rms, mx = np.sqrt((err ** 2).mean()), err.max()
+    print(f"armadillo, 4 influences: RMS {rms:.2e}, max {mx:.2e} of the diagonal")
+    assert rms <= 5e-3 and mx <= 5e-2
+    assert len(rig.data.bones) == 111
+    groups = our_groups(mesh, "Cage.")
+    assert max(len(g) for g in groups) <= 4 and min(min(g.values()) for g in groups) >= 0
+    assert np.abs(np.array([sum(g.values()) for g in groups]) - 1).max() < 1e-5
