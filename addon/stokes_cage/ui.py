@@ -30,6 +30,10 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         box = layout.box()
         box.label(text=f"Bound to {meta.get('cage')}", icon="LINKED")
         box.label(text=f"{meta.get('method', '').title()}, resolution {meta.get('resolution')}")
+        baked = meta.get("rig")
+        if baked is not None:
+            box.label(text=f"Rig {baked['rig']}: {baked['influences']} bones per vertex, error max "
+                           f"{baked['max']:.1e} of the size", icon="ARMATURE_DATA")
         problem = storage.binding_problem(obj)
         if problem:
             box.label(text=problem, icon="ERROR")

@@ -7,7 +7,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import clean_scene, evaluated_positions, mesh_object, select_for_bind  # noqa: E402
+from helpers import clean_scene, draw_panel, evaluated_positions, mesh_object, select_for_bind  # noqa: E402
 
 FRAMES = 24
 
@@ -236,28 +236,8 @@ def test_a_cage_modifier_that_changes_the_vertex_count_is_reported(capture):
 def test_the_panel_draws_in_every_state(capture):
     """The sidebar panel's draw code, with a stand-in layout (headless Blender has no UI to draw into):
     no object, an unbound mesh, a bound mesh and cage, a cage with a fitted capture, a stale binding."""
-    from bl_ext.user_default.stokes_cage import ui
     mesh, cage, *_ = capture
-
-    class Layout:
-        def __init__(self):
-            self.calls = []
-
-        def __getattr__(self, name):
-            def record(*args, **kwargs):
-                self.calls.append((name, args, kwargs))
-                return self
-            return record
-
-    class Context:
-        def __init__(self, obj):
-            self.active_object, self.window_manager = obj, bpy.context.window_manager
-
-    def draw(obj):
-        panel = type("Panel", (), {"layout": Layout(), "draw_capture": staticmethod(ui.VIEW3D_PT_stokes_cage.draw_capture)})()
-        ui.VIEW3D_PT_stokes_cage.draw(panel, Context(obj))
-        return [c[2].get("text") or (c[1][0] if c[1] else None) for c in panel.layout.calls]
-
+    draw = draw_panel
     assert "object.stokes_cage_generate" in draw(mesh)
     draw(None)
     bind_and_fit(mesh, cage)

@@ -6,7 +6,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import clean_scene, evaluated_positions, mesh_object, select_for_bind, undo_context  # noqa: E402
+from helpers import clean_scene, draw_panel, evaluated_positions, mesh_object, select_for_bind, undo_context  # noqa: E402
 
 
 def world_positions(ob):
@@ -109,6 +109,7 @@ def test_armature_bake_on_a_primitive_reproduces_the_live_deformer(blob):
     assert len(rig.data.bones) == len(cage.data.vertices) + 1          # one per cage vertex and the root
     assert not mesh.modifiers["StokesCage Box"].show_viewport           # switched off, not removed
     assert [m.type for m in mesh.modifiers] == ["NODES", "ARMATURE"]
+    assert any(str(t).startswith("Rig Box Rig: 4 bones per vertex") for t in draw_panel(mesh))
     baked = frames_of(mesh, frames, world=False)
     diag = np.linalg.norm(live[0].max(0) - live[0].min(0))
     err = np.linalg.norm(baked - live, axis=2) / diag
