@@ -11,8 +11,9 @@ the model is driven through its shipped cage poses instead. Every step uses the 
 Generate Cage, Bind, Fit Cage to Sequence, Squash and Stretch (keyed), Exaggerate Motion.
 
 Writes out/capture/sheet.png (top row: the capture; bottom row: edited), cage.png (the generated cage
-around the rest pose), the frames, capture.blend and
-report.json (fit error, times, and the volume of the mesh per frame, captured and edited).
+around the rest pose), the frames, capture.blend, the edited capture for game engines as rig.glb (baked
+to an armature, 4 influences) and shapekeys.glb (a shape-key bake of the same frames), and report.json
+(fit error, times, the volume of the mesh per frame, captured and edited, and both exports' error and size).
 """
 import argparse
 import json
@@ -61,6 +62,68 @@ def cage_pose_capture(data, mv, frames, seed=0):
     poses = (1 - a) * keys[i] + a * keys[i + 1]
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     return np.einsum("nc,fcd->fnd", w, poses) + 2e-4 * diag * np.random.default_rng(seed).standard_normal((frames, len(mv), 3))
+
+
+def export_for_engines(scene, mesh, frames: int, out: Path) -> dict:
+    """The edited capture for a game engine: baked to a rig (4 influences per vertex) and written as rig.glb,
+    beside a shape-key bake of the same frames written as shapekeys.glb. Errors are against the live edited
+    result over the diagonal; the rig carries the cage's motion only (the capture's per-frame detail, the
+    residual shape keys, stays behind), the shape-key bake everything."""
+    from bl_ext.user_default.stokes_cage import shapekeys
+    live = []
+    for f in range(1, frames + 1):
+        scene.frame_set(f)
+        live.append(evaluated_positions(mesh))
+    live = np.array(live)
+    diag = float(np.linalg.norm(live[0].max(0) - live[0].min(0)))
+
+    def errors(got):
+        e = np.linalg.norm(np.asarray(got) - live, axis=2) / diag
+        return {"rms": float(np.sqrt((e ** 2).mean())), "max": float(e.max())}
+
+    def play(ob):
+        out_frames = []
+        for f in range(1, frames + 1):
+            scene.frame_set(f)
+            out_frames.append(evaluated_positions(ob))
+        return out_frames
+
+    def export(objects, path, **kw):
+        bpy.ops.object.select_all(action="DESELECT")
+        for ob in objects:
+            ob.select_set(True)
+        assert bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=True,
+                                         export_animations=True, **kw) == {"FINISHED"}
+        return path.stat().st_size
+
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    t = time.perf_counter()
+    assert bpy.ops.object.stokes_cage_bake(target="ARMATURE", frame_start=1, frame_end=frames, max_influences=4) == {"FINISHED"}
+    bake_s = time.perf_counter() - t
+    baked = dict(mesh["stokes_cage"]["rig"])
+    rig = bpy.data.objects[baked["rig"]]
+    keys = list(mesh.data.shape_keys.key_blocks) if mesh.data.shape_keys else []
+    for kb in keys:       # what rig.glb carries: the rest mesh skinned by the rig, no per-frame detail
+        kb.mute = True
+    rig_only = errors(play(mesh))
+    for kb in keys:
+        kb.mute = False
+    rig_bytes = export([mesh, rig], out / "rig.glb", export_morph=False)
+    copy = bpy.data.objects.new("Capture (shape keys)", mesh.data.copy())
+    scene.collection.objects.link(copy)
+    if copy.data.shape_keys is not None:
+        copy.shape_key_clear()
+    for group in list(copy.vertex_groups):
+        copy.vertex_groups.remove(group)
+    shapekeys.write_frame_keys(copy, "Frame", live, 1)
+    keys_only = errors(play(copy))
+    keys_bytes = export([copy], out / "shapekeys.glb")
+    bpy.data.objects.remove(copy)
+    return {"bake_s": bake_s, "influences": 4, "bones": len(rig.data.bones),
+            "rig_fit": {"rms": baked["rms"], "max": baked["max"]},   # the rig against the cage deformation
+            "rig_glb": {"bytes": rig_bytes, **rig_only}, "shapekeys_glb": {"bytes": keys_bytes, **keys_only}}
 
 
 def main():
@@ -172,6 +235,7 @@ def main():
     after, vol_after = render_row("edited"), volumes()
     contact_sheet(before + after, a.out / "sheet.png", cols=len(shown))
     bpy.ops.wm.save_as_mainfile(filepath=str(a.out / "capture.blend"))
+    engine = export_for_engines(scene, mesh, a.frames, a.out)
     # Volume is only meaningful for a closed mesh: every edge on exactly two faces.
     edges = np.sort(np.concatenate([np.c_[f, np.roll(f, -1)] for f in map(np.array, mf)]), axis=1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
@@ -181,12 +245,16 @@ def main():
               "volume_edited": vol_after.tolist(),
               "volume_change_squash_stretch_max": float(np.abs(vol_stretched / vol_before - 1).max()),
               "volume_change_with_exaggeration_max": float(np.abs(vol_after / vol_before - 1).max()),
-              "shown_frames": shown.tolist()}
+              "shown_frames": shown.tolist(), "engine_export": engine}
     (a.out / "report.json").write_text(json.dumps(report, indent=1))
     print(f"capture: {len(mv):,} vertices, cage {report['cage_vertices']}, {a.frames} frames; fit RMS up to "
           f"{fit_meta['rms_max']:.1e} of the diagonal; squash and stretch keeps the volume within "
           f"{100 * report['volume_change_squash_stretch_max']:.2f}% (exaggerated: "
           f"{100 * report['volume_change_with_exaggeration_max']:.2f}%; mesh closed: {report['mesh_closed']}); wrote {a.out / 'sheet.png'} in {report['total_s']:.1f} s")
+    r, k = engine["rig_glb"], engine["shapekeys_glb"]
+    print(f"for engines: rig.glb ({engine['bones']} bones, 4 per vertex) {r['bytes'] / 1e6:.2f} MB, RMS {r['rms']:.1e} / "
+          f"max {r['max']:.1e} of the diagonal (the rig against the cage deformation alone: RMS {engine['rig_fit']['rms']:.1e}); "
+          f"shapekeys.glb {k['bytes'] / 1e6:.2f} MB, max {k['max']:.1e}")
 
 
 if __name__ == "__main__":

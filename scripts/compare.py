@@ -468,13 +468,9 @@ def markdown(result, a):
 
 
 def update_readme(md):
-    path = ROOT / "README.md"
-    text = path.read_text()
-    if README_BEGIN not in text:
-        raise SystemExit(f"README.md has no {README_BEGIN} ... {README_END} section to update")
-    head, rest = text.split(README_BEGIN, 1)
-    _, tail = rest.split(README_END, 1)
-    path.write_text(head + README_BEGIN + "\n" + md + README_END + tail)
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from readme_section import update_section
+    update_section(README_BEGIN, README_END, md)
 
 
 def main():

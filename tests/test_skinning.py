@@ -61,7 +61,8 @@ def test_limited_fit_beats_truncation_and_is_near_the_best_support():
     worse = 0
     for seed in range(5):
         w, poses, rest = random_case(seed)
-        idx, s, rep = sc.fit_skinning(w, poses, rest, max_influences=2)
+        # The data term alone (a negligible pull), so the objective below is the one the fit minimises.
+        idx, s, rep = sc.fit_skinning(w, poses, rest, max_influences=2, regularization=1e-12)
         assert idx.shape == s.shape == (40, 2) and idx.dtype == np.int32
         assert np.all(s >= 0) and np.allclose(s.sum(1), 1.0, atol=1e-12) and np.all(s[:, 0] >= s[:, 1])
         t = poses - rest[None]

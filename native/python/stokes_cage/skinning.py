@@ -30,7 +30,7 @@ def _frames(cage_frames, c: int) -> np.ndarray:
 
 
 def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, static_bone: bool = False,
-                 regularization: float = 1e-6, rest_points=None,
+                 regularization: float = 0.03, rest_points=None,
                  progress: Optional[Callable[[float], Optional[bool]]] = None):
     """Fits at most ``max_influences`` non-negative weights per vertex, summing to 1, to bones that translate
     with the cage vertices: min over s of sum_f |sum_j s_j (c'_fj - c_j) - (W (c'_f - c))_i|^2 per vertex, over
@@ -38,8 +38,10 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
 
     ``weights`` (N, C) from :func:`bind` (rows may sum to less than 1 with ``static_bone``: a mask or a
     strength); ``cage_frames`` (F, C, 3); ``rest_cage`` (C, 3). ``static_bone=True`` adds bone C, which never
-    moves and takes the weight 1 - sum(w). ``regularization`` pulls the fit gently towards the dense weights
-    (relative to the motion's size), so poses outside the fitted frames deform sensibly too. ``rest_points``
+    moves and takes the weight 1 - sum(w). ``regularization`` pulls the fit towards the dense weights
+    (relative to the motion's size), so poses outside the fitted frames deform sensibly too: on the armadillo,
+    fitted to 5 poses and measured on 5 others, 0.03 keeps the unseen error at 5.1e-3 of the diagonal where
+    1e-6 overfits to 7.4e-3; 0 is not allowed (the fit would be singular). ``rest_points``
     (N, 3) only sets the diagonal the errors are measured against (default: W times the rest cage).
 
     Returns ``(indices (N, k) int32, skin_weights (N, k) float64, report)``; rows are sorted largest first and

@@ -31,6 +31,10 @@ use crate::error::{Error, Result};
 use crate::progress::Progress;
 use rayon::prelude::*;
 
+/// λ over tr(G)/B. Fitting the armadillo's rest and first 5 poses and measuring the other 5 (k = 4):
+/// 1e-6 gives RMS 1.6e-3 on the fitted poses but 7.4e-3 (max 7.5e-2) on the unseen ones, worse than
+/// truncation; 0.03 gives 2.0e-3 fitted and 5.1e-3 (max 4.0e-2) unseen. `scripts/bench_skinning.py`.
+pub const DEFAULT_REGULARIZATION: f64 = 0.03;
 /// Rounds of best-improvement swaps after the elimination, each trying k x `SWAP_CANDIDATES` supports:
 /// on the armadillo's poses two rounds of six recover most of what an exhaustive swap search gains
 /// (RMS 2.8e-3 -> 2.4e-3 at k = 4) for a fraction of its time.
@@ -45,13 +49,13 @@ pub struct SkinningOptions {
     pub max_influences: usize,
     /// Adds bone C, which never moves.
     pub static_bone: bool,
-    /// λ over tr(G)/B: a gentle pull towards the dense weights; must be positive.
+    /// λ over tr(G)/B: a gentle pull towards the dense weights, so unseen poses deform sensibly; positive.
     pub regularization: f64,
 }
 
 impl Default for SkinningOptions {
     fn default() -> Self {
-        SkinningOptions { max_influences: 4, static_bone: false, regularization: 1e-6 }
+        SkinningOptions { max_influences: 4, static_bone: false, regularization: DEFAULT_REGULARIZATION }
     }
 }
 
@@ -321,7 +325,7 @@ fn check(input: &SkinningInput, opts: &SkinningOptions) -> Result<usize> {
     }
     if !(opts.regularization.is_finite() && opts.regularization > 0.0) {
         return Err(Error::BadOption(format!(
-            "regularization {} must be positive (1e-6 is the default; larger values stay nearer the dense weights)",
+            "regularization {} must be positive (0.03 is the default; larger values stay nearer the dense weights)",
             opts.regularization
         )));
     }

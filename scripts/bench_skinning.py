@@ -1,0 +1,103 @@
+"""Skin weights for game engines against the number of influences, on every shipped model.
+
+    .venv/bin/python scripts/bench_skinning.py [--resolution 64] [--update-readme]
+
+For each model in ../shared/data: Stokes bind (mean value data), then stokes_cage.fit_skinning over the rest
+pose and every shipped cage pose with 4 and 8 influences, against cutting the dense weights to their 4 or 8
+largest (renormalised), the naive export. Errors are |skinned - live deformer| over the bounding-box
+diagonal, RMS and max over vertices and poses. On the armadillo (10 poses) the fit is also made on the rest
+and the first 5 poses and measured on the other 5 (held out): how it does on poses it never saw.
+Writes bench_out/skinning.{json,md}; --update-readme rewrites the README section between the skinning markers.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import stokes_cage as sc
+
+ROOT = Path(__file__).resolve().parent.parent
+BEGIN, END = "<!-- skinning:begin -->", "<!-- skinning:end -->"
+
+
+def errors(w, skinned, live, diag):
+    e = np.linalg.norm(skinned - live, axis=-1) / diag
+    return float(np.sqrt((e ** 2).mean())), float(e.max())
+
+
+def truncated(w, k):
+    idx = np.argsort(-w, axis=1)[:, :k]
+    s = np.clip(np.take_along_axis(w, idx, 1), 0, None)
+    return idx, s / s.sum(1, keepdims=True)
+
+
+def model_rows(folder: Path, resolution: int, ks=(4, 8)):
+    mv, _ = sc.load_obj(folder / "mesh.obj")
+    cv, cf = sc.load_obj(folder / "cage.obj")
+    poses = np.array([sc.load_obj(p)[0] for p in sorted(folder.glob("cage_deformed_*.obj"))])
+    frames = np.concatenate([cv[None], poses])
+    w = sc.bind(cv, cf, mv, resolution=resolution).weights
+    diag = float(np.linalg.norm(mv.max(0) - mv.min(0)))
+    live = sc.deform(w, frames, rest_points=mv, rest_cage=cv)
+    rows = []
+    for k in ks:
+        t = time.perf_counter()
+        idx, s, rep = sc.fit_skinning(w, frames, cv, max_influences=k, rest_points=mv)
+        seconds = time.perf_counter() - t
+        row = dict(model=folder.name, vertices=len(mv), cage=len(cv), poses=len(poses), k=k,
+                   fit=errors(w, sc.skin(mv, idx, s, frames, cv), live, diag),
+                   truncated=errors(w, sc.skin(mv, *truncated(w, k), frames, cv), live, diag), seconds=seconds)
+        if len(poses) >= 10:
+            seen, unseen = frames[:6], frames[6:]
+            idx, s, _ = sc.fit_skinning(w, seen, cv, max_influences=k, rest_points=mv)
+            row["held_out"] = errors(w, sc.skin(mv, idx, s, unseen, cv), live[6:], diag)
+            row["held_out_truncated"] = errors(w, sc.skin(mv, *truncated(w, k), unseen, cv), live[6:], diag)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
+def markdown(rows, resolution):
+    L = ["| model | vertices | cage | poses | influences | fitted RMS | fitted max | top-k cut RMS | top-k cut max | fit s |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        L.append(f"| {r['model']} | {r['vertices']:,} | {r['cage']} | {r['poses']} | {r['k']} | {r['fit'][0]:.1e} | "
+                 f"{r['fit'][1]:.1e} | {r['truncated'][0]:.1e} | {r['truncated'][1]:.1e} | {r['seconds']:.1f} |")
+    held = [r for r in rows if "held_out" in r]
+    for r in held:
+        L.append(f"| {r['model']}, held out | | | 5 unseen | {r['k']} | {r['held_out'][0]:.1e} | {r['held_out'][1]:.1e} | "
+                 f"{r['held_out_truncated'][0]:.1e} | {r['held_out_truncated'][1]:.1e} | |")
+    L.append("")
+    L.append(f"(Errors over the bounding-box diagonal against the live deformer, Stokes coordinates at resolution "
+             f"{resolution}; `.venv/bin/python scripts/bench_skinning.py --update-readme`. \"Held out\": fitted on the "
+             "rest and the first 5 armadillo poses, measured on the other 5.)")
+    return "\n".join(L) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--resolution", type=int, default=64)
+    ap.add_argument("--out", type=Path, default=ROOT / "bench_out")
+    ap.add_argument("--update-readme", action="store_true")
+    a = ap.parse_args()
+    models = sorted(p for p in a.data.iterdir() if (p / "cage.obj").exists())
+    rows = [r for m in models for r in model_rows(m, a.resolution)]
+    md = markdown(rows, a.resolution)
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "skinning.json").write_text(json.dumps(rows, indent=1))
+    (a.out / "skinning.md").write_text(md)
+    print(md)
+    if a.update_readme:
+        sys.path.insert(0, str(ROOT / "scripts"))
+        from readme_section import update_section
+        update_section(BEGIN, END, md)
+
+
+if __name__ == "__main__":
+    main()
