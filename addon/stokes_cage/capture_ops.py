@@ -213,7 +213,7 @@ class OBJECT_OT_stokes_cage_fit_sequence(_Worker, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         o = context.active_object
-        return o is not None and storage.META in o and context.mode == "OBJECT"
+        return o is not None and storage.is_bound(o) and context.mode == "OBJECT"
 
     def _prepare(self, context):
         obj = context.active_object
@@ -221,14 +221,14 @@ class OBJECT_OT_stokes_cage_fit_sequence(_Worker, bpy.types.Operator):
         cage = bpy.data.objects.get(meta.get("cage", ""))
         if cage is None:
             return f"the cage '{meta.get('cage')}' of {obj.name} no longer exists: bind again"
-        if meta.get("storage") == "TOPK" or storage.WEIGHT_PREFIX + "0" not in obj.data.attributes:
+        if meta.get("storage") == "TOPK" or f"{meta['prefix']}w_0" not in obj.data.attributes:
             return f"{obj.name} is bound with Top K storage: rebind with Dense storage to fit a sequence"
-        problem = storage.binding_problem(obj)
+        problem = storage.binding_problem(obj, meta)
         if problem:
             return f"{obj.name}: {problem}"
         c = len(cage.data.vertices)
         self._obj, self._cage = obj, cage
-        self._weights = storage.read_weights(obj.data, c).astype(np.float64)
+        self._weights = storage.read_weights(obj.data, c, meta["prefix"]).astype(np.float64)
         m = _cage_to_mesh_matrix(obj, cage)
         basis = np.empty(c * 3)
         cage.data.vertices.foreach_get("co", basis)
@@ -236,7 +236,7 @@ class OBJECT_OT_stokes_cage_fit_sequence(_Worker, bpy.types.Operator):
         self._rest_cage = basis.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
         self._cage_faces = [list(p.vertices) for p in cage.data.polygons]
         rest = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
-        obj.data.attributes[nodes.REST_ATTRIBUTE].data.foreach_get("vector", rest)
+        obj.data.attributes[meta["prefix"] + "rest"].data.foreach_get("vector", rest)
         self._rest_term = rest.reshape(-1, 3).astype(np.float64)
         self._start = self.frame_start
         try:
@@ -313,7 +313,7 @@ def ensure_edit_modifier(cage):
 
 
 def _bound_meshes(cage):
-    return [o for o in bpy.data.objects if storage.META in o and storage.metadata(o).get("cage") == cage.name]
+    return [o for o in bpy.data.objects if storage.metadata(o, cage.name) is not None]
 
 
 def _volume_now(context, obj):

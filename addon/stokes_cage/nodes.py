@@ -12,12 +12,15 @@ name comes from Value to String + Join Strings (4.2 has no Format String node an
 import bpy
 
 TREE_NAME = "Stokes Cage Deformer"
-TREE_VERSION = 1
-WEIGHT_PREFIX = ".sc_w_"
-REST_ATTRIBUTE = ".sc_rest"
+TREE_VERSION = 2
+# A binding's attributes are "<namespace>w_<i>", "<namespace>rest" (and "<namespace>i_<j>", "t_<j>" for
+# top-k); the modifier's Namespace input names them, so several bindings on one mesh never collide.
+NAMESPACE = ".sc_"
+WEIGHT_PREFIX = NAMESPACE + "w_"
+REST_ATTRIBUTE = NAMESPACE + "rest"
 TOPK_TREE_NAME = "Stokes Cage Deformer (Top K)"
-TOPK_INDEX_PREFIX = ".sc_i_"
-TOPK_WEIGHT_PREFIX = ".sc_t_"
+TOPK_INDEX_PREFIX = NAMESPACE + "i_"
+TOPK_WEIGHT_PREFIX = NAMESPACE + "t_"
 
 
 def _socket(tree, name, in_out, socket_type, default=None, min_value=None, max_value=None):
@@ -32,15 +35,15 @@ def _socket(tree, name, in_out, socket_type, default=None, min_value=None, max_v
 
 
 def _tree(name: str, version: int):
-    """(tree, True) if this .blend already has the tree at this version; else (an emptied tree, False)
-    to build into, reusing the datablock so modifiers that point at it keep pointing at it."""
+    """(tree, True) if this .blend already has the tree at this version; else (a new tree, False) to build
+    into. A tree of an older version is renamed, not rebuilt: the modifiers that use it keep their inputs
+    (rebuilding the interface would drop them) and keep evaluating as they did."""
     tree = bpy.data.node_groups.get(name)
     if tree is not None and tree.get("stokes_cage_tree_version") == version:
         return tree, True
-    if tree is None:
-        tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    tree.nodes.clear()
-    tree.interface.clear()
+    if tree is not None:
+        tree.name = f"{name} v{tree.get('stokes_cage_tree_version', 0)}"
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
     tree["stokes_cage_tree_version"] = version
     return tree, False
 
@@ -59,6 +62,8 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
     mask.description = "Pick a vertex group here (the arrow next to the value) to limit the deformation"
     if topk:
         _socket(tree, "K", "INPUT", "NodeSocketInt", 16, 1, 64)
+    ns = _socket(tree, "Namespace", "INPUT", "NodeSocketString", NAMESPACE)
+    ns.description = "Prefix of this binding's attributes (set by Bind; several cages on one mesh differ here)"
     _socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
 
     n, link = tree.nodes, tree.links.new
@@ -82,20 +87,23 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
     else:
         link(size.outputs["Point Count"], rin.inputs["Iterations"])
 
-    def attribute_name(prefix):
-        # Join Strings joins in reverse link order: link the number first, then the prefix.
-        to_str = n.new("FunctionNodeValueToString")
-        link(rin.outputs["Index"], to_str.inputs["Value"])
-        pre = n.new("FunctionNodeInputString")
-        pre.string = prefix
+    def attribute_name(kind, numbered=True):
+        """Namespace + kind (+ the repeat index): Join Strings joins in reverse link order, so the
+        number is linked first, then the kind, then the namespace."""
         join = n.new("GeometryNodeStringJoin")
-        link(to_str.outputs["String"], join.inputs["Strings"])
+        if numbered:
+            to_str = n.new("FunctionNodeValueToString")
+            link(rin.outputs["Index"], to_str.inputs["Value"])
+            link(to_str.outputs["String"], join.inputs["Strings"])
+        pre = n.new("FunctionNodeInputString")
+        pre.string = kind
         link(pre.outputs["String"], join.inputs["Strings"])
+        link(gi.outputs["Namespace"], join.inputs["Strings"])
         return join.outputs["String"]
 
     weight = n.new("GeometryNodeInputNamedAttribute")
     weight.data_type = "FLOAT"
-    link(attribute_name(TOPK_WEIGHT_PREFIX if topk else WEIGHT_PREFIX), weight.inputs["Name"])
+    link(attribute_name("t_" if topk else "w_"), weight.inputs["Name"])
 
     position = n.new("GeometryNodeInputPosition")
     sample = n.new("GeometryNodeSampleIndex")
@@ -106,7 +114,7 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
     if topk:
         index = n.new("GeometryNodeInputNamedAttribute")
         index.data_type = "INT"
-        link(attribute_name(TOPK_INDEX_PREFIX), index.inputs["Name"])
+        link(attribute_name("i_"), index.inputs["Name"])
         link(index.outputs["Attribute"], sample.inputs["Index"])
     else:
         link(rin.outputs["Index"], sample.inputs["Index"])
@@ -128,7 +136,7 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
 
     rest = n.new("GeometryNodeInputNamedAttribute")
     rest.data_type = "FLOAT_VECTOR"
-    rest.inputs["Name"].default_value = REST_ATTRIBUTE
+    link(attribute_name("rest", numbered=False), rest.inputs["Name"])
     delta = n.new("ShaderNodeVectorMath")
     delta.operation = "SUBTRACT"
     link(rout.outputs["Sum"], delta.inputs[0])

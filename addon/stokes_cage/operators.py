@@ -117,48 +117,87 @@ def run_with_progress(context, work):
     return state["result"]
 
 
-def remove_binding(obj) -> bool:
-    """Removes our modifier(s), attributes and metadata, and what an armature bake added. True if anything
-    was there."""
+def remove_binding(obj, meta=None) -> bool:
+    """Removes one binding (``meta``: its modifier, attributes, metadata and what an armature bake added),
+    or with None every binding and any stray modifier or attribute of ours. True if anything was there."""
     found = False
-    bake = (storage.metadata(obj) or {}).get("rig")
-    if bake is not None:
-        rig.remove_rig(obj, dict(bake))
-    for mod in our_modifiers(obj):
-        obj.modifiers.remove(mod)
+    for m in storage.bindings(obj) if meta is None else [meta]:
+        if m.get("rig") is not None:
+            _hand_over_rig(obj, m)
+            rig.remove_rig(obj, dict(m["rig"]))
+        mod = obj.modifiers.get(m.get("modifier", ""))
+        if mod is not None and mod in our_modifiers(obj):
+            obj.modifiers.remove(mod)
+        if m["key"] in obj:
+            del obj[m["key"]]
         found = True
-    if obj.type == "MESH" and storage.remove_weights(obj.data):
-        found = True
-    if storage.META in obj:
-        del obj[storage.META]
-        found = True
+        if meta is not None and obj.type == "MESH":
+            storage.remove_weights(obj.data, m["prefix"])
+    if meta is None:
+        for mod in our_modifiers(obj):
+            obj.modifiers.remove(mod)
+            found = True
+        if obj.type == "MESH" and storage.remove_weights(obj.data):
+            found = True
     return found
 
 
+def _hand_over_rig(obj, meta) -> None:
+    """Before a binding's rig goes: a later binding's rig that hangs under it (each rig bake makes the mesh
+    its child, so two rigs chain) takes over its parent, and with it what the mesh had before either."""
+    going = dict(meta["rig"])
+    for other in storage.bindings(obj):
+        baked = other.get("rig")
+        if other["key"] == meta["key"] or baked is None or baked.get("parent") != going["rig"]:
+            continue
+        child = bpy.data.objects.get(baked["rig"])
+        if child is not None:
+            world = child.matrix_world.copy()
+            child.parent = bpy.data.objects.get(going["parent"]) if going["parent"] else None
+            child.matrix_world = world
+        stored = obj[other["key"]]["rig"]
+        for key in ("parent", "parent_type", "parent_bone", "parent_inverse"):
+            stored[key] = going[key]
+
+
+def move_modifier(obj, mod, index: int) -> None:
+    if hasattr(obj.modifiers, "move"):
+        obj.modifiers.move(list(obj.modifiers).index(mod), index)
+    else:  # Blender 4.2
+        with bpy.context.temp_override(object=obj):
+            bpy.ops.object.modifier_move_to_index(modifier=mod.name, index=index)
+
+
 def apply_binding(obj, cage, weights, cage_local, options: dict) -> None:
-    remove_binding(obj)
+    """Writes a binding to this cage: in place of an earlier binding to the same cage, else beside the
+    mesh's other bindings (their offsets add), in the lowest free slot."""
+    slot = storage.free_slot(obj, cage.name)
+    old = storage.metadata(obj, cage.name)
+    if old is not None:
+        remove_binding(obj, old)
+    prefix = storage.namespace(slot)
     topk = options.get("storage") == "TOPK"
     if topk:
         idx, w = storage.top_k(weights, options.get("top_k", 16))
         rest = np.einsum("nk,nkd->nd", w, cage_local[idx])
-        storage.write_topk(obj.data, idx, w, rest)
+        storage.write_topk(obj.data, idx, w, rest, prefix)
     else:
-        storage.write_weights(obj.data, weights, weights @ cage_local)
+        storage.write_weights(obj.data, weights, weights @ cage_local, prefix)
     tree = nodes.ensure_tree(topk)
+    # After the mesh's other cage deformers, before anything else: it deforms the original vertices the
+    # weights were computed for (the others only add offsets).
+    position = max((list(obj.modifiers).index(m) + 1 for m in our_modifiers(obj)), default=0)
     mod = obj.modifiers.new(modifier_name(cage), "NODES")
     mod.node_group = tree
     mod[nodes.input_identifier(tree, "Cage")] = cage
+    mod[nodes.input_identifier(tree, "Namespace")] = prefix
     if topk:
         mod[nodes.input_identifier(tree, "K")] = int(min(options.get("top_k", 16), weights.shape[1]))
-    # First in the stack: it deforms the original vertices the weights were computed for.
-    if hasattr(obj.modifiers, "move"):
-        obj.modifiers.move(len(obj.modifiers) - 1, 0)
-    else:
-        with bpy.context.temp_override(object=obj):
-            bpy.ops.object.modifier_move_to_index(modifier=mod.name, index=0)
-    obj[storage.META] = dict(format=storage.FORMAT, cage=cage.name, modifier=mod.name,
-                             mesh_vertices=len(obj.data.vertices), cage_vertices=int(weights.shape[1]),
-                             rest_cage=np.ascontiguousarray(cage_local, dtype=np.float64).ravel().tolist(), **options)
+    move_modifier(obj, mod, position)
+    obj[storage.meta_key(slot)] = dict(format=storage.FORMAT, cage=cage.name, modifier=mod.name, prefix=prefix,
+                                       mesh_vertices=len(obj.data.vertices), cage_vertices=int(weights.shape[1]),
+                                       rest_cage=np.ascontiguousarray(cage_local, dtype=np.float64).ravel().tolist(),
+                                       **options)
 
 
 def compute(jobs, progress=None):
@@ -260,7 +299,8 @@ class OBJECT_OT_stokes_cage_bind(bpy.types.Operator):
                        default=16, min=4, max=32)
     outside: EnumProperty(name="Outside Vertices", default="DEFORM", items=[
         ("DEFORM", "Deform", "Extend the weights outside the cage (finite, sum to one, continuous)"),
-        ("FIXED", "Leave Fixed", "Vertices outside the cage do not move"),
+        ("FIXED", "Leave Fixed", "Vertices outside the cage do not move: the natural choice for a small cage "
+         "over part of the mesh (a face, a hand), layered over a body cage"),
         ("REFUSE", "Refuse", "Stop with an error if any vertex lies outside the cage")])
 
     @classmethod
@@ -382,13 +422,23 @@ class OBJECT_OT_stokes_cage_unbind(bpy.types.Operator):
     bl_label = "Unbind from Cage"
     bl_options = {"REGISTER", "UNDO"}
 
+    cage: StringProperty(name="Cage", description="Remove only the binding to this cage (empty: every binding)")
+
     @classmethod
     def poll(cls, context):
-        return any(storage.META in o for o in context.selected_objects)
+        return any(storage.is_bound(o) for o in context.selected_objects)
 
     def execute(self, context):
-        n = sum(remove_binding(o) for o in context.selected_objects if storage.META in o)
-        self.report({"INFO"}, f"Unbound {n} mesh(es)")
+        n = 0
+        for o in context.selected_objects:
+            if not self.cage:
+                n += storage.is_bound(o) and remove_binding(o)
+            elif storage.metadata(o, self.cage) is not None:
+                n += remove_binding(o, storage.metadata(o, self.cage))
+        if self.cage and n == 0:
+            self.report({"ERROR"}, f"No selected mesh is bound to '{self.cage}'")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Unbound {n} mesh(es)" + (f" from {self.cage}" if self.cage else ""))
         return {"FINISHED"}
 
 
@@ -415,6 +465,8 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
         ("ARMATURE", "Armature", "A rig with one bone per cage vertex, keyed per frame, and fitted skin weights "
          "(vertex groups): exports to glTF and FBX for game engines")], default="SHAPE_KEYS")
     filepath: StringProperty(name="Cache File", subtype="FILE_PATH", default="//stokes_cage.pc2")
+    cage: StringProperty(name="Cage", description="Armature target: the binding to bake (its cage's name; "
+                         "empty: the first). Shape keys and caches bake what the mesh shows, every binding")
     max_influences: IntProperty(name="Influences", description="Bones per vertex for the armature bake "
                                 "(game engines take 4, some 8)", default=4, min=1, max=16)
 
@@ -432,7 +484,7 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         o = context.active_object
-        return o is not None and storage.META in o
+        return o is not None and storage.is_bound(o)
 
     def invoke(self, context, event):
         self.frame_start, self.frame_end = context.scene.frame_start, context.scene.frame_end
@@ -443,19 +495,24 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
         if self.frame_end < self.frame_start:
             self.report({"ERROR"}, "End frame is before start frame")
             return {"CANCELLED"}
-        mod = obj.modifiers.get(storage.metadata(obj).get("modifier", ""))
+        meta = storage.metadata(obj, self.cage or None)
+        if meta is None:
+            self.report({"ERROR"}, f"{obj.name} is not bound to '{self.cage}'")
+            return {"CANCELLED"}
+        mod = obj.modifiers.get(meta.get("modifier", ""))
         if mod is None:
             self.report({"ERROR"}, "The Stokes Cage modifier is missing: rebind first")
             return {"CANCELLED"}
         if self.target == "ARMATURE":
-            return self._bake_armature(context, obj, mod)
+            return self._bake_armature(context, obj, meta, mod)
         # Read every frame first, then write: adding shape keys inside the loop slows every frame_set.
         try:
             frames = evaluated_frames(context, obj, self.frame_start, self.frame_end)
         except ValueError:
             self.report({"ERROR"}, "A modifier changes the vertex count; only deformations can be baked")
             return {"CANCELLED"}
-        mod.show_viewport = mod.show_render = False  # the binding stays; the bake plays instead
+        for m in our_modifiers(obj):  # the bake holds every binding's offsets; the bindings stay
+            m.show_viewport = m.show_render = False
         if self.target == "CACHE":
             path = bpy.path.abspath(self.filepath)
             write_pc2(path, frames, self.frame_start)
@@ -468,10 +525,9 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
         self.report({"INFO"}, f"Baked {len(frames)} frames of {obj.name}")
         return {"FINISHED"}
 
-    def _bake_armature(self, context, obj, mod):
+    def _bake_armature(self, context, obj, meta, mod):
         """Fits skin weights to the cage motion over the frame range and builds the rig (see rig.py)."""
-        meta = storage.metadata(obj)
-        problem = storage.binding_problem(obj)
+        problem = storage.binding_problem(obj, meta)
         if problem:
             self.report({"ERROR"}, f"{obj.name}: {problem}")
             return {"CANCELLED"}
@@ -491,23 +547,16 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
         except sc.StokesCageError as e:
             self.report({"ERROR"}, f"{obj.name}: {e}")
             return {"CANCELLED"}
-        old = meta.get("rig")
-        if old is not None:
-            rig.remove_rig(obj, dict(old))
+        if meta.get("rig") is not None:
+            _hand_over_rig(obj, meta)
+            rig.remove_rig(obj, dict(meta["rig"]))
         bake = rig.build_rig(context, obj, cage.name, rest, cages, self.frame_start, idx, skin)
         # Right after the live deformer, where its offsets were added: later modifiers still apply on top.
-        arm = obj.modifiers[bake["modifier"]]
-        target = list(obj.modifiers).index(mod) + 1
-        if hasattr(obj.modifiers, "move"):
-            obj.modifiers.move(len(obj.modifiers) - 1, target)
-        else:
-            with context.temp_override(object=obj):
-                bpy.ops.object.modifier_move_to_index(modifier=arm.name, index=target)
+        move_modifier(obj, obj.modifiers[bake["modifier"]], list(obj.modifiers).index(mod) + 1)
         mod.show_viewport = mod.show_render = False  # the binding stays; the rig plays instead
         bake.update(frame_start=self.frame_start, frame_end=self.frame_end, influences=self.max_influences,
                     rms=report["rms_all"], max=report["max_all"])
-        m = obj[storage.META]
-        m["rig"] = bake
+        obj[meta["key"]]["rig"] = bake
         self.report({"INFO"}, f"Baked {len(cages)} frames of {obj.name} to {bake['rig']} ({len(bake['groups'])} "
                               f"bones, {self.max_influences} per vertex): RMS {report['rms_all']:.1e}, max "
                               f"{report['max_all']:.1e} of the diagonal")

@@ -14,7 +14,7 @@ import numpy as np
 from mathutils import Matrix
 
 RIG_SUFFIX = " Rig"
-MODIFIER_NAME = "StokesCage Rig"
+MODIFIER_PREFIX = "StokesCage Rig"
 
 
 def bone_names(cage_name: str, cage_vertices: int) -> list:
@@ -75,7 +75,7 @@ def build_rig(context, obj, cage_name: str, rest_cage: np.ndarray, cage_frames: 
     _add_bones(context, rig, names, rest_cage, length)
     _animate(rig, names[:c], rest_cage, cage_frames, frame_start)
     groups = _vertex_groups(obj, names, indices, weights)
-    mod = obj.modifiers.new(MODIFIER_NAME, "ARMATURE")
+    mod = obj.modifiers.new(f"{MODIFIER_PREFIX} {cage_name}", "ARMATURE")
     mod.object = rig
     mod.use_vertex_groups = True
     mod.use_bone_envelopes = False
@@ -196,8 +196,7 @@ def rest_cage(obj, meta: dict, weights: np.ndarray) -> np.ndarray:
     stored = meta.get("rest_cage")
     if stored is not None:
         return np.array(list(stored), dtype=np.float64).reshape(-1, 3)
-    from .nodes import REST_ATTRIBUTE
     n = len(obj.data.vertices)
     rest = np.empty(n * 3, dtype=np.float32)
-    obj.data.attributes[REST_ATTRIBUTE].data.foreach_get("vector", rest)
+    obj.data.attributes[meta["prefix"] + "rest"].data.foreach_get("vector", rest)
     return np.linalg.lstsq(weights, rest.reshape(-1, 3).astype(np.float64), rcond=None)[0]

@@ -1,25 +1,40 @@
 """Where a binding lives in the .blend: weight attributes on the mesh, the rest term, metadata on the object.
 
-Everything is plain Blender data, so the file evaluates and renders without the add-on.
-- ``.sc_w_<l>``: FLOAT point attribute per cage vertex l (hidden from the attribute list by the dot)
-- ``.sc_rest``: FLOAT_VECTOR point attribute, Σ_l w_l c_l at bind time (the offset form's rest term)
-- ``obj["stokes_cage"]``: what was bound to what, with which options, and the counts to detect a
-  needed rebind; ``FORMAT`` versions it.
+Everything is plain Blender data, so the file evaluates and renders without the add-on. A mesh may be
+bound to several cages (layered: a body cage and a small face cage); binding k in slot k owns a namespace
+``P`` = ``.sc_`` for slot 0 (the names of a single binding, as ever) and ``.sc<k>_`` after it:
+- ``P w_<l>``: FLOAT point attribute per cage vertex l (hidden from the attribute list by the dot)
+- ``P rest``: FLOAT_VECTOR point attribute, Σ_l w_l c_l at bind time (the offset form's rest term)
+- ``P i_<j>``, ``P t_<j>``: with top-k storage, the j-th index and weight instead of ``P w_<l>``
+- ``obj["stokes_cage"]`` (slot 0) or ``obj["stokes_cage.<k>"]``: what was bound to what, with which
+  options, the rest cage, and the counts to detect a needed rebind; ``FORMAT`` versions it.
 """
+import re
+
 import numpy as np
 
-from .nodes import REST_ATTRIBUTE, TOPK_INDEX_PREFIX, TOPK_WEIGHT_PREFIX, WEIGHT_PREFIX
+from .nodes import NAMESPACE
 
 FORMAT = 1
 META = "stokes_cage"
+_META_KEY = re.compile(r"^stokes_cage(\.(\d+))?$")
+_OURS = re.compile(r"^\.sc\d*_(w_\d+|i_\d+|t_\d+|rest)$")
 
 
-def write_weights(mesh, weights: np.ndarray, rest_term: np.ndarray) -> None:
+def namespace(slot: int) -> str:
+    return NAMESPACE if slot == 0 else f".sc{slot}_"
+
+
+def meta_key(slot: int) -> str:
+    return META if slot == 0 else f"{META}.{slot}"
+
+
+def write_weights(mesh, weights: np.ndarray, rest_term: np.ndarray, prefix: str = NAMESPACE) -> None:
     attrs = mesh.attributes
     for l in range(weights.shape[1]):
-        a = attrs.new(f"{WEIGHT_PREFIX}{l}", "FLOAT", "POINT")
+        a = attrs.new(f"{prefix}w_{l}", "FLOAT", "POINT")
         a.data.foreach_set("value", np.ascontiguousarray(weights[:, l], dtype=np.float32))
-    r = attrs.new(REST_ATTRIBUTE, "FLOAT_VECTOR", "POINT")
+    r = attrs.new(f"{prefix}rest", "FLOAT_VECTOR", "POINT")
     r.data.foreach_set("vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
 
 
@@ -32,29 +47,30 @@ def top_k(weights: np.ndarray, k: int):
     return idx.astype(np.int32), w
 
 
-def write_topk(mesh, idx: np.ndarray, w: np.ndarray, rest_term: np.ndarray) -> None:
+def write_topk(mesh, idx: np.ndarray, w: np.ndarray, rest_term: np.ndarray, prefix: str = NAMESPACE) -> None:
     attrs = mesh.attributes
     for j in range(idx.shape[1]):
-        attrs.new(f"{TOPK_INDEX_PREFIX}{j}", "INT", "POINT").data.foreach_set("value", np.ascontiguousarray(idx[:, j]))
-        attrs.new(f"{TOPK_WEIGHT_PREFIX}{j}", "FLOAT", "POINT").data.foreach_set(
+        attrs.new(f"{prefix}i_{j}", "INT", "POINT").data.foreach_set("value", np.ascontiguousarray(idx[:, j]))
+        attrs.new(f"{prefix}t_{j}", "FLOAT", "POINT").data.foreach_set(
             "value", np.ascontiguousarray(w[:, j], dtype=np.float32))
-    attrs.new(REST_ATTRIBUTE, "FLOAT_VECTOR", "POINT").data.foreach_set(
+    attrs.new(f"{prefix}rest", "FLOAT_VECTOR", "POINT").data.foreach_set(
         "vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
 
 
-def remove_weights(mesh) -> int:
-    ours = (WEIGHT_PREFIX, TOPK_INDEX_PREFIX, TOPK_WEIGHT_PREFIX)
-    names = [a.name for a in mesh.attributes if a.name.startswith(ours) or a.name == REST_ATTRIBUTE]
+def remove_weights(mesh, prefix=None) -> int:
+    """Removes one binding's attributes (its namespace), or every binding's with prefix None."""
+    names = [a.name for a in mesh.attributes if _OURS.match(a.name)
+             and (prefix is None or a.name.startswith(prefix) and _OURS.match(NAMESPACE + a.name[len(prefix):]))]
     for name in names:
         mesh.attributes.remove(mesh.attributes[name])
     return len(names)
 
 
-def read_weights(mesh, cage_vertices: int) -> np.ndarray:
+def read_weights(mesh, cage_vertices: int, prefix: str = NAMESPACE) -> np.ndarray:
     w = np.empty((len(mesh.vertices), cage_vertices), dtype=np.float32)
     buf = np.empty(len(mesh.vertices), dtype=np.float32)
     for l in range(cage_vertices):
-        mesh.attributes[f"{WEIGHT_PREFIX}{l}"].data.foreach_get("value", buf)
+        mesh.attributes[f"{prefix}w_{l}"].data.foreach_get("value", buf)
         w[:, l] = buf
     return w
 
@@ -62,29 +78,62 @@ def read_weights(mesh, cage_vertices: int) -> np.ndarray:
 def read_dense_weights(mesh, meta: dict) -> np.ndarray:
     """The stored weights as a dense (N, C) float64 matrix, whichever storage the bind used."""
     c = int(meta["cage_vertices"])
+    prefix = meta.get("prefix", NAMESPACE)
     if meta.get("storage") != "TOPK":
-        return read_weights(mesh, c).astype(np.float64)
+        return read_weights(mesh, c, prefix).astype(np.float64)
     n = len(mesh.vertices)
     w = np.zeros((n, c))
     idx, val = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.float32)
     rows = np.arange(n)
     j = 0
-    while f"{TOPK_INDEX_PREFIX}{j}" in mesh.attributes:
-        mesh.attributes[f"{TOPK_INDEX_PREFIX}{j}"].data.foreach_get("value", idx)
-        mesh.attributes[f"{TOPK_WEIGHT_PREFIX}{j}"].data.foreach_get("value", val)
+    while f"{prefix}i_{j}" in mesh.attributes:
+        mesh.attributes[f"{prefix}i_{j}"].data.foreach_get("value", idx)
+        mesh.attributes[f"{prefix}t_{j}"].data.foreach_get("value", val)
         np.add.at(w, (rows, idx), val)
         j += 1
     return w
 
 
-def metadata(obj):
-    m = obj.get(META)
-    return dict(m) if m is not None else None
+def bindings(obj) -> list:
+    """Every binding's metadata on obj, by slot, each with its "slot", "prefix" and metadata "key"."""
+    out = []
+    for key in obj.keys():
+        match = _META_KEY.match(key)
+        if match is None:
+            continue
+        slot = int(match.group(2) or 0)
+        m = dict(obj[key])
+        m.setdefault("prefix", namespace(slot))
+        m.update(slot=slot, key=key)
+        out.append(m)
+    return sorted(out, key=lambda m: m["slot"])
 
 
-def binding_problem(obj):
-    """None if the binding still fits, else a sentence saying what changed (a rebind is needed)."""
-    m = metadata(obj)
+def is_bound(obj) -> bool:
+    return any(_META_KEY.match(k) for k in obj.keys())
+
+
+def metadata(obj, cage=None):
+    """The binding to the cage named ``cage``, or the first binding; None if there is none."""
+    for m in bindings(obj):
+        if cage is None or m.get("cage") == cage:
+            return m
+    return None
+
+
+def free_slot(obj, cage_name: str) -> int:
+    """The slot a bind to this cage writes: its existing binding's (a rebind), else the lowest free one."""
+    taken = {m["slot"]: m.get("cage") for m in bindings(obj)}
+    for slot, name in taken.items():
+        if name == cage_name:
+            return slot
+    return next(k for k in range(len(taken) + 1) if k not in taken)
+
+
+def binding_problem(obj, meta=None):
+    """None if the binding (``meta``, default the first) still fits, else a sentence saying what changed
+    (a rebind is needed)."""
+    m = metadata(obj) if meta is None else meta
     if m is None:
         return None
     if m.get("format", 0) > FORMAT:

@@ -1,7 +1,7 @@
 """Sidebar panel (View3D > Sidebar > Stokes Cage) and Object menu entries."""
 import bpy
 
-from . import storage
+from . import influence, storage
 from .operators import OBJECT_OT_stokes_cage_bake, OBJECT_OT_stokes_cage_bind, OBJECT_OT_stokes_cage_unbind
 
 
@@ -23,23 +23,48 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         if obj is None:
             return
         self.draw_capture(layout, obj)
-        meta = storage.metadata(obj)
-        if meta is None:
-            layout.label(text="Select meshes, then the cage (active)")
+        metas = storage.bindings(obj)
+        if not metas:
+            if any(storage.metadata(o, obj.name) is not None for o in bpy.data.objects):
+                self.draw_influence(layout, obj)   # a cage: show what its selected vertices move
+            else:
+                layout.label(text="Select meshes, then the cage (active)")
             return
+        for meta in metas:  # one box per cage the mesh is bound to; their offsets add
+            self.draw_binding(layout, obj, meta)
+        layout.operator(OBJECT_OT_stokes_cage_bake.bl_idname, icon="REC")
+        layout.operator(OBJECT_OT_stokes_cage_unbind.bl_idname, icon="X",
+                        **({"text": "Unbind All"} if len(metas) > 1 else {}))
+        self.draw_influence(layout, obj)
+
+    @staticmethod
+    def draw_binding(layout, obj, meta):
         box = layout.box()
-        box.label(text=f"Bound to {meta.get('cage')}", icon="LINKED")
-        box.label(text=f"{meta.get('method', '').title()}, resolution {meta.get('resolution')}")
+        row = box.row()
+        row.label(text=f"Bound to {meta.get('cage')}", icon="LINKED")
+        op = row.operator(OBJECT_OT_stokes_cage_unbind.bl_idname, text="", icon="X")
+        op.cage = meta.get("cage", "")
+        box.label(text=f"{meta.get('method', '').title()}, resolution {meta.get('resolution')}, outside "
+                       f"{meta.get('outside', 'DEFORM').lower()}")
         baked = meta.get("rig")
         if baked is not None:
             box.label(text=f"Rig {baked['rig']}: {baked['influences']} bones per vertex, error max "
                            f"{baked['max']:.1e} of the size", icon="ARMATURE_DATA")
-        problem = storage.binding_problem(obj)
+        op = box.operator(OBJECT_OT_stokes_cage_bake.bl_idname, text="Bake to Armature", icon="ARMATURE_DATA")
+        op.target, op.cage = "ARMATURE", meta.get("cage", "")
+        problem = storage.binding_problem(obj, meta)
         if problem:
             box.label(text=problem, icon="ERROR")
             box.operator(OBJECT_OT_stokes_cage_bind.bl_idname, text="Rebind", icon="FILE_REFRESH")
-        layout.operator(OBJECT_OT_stokes_cage_bake.bl_idname, icon="REC")
-        layout.operator(OBJECT_OT_stokes_cage_unbind.bl_idname, icon="X")
+
+    @staticmethod
+    def draw_influence(layout, obj):
+        box = layout.box()
+        box.label(text="Influence", icon="MOD_VERTEX_WEIGHT")
+        if influence.is_shown(obj) or any(influence.is_shown(o) for o in bpy.data.objects if o.type == "MESH"):
+            box.operator("object.stokes_cage_hide_influence", icon="HIDE_ON")
+        else:
+            box.operator("object.stokes_cage_show_influence", icon="HIDE_OFF")
 
 
     @staticmethod
@@ -47,7 +72,7 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         box = layout.box()
         box.label(text="Performance Capture", icon="ARMATURE_DATA")
         box.operator("object.stokes_cage_generate", icon="MESH_ICOSPHERE")
-        if storage.META in obj:
+        if storage.is_bound(obj):
             box.operator("object.stokes_cage_fit_sequence", icon="ANIM")
         if obj.get("stokes_cage_capture") is not None and "mesh" in obj["stokes_cage_capture"]:
             box.operator("object.stokes_cage_squash_stretch", icon="FULLSCREEN_ENTER")
@@ -62,6 +87,8 @@ def menu(self, context):
     self.layout.operator(OBJECT_OT_stokes_cage_bake.bl_idname)
     self.layout.operator("object.stokes_cage_generate")
     self.layout.operator("object.stokes_cage_fit_sequence")
+    self.layout.operator("object.stokes_cage_show_influence")
+    self.layout.operator("object.stokes_cage_hide_influence")
 
 
 classes = (VIEW3D_PT_stokes_cage,)

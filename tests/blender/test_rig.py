@@ -6,20 +6,13 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import clean_scene, draw_panel, evaluated_positions, mesh_object, select_for_bind, undo_context  # noqa: E402
+from helpers import (blob_scene, clean_scene, draw_panel, evaluated_positions, key_cage_poses, mesh_object,  # noqa: E402
+                     select_for_bind, undo_context)
 
 
 def world_positions(ob):
     m = np.array(ob.matrix_world)
     return evaluated_positions(ob) @ m[:3, :3].T + m[:3, 3]
-
-
-def key_cage_poses(cage, poses, start=1):
-    """Each pose (in the cage's data space) as a shape key shown on its own frame."""
-    from bl_ext.user_default.stokes_cage import shapekeys
-    shapekeys.write_frame_keys(cage, "Pose", np.asarray(poses), start)
-    scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = start, start + len(poses) - 1
 
 
 def frames_of(ob, frames, world=True):
@@ -48,54 +41,7 @@ def bake_rig(mesh, start, end, k):
 
 @pytest.fixture()
 def blob(extension):
-    """No shared data needed: a squashed UV sphere with an object transform in a box cage of its own,
-    keyed through a bend, a squash and a twist of the cage."""
-    clean_scene()
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, radius=1.0)
-    mesh = bpy.context.active_object
-    mesh.name = "Blob"
-    co = np.array([v.co for v in mesh.data.vertices]) * [1.0, 0.7, 1.3]
-    mesh.data.vertices.foreach_set("co", co.astype(np.float32).ravel())
-    mesh.location, mesh.rotation_euler, mesh.scale = (1.0, -2.0, 0.5), (0.3, 0.0, 0.6), (2.0, 2.0, 2.0)
-    g = np.linspace(-1.0, 1.0, 3)
-    cv = np.array([(x, y, z) for z in g for y in g for x in g]) * [1.3, 1.0, 1.6]
-    cv = cv[np.abs(cv).max(1) > 0]  # the 26 surface nodes of a 3x3x3 lattice, faces below
-    bpy.context.view_layer.update()  # the mesh's matrix_world, which the cage copies
-    cage = box_cage(cv, mesh)
-    key_cage_poses(cage, procedural_poses(cv))
-    bpy.context.view_layer.update()
-    return mesh, cage
-
-
-def box_cage(cv, mesh):
-    """The 3x3x3 lattice's surface as 24 quads, in the mesh's local space (same object transform)."""
-    idx = {tuple(np.round(p / [1.3, 1.0, 1.6]).astype(int)): i for i, p in enumerate(cv)}
-    faces = []
-    for axis in range(3):
-        for side in (-1, 1):
-            u, v = [a for a in range(3) if a != axis]
-            for a in (-1, 0):
-                for b in (-1, 0):
-                    quad = []
-                    for du, dv in ((0, 0), (1, 0), (1, 1), (0, 1)):
-                        p = [0, 0, 0]
-                        p[axis], p[u], p[v] = side, a + du, b + dv
-                        quad.append(idx[tuple(p)])
-                    n = np.cross(cv[quad[1]] - cv[quad[0]], cv[quad[2]] - cv[quad[0]])
-                    faces.append(quad if n[axis] * side > 0 else quad[::-1])
-    cage = mesh_object("Box", cv, faces)
-    cage.matrix_world = mesh.matrix_world.copy()
-    return cage
-
-
-def procedural_poses(cv):
-    """Rest, then a bend, a squash and a twist of the cage (mesh-local coordinates)."""
-    z = cv[:, 2] / np.abs(cv[:, 2]).max()
-    bend = cv + np.outer(0.4 * z ** 2, [1.0, 0.0, 0.0])
-    squash = cv * [1.2, 1.2, 0.75]
-    a = 0.6 * z
-    twist = np.column_stack([cv[:, 0] * np.cos(a) - cv[:, 1] * np.sin(a), cv[:, 0] * np.sin(a) + cv[:, 1] * np.cos(a), cv[:, 2]])
-    return [cv, bend, squash, twist]
+    return blob_scene()
 
 
 def test_armature_bake_on_a_primitive_reproduces_the_live_deformer(blob):
