@@ -44,3 +44,22 @@ def extension():
     assert addon_utils.check(name) == (True, True), "the extension is installed but not enabled"
     assert hasattr(bpy.types, "OBJECT_OT_stokes_cage_bind")
     return name
+
+
+_exit_status = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _exit_status["status"] = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """bpy 4.2 crashes at process exit once its glTF exporter has run: a static SpaceType destructor frees a
+    Python class after the interpreter is gone (PyGILState_Ensure on a null interpreter; 5.0 is fine). The
+    results are all reported by now, so leave without the C++ static destructors, keeping pytest's status."""
+    if HAVE_BPY and "status" in _exit_status:
+        import bpy
+        if bpy.app.version < (4, 3, 0):
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(_exit_status["status"])
