@@ -86,10 +86,10 @@ def _pick_pose(name, poses):
     return names.index("cage_deformed_05") if "cage_deformed_05" in names else 0
 
 
-def _grid(plt, images, titles, row_labels, path, colorbar=None, suptitle=None):
+def _grid(plt, images, titles, row_labels, path, colorbar=None, suptitle=None, panel=2.6):
     import matplotlib.image as mpimg
     rows, cols = len(images), len(images[0])
-    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols + (0.6 if colorbar else 0), 2.6 * rows + 0.4),
+    fig, axes = plt.subplots(rows, cols, figsize=(panel * cols + (0.6 if colorbar else 0), panel * rows + 0.5),
                              squeeze=False)
     for i in range(rows):
         for j in range(cols):
@@ -138,7 +138,6 @@ def make_all(result, keep, a):
     m = models[0]
     mv, mf, cv, poses = keep[m]["model"]
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
-    r = Renderer(m, mv, mf, size)
     # 2. The weight of the handle that moves most in the pictured pose.
     k = _pick_pose(m, poses)
     handle = int(np.argmax(np.linalg.norm(poses[k][1] - cv, axis=1))) if k is not None else 0
@@ -147,13 +146,18 @@ def make_all(result, keep, a):
     # Symmetric log scale: the small far-field weights, and their sign, are what tell the methods apart.
     norm = matplotlib.colors.SymLogNorm(linthresh=1e-3, vmin=-top, vmax=top, base=10)
     cmap = matplotlib.colormaps["RdBu_r"]
-    imgs = [r.render(mv, cmap(norm(w))[:, :3]) for w in ws]
-    made.append(_grid(plt, [imgs], [f"Stokes ({res}³)", f"Harmonic ({res}³)", "Mean Value"], None,
-                      a.docs / "compare_weight.png",
+    # Larger panels than the others: harmonic weights are local, so all their colour sits on one hand,
+    # which small panels shrink to a few pixels (the panel then looked blank).
+    big = Renderer(m, mv, mf, int(size * 1.5))
+    imgs = [big.render(mv, cmap(norm(w))[:, :3]) for w in ws]
+    names = [f"Stokes ({res}³)", f"Harmonic ({res}³)", "Mean Value"]
+    made.append(_grid(plt, [imgs], [f"{n}\nmax {w.max():.2f}, min {w.min():.1e}" for n, w in zip(names, ws)], None,
+                      a.docs / "compare_weight.png", panel=3.6,
                       colorbar=(matplotlib.cm.ScalarMappable(norm=norm, cmap=cmap), f"weight of cage vertex {handle}"),
                       suptitle=f"{m}: weight of the handle that moves most in {poses[k][0] if k is not None else 'the pose'} "
                                "(log scale both ways; blue: negative)"))
     # 3. Error, colour-coded (log scale): the paper's identity measure and the affine test.
+    r = Renderer(m, mv, mf, size)
     R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
     ident_clamped = np.linalg.norm(keep[m][("stokes", "clamped")][0] @ cv - mv, axis=1) / diag
     ident_mvc = np.linalg.norm(keep[m][("stokes", "mvc")][0] @ cv - mv, axis=1) / diag
