@@ -1,13 +1,13 @@
 """Skin weights for game engines against the number of influences, on every shipped model.
 
-    .venv/bin/python scripts/bench_skinning.py [--resolution 64] [--update-readme]
+    .venv/bin/python scripts/bench_skinning.py [--resolution 64] [--update-docs]
 
 For each model in ../shared/data: Stokes bind (mean value data), then stokes_cage.fit_skinning over the rest
 pose and every shipped cage pose with 4 and 8 influences, against cutting the dense weights to their 4 or 8
 largest (renormalised), the naive export. Errors are |skinned - live deformer| over the bounding-box
 diagonal, RMS and max over vertices and poses. On the armadillo (10 poses) the fit is also made on the rest
 and the first 5 poses and measured on the other 5 (held out): how it does on poses it never saw.
-Writes bench_out/skinning.{json,md}; --update-readme rewrites the README section between the skinning markers.
+Writes bench_out/skinning.{json,md}; --update-docs rewrites the table in docs/skinning.md.
 """
 from __future__ import annotations
 
@@ -74,7 +74,7 @@ def markdown(rows, resolution):
                  f"{r['held_out_truncated'][0]:.1e} | {r['held_out_truncated'][1]:.1e} | |")
     L.append("")
     L.append(f"(Errors over the bounding-box diagonal against the live deformer, Stokes coordinates at resolution "
-             f"{resolution}; `.venv/bin/python scripts/bench_skinning.py --update-readme`. \"Held out\": fitted on the "
+             f"{resolution}; `.venv/bin/python scripts/bench_skinning.py --update-docs`. \"Held out\": fitted on the "
              "rest and the first 5 armadillo poses, measured on the other 5.)")
     return "\n".join(L) + "\n"
 
@@ -84,7 +84,8 @@ def main():
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     ap.add_argument("--resolution", type=int, default=64)
     ap.add_argument("--out", type=Path, default=ROOT / "bench_out")
-    ap.add_argument("--update-readme", action="store_true")
+    ap.add_argument("--update-docs", "--update-docs", dest="update_docs", action="store_true",
+                    help="rewrite the table in docs/skinning.md")
     a = ap.parse_args()
     models = sorted(p for p in a.data.iterdir() if (p / "cage.obj").exists())
     rows = [r for m in models for r in model_rows(m, a.resolution)]
@@ -93,10 +94,10 @@ def main():
     (a.out / "skinning.json").write_text(json.dumps(rows, indent=1))
     (a.out / "skinning.md").write_text(md)
     print(md)
-    if a.update_readme:
+    if a.update_docs:
         sys.path.insert(0, str(ROOT / "scripts"))
         from readme_section import update_section
-        update_section(BEGIN, END, md)
+        update_section(BEGIN, END, md, ROOT / "docs" / "skinning.md")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Side-by-side evaluation: our Stokes, Harmonic and Mean Value coordinates against Blender's Mesh Deform
 (harmonic coordinates on its own grid), on every model in ../shared/data, from one command.
 
-    .venv/bin/python scripts/compare.py --update-readme          # the full run (about half an hour)
+    .venv/bin/python scripts/compare.py --update-docs          # the full run (about half an hour)
     .venv/bin/python scripts/compare.py --models sphere --resolutions 12 --md-precisions 3 --md7 \\
         --picture-size 96 --out /tmp/cmp                         # the reduced run the tests use
 
@@ -47,7 +47,7 @@ MOVE = 0.1        # locality: the cage vertex moves this much of the diagonal ..
 MOVED = 1e-3      # ... and a mesh vertex counts as moved beyond this much of it
 PAPER_ARMADILLO = {"vertices": 15002, "faces": 30000, "cage_vertices": 110, "cage_faces": 216, "grid": 90,
                    "max": 6.9909, "min": 0.0894, "avg": 2.1562}
-README_BEGIN, README_END = "<!-- compare:begin -->", "<!-- compare:end -->"
+DOCS_BEGIN, DOCS_END = "<!-- compare:begin -->", "<!-- compare:end -->"
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -322,8 +322,8 @@ def run(a):
         pickle.dump(keep, fh)
     if a.pictures:
         draw(result, keep, a)
-    if a.update_readme:
-        update_readme(md)
+    if a.update_docs:
+        update_docs(md)
     print(f"wrote {a.out / 'compare.json'} and {a.out / 'compare.md'}")
     return result
 
@@ -467,10 +467,10 @@ def markdown(result, a):
     return "\n".join(L) + "\n"
 
 
-def update_readme(md):
+def update_docs(md):
     sys.path.insert(0, str(ROOT / "scripts"))
     from readme_section import update_section
-    update_section(README_BEGIN, README_END, md)
+    update_section(DOCS_BEGIN, DOCS_END, md, ROOT / "docs" / "comparison.md")
 
 
 def main():
@@ -491,10 +491,11 @@ def main():
     ap.add_argument("--picture-size", type=int, default=300)
     ap.add_argument("--picture-models", nargs="+", default=["armadillo", "cactus", "botijo"])
     ap.add_argument("--pictures-only", action="store_true", help="redraw the pictures from the last run in --out")
-    ap.add_argument("--from-json", action="store_true", help="rewrite the Markdown (and README) from the last run")
+    ap.add_argument("--from-json", action="store_true", help="rewrite the Markdown (and docs/comparison.md) from the last run")
     ap.add_argument("--out", type=Path, default=ROOT / "bench_out" / "compare")
     ap.add_argument("--docs", type=Path, default=ROOT / "docs", help="where the pictures go")
-    ap.add_argument("--update-readme", action="store_true", help="rewrite the README's comparison section")
+    ap.add_argument("--update-docs", "--update-docs", dest="update_docs", action="store_true",
+                    help="rewrite the tables in docs/comparison.md")
     a = ap.parse_args()
     if a.worker:
         t = json.loads(a.worker)
@@ -514,8 +515,8 @@ def main():
         result = json.loads((a.out / "compare.json").read_text())
         md = markdown(result, a)
         (a.out / "compare.md").write_text(md)
-        if a.update_readme:
-            update_readme(md)
+        if a.update_docs:
+            update_docs(md)
         print(md)
         return
     if a.pictures_only:

@@ -1,4 +1,4 @@
-"""Rewrites one generated section of a Markdown page in place, between its begin and end markers, so
+"""Rewrites one generated section of a Markdown page (README.md or a docs/ page) in place, between its begin and end markers, so
 benchmark scripts keep their tables current without touching the prose around them."""
 from pathlib import Path
 

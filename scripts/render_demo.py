@@ -3,6 +3,7 @@ with it, animate the cage and render the posed frames headless with Cycles (CPU)
 
     .venv/bin/python scripts/render_demo.py                         # Suzanne (subdivided) in a box cage
     .venv/bin/python scripts/render_demo.py --data ../shared/data/armadillo   # its cage_deformed_NN poses
+    .venv/bin/python scripts/render_demo.py --data folder --up-axis Z          # a Z-up model
 
 Writes out/frame_NNN.png, out/contact_sheet.png, out/demo.blend (renders on any machine, no add-on
 needed) and out/render_report.json.
@@ -66,19 +67,39 @@ def stage(scene, target, size):
     scene.collection.objects.link(sun)
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(cam)
-    d = 3.9 * radius
-    cam.location = (centre[0] + 0.0, centre[1] - d, centre[2] + 0.35 * d)
-    direction = centre - np.array(cam.location)
-    cam.rotation_euler = _look_at(direction)
+    scene.render.resolution_x, scene.render.resolution_y = size
+    frame_camera(cam, lo, hi, size)
     scene.camera = cam
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = 16
     scene.cycles.seed = 1
-    scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     scene.world = bpy.data.worlds.new("World")
     scene.world.color = (0.35, 0.4, 0.5)
+
+
+def frame_camera(cam, lo, hi, size, elevation=0.35, margin=1.4):
+    """Points the camera at the box lo..hi from the front (-Y), a little above, at the distance where the
+    box's own width and height fill the picture (with a margin), whatever the model's proportions."""
+    centre, ext = (lo + hi) / 2, hi - lo
+    aspect = size[0] / size[1]
+    half = np.arctan(cam.data.sensor_width / 2 / cam.data.lens)          # the wider side sees the sensor width
+    half_w, half_h = (half, np.arctan(np.tan(half) / aspect)) if aspect >= 1 else (np.arctan(np.tan(half) * aspect), half)
+    d = margin * max(ext[0] / 2 / np.tan(half_w), ext[2] / 2 / np.tan(half_h)) + ext[1] / 2
+    d = d / np.cos(np.arctan(elevation))
+    cam.location = (centre[0], centre[1] - d, centre[2] + elevation * d)
+    cam.rotation_euler = _look_at(centre - np.array(cam.location))
+
+
+AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
+
+
+def data_to_scene(up: str = "Y", forward: str = "-Z"):
+    """4x4 rotation from a model's own axes to the scene's (Z up, the model's front towards the camera at
+    -Y), as Blender's OBJ importer reads its Up and Forward axes (OBJ's default: Y up, -Z forward)."""
+    from bpy_extras.io_utils import axis_conversion
+    return axis_conversion(from_forward=forward, from_up=up, to_forward="-Y", to_up="Z").to_4x4()
 
 
 def _look_at(direction):
@@ -125,6 +146,8 @@ def main():
     ap.add_argument("--resolution", type=int, default=40)
     ap.add_argument("--method", default="STOKES", choices=["STOKES", "HARMONIC", "MVC"])
     ap.add_argument("--size", type=int, nargs=2, default=[320, 240])
+    ap.add_argument("--up-axis", default="Y", choices=AXES, help="the model's up axis (OBJ's default: Y)")
+    ap.add_argument("--forward-axis", default="-Z", choices=AXES, help="the way the model faces (OBJ's default: -Z)")
     ap.add_argument("--out", type=Path, default=ROOT / "out")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
@@ -138,10 +161,11 @@ def main():
         cv, cf = sc.load_obj(a.data / "cage.obj")
         mesh = mesh_object("Model", mv, mf)
         cage = mesh_object("Cage", cv, cf)
+        from mathutils import Matrix
         s = 2.0 / np.linalg.norm(mv.max(0) - mv.min(0))
-        for ob in (mesh, cage):  # a Blender-sized scene, Z up
-            ob.scale = (s, s, s)
-            ob.rotation_euler = (1.5708, 0.0, 3.14159)  # face the camera
+        place = Matrix.Scale(s, 4) @ data_to_scene(a.up_axis, a.forward_axis)   # a Blender-sized scene, Z up
+        for ob in (mesh, cage):
+            ob.matrix_world = place
         poses = [("rest", cv)] + [(p.stem, sc.load_obj(p)[0]) for p in sorted(a.data.glob("cage_deformed_*.obj"))]
     else:
         mesh = suzanne()
@@ -178,7 +202,7 @@ def main():
     bpy.ops.wm.save_as_mainfile(filepath=str(a.out / "demo.blend"))
     report = {"bind_seconds": bind_s, "total_seconds": time.perf_counter() - t0, "frames": frames,
               "mesh_vertices": len(mesh.data.vertices), "cage_vertices": len(cage.data.vertices),
-              "binding": dict(mesh["stokes_cage"])}
+              "binding": {k: v for k, v in mesh["stokes_cage"].to_dict().items() if k != "rest_cage"}}
     (a.out / "render_report.json").write_text(json.dumps(report, indent=1))
     print(f"wrote {len(frames)} frames, {a.out / 'contact_sheet.png'} and {a.out / 'demo.blend'} "
           f"in {report['total_seconds']:.1f} s")
