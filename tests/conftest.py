@@ -1,16 +1,41 @@
+"""Where the models come from: ../shared/data when it is there (CI requires it: STOKES_REQUIRE_DATA=1), else
+the stand-ins the project makes itself (tests/standin.py, same layout), so a user's clone runs the tests
+too. STOKES_STANDIN=1 uses the stand-ins even where the data is (to see what a user's clone runs). Checks of
+the shipped models' own figures ask for ``shipped`` instead, which skips with its reason on a clone."""
 import os
+import sys
 from pathlib import Path
 
 import pytest
 
 DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def _real() -> bool:
+    return (DATA / "MANIFEST.json").exists() and os.environ.get("STOKES_STANDIN") != "1"
 
 
 @pytest.fixture(scope="session")
-def data():
-    """../shared/data, or a skip with the reason; CI (STOKES_REQUIRE_DATA=1) fails instead."""
-    if (DATA / "MANIFEST.json").exists():
+def shipped():
+    """../shared/data itself: for checks of the shipped models' own figures (a skip on a user's clone)."""
+    if _real():
         return DATA
     if os.environ.get("STOKES_REQUIRE_DATA") == "1":
         pytest.fail(f"../shared/data is required in CI but missing at {DATA}")
-    pytest.skip(f"../shared/data not found at {DATA}: data-dependent test skipped")
+    pytest.skip(f"../shared/data not found at {DATA}: this checks the shipped models' own figures")
+
+
+@pytest.fixture(scope="session")
+def data(tmp_path_factory):
+    """A folder of models (mesh.obj, cage.obj, cage_deformed_NN.obj each): ../shared/data, or the stand-ins."""
+    if _real():
+        return DATA
+    if os.environ.get("STOKES_REQUIRE_DATA") == "1" and os.environ.get("STOKES_STANDIN") != "1":
+        pytest.fail(f"../shared/data is required in CI but missing at {DATA}")
+    from standin import write_standins
+    return write_standins(tmp_path_factory.getbasetemp() / "standin")
+
+
+def pytest_report_header(config):
+    return f"models: {DATA if _real() else 'stand-ins made by tests/standin.py (no ../shared/data)'}"

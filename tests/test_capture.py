@@ -35,7 +35,7 @@ def test_fit_recovers_cage_poses_from_a_noisy_capture(armadillo):
     truth, frames = synthetic_capture(cv, poses, w, 60, noise)
     fit = sc.fit_cage_sequence(w, frames, rest_cage=cv, cage_faces=cf, regularization=1e-6)
     cages, residuals = fit
-    assert cages.shape == (60, 110, 3) and residuals.shape == (60, 15002, 3)
+    assert cages.shape == (60, len(cv), 3) and residuals.shape == (60, len(mv), 3)
     err = np.linalg.norm(cages - truth, axis=2)
     # Each cage vertex is a least-squares estimate from many mesh vertices. Gauss-Markov: its error has
     # covariance sigma^2 (W^T W)^-1 per axis, so the RMS error is sigma sqrt(3 tr((W^T W)^-1) / C). The fit
@@ -47,7 +47,7 @@ def test_fit_recovers_cage_poses_from_a_noisy_capture(armadillo):
     # The residual is the noise the cage cannot carry: its RMS per frame is close to the noise's.
     rms = np.array(fit.report["rms"]) * diag
     assert np.all(rms < 1.05 * noise * np.sqrt(3)) and np.all(rms > 0.9 * noise * np.sqrt(3))
-    assert fit.report["frames"] == 60 and abs(fit.report["reduction"] - 110 / 15002) < 1e-12
+    assert fit.report["frames"] == 60 and abs(fit.report["reduction"] - len(cv) / len(mv)) < 1e-12
     # Unedited, the sequence comes back exactly.
     np.testing.assert_allclose(sc.rebuild_frames(w, cages, residuals), frames, atol=1e-9 * diag)
 

@@ -23,15 +23,20 @@ def armadillo(data):
 
 
 def test_load_obj_shapes(data):
-    v, f = sc.load_obj(data / "armadillo" / "cage.obj")
-    assert v.shape == (110, 3) and v.dtype == np.float64
-    assert len(f) == 216 and all(len(t) == 3 for t in f)
-    assert min(min(t) for t in f) == 0 and max(max(t) for t in f) == 109
+    path = data / "armadillo" / "cage.obj"
+    v, f = sc.load_obj(path)
+    # Against a plain parse of the same file.
+    lines = [ln.split() for ln in path.read_text().splitlines()]
+    verts = np.array([[float(x) for x in ln[1:4]] for ln in lines if ln and ln[0] == "v"])
+    faces = [[int(x.split("/")[0]) - 1 for x in ln[1:]] for ln in lines if ln and ln[0] == "f"]
+    assert v.shape == (len(verts), 3) and v.dtype == np.float64 and np.array_equal(v, verts)
+    assert [list(t) for t in f] == faces and all(len(t) == 3 for t in f)
+    assert min(min(t) for t in f) == 0 and max(max(t) for t in f) == len(v) - 1
 
 
 def test_bind_shapes_dtypes_and_report(armadillo):
     cv, cf, mv, b = armadillo
-    assert b.weights.shape == (15002, 110) and b.weights.dtype == np.float64
+    assert b.weights.shape == (len(mv), len(cv)) and b.weights.dtype == np.float64
     assert b.weights.flags["C_CONTIGUOUS"]
     np.testing.assert_allclose(b.weights.sum(axis=1), 1.0, atol=1e-8)
     r = b.report
@@ -41,7 +46,7 @@ def test_bind_shapes_dtypes_and_report(armadillo):
     assert r["rel_residual_max"] <= 1e-10
     assert [s["name"] for s in r["stages"]] == ["validate", "voxelize", "boundary", "solve", "sample"]
     assert all(s["seconds"] >= 0 and s["peak_bytes"] > 0 for s in r["stages"])
-    assert len(r["blocks"]) == 14 and all(blk["iterations"] > 0 for blk in r["blocks"])
+    assert len(r["blocks"]) == -(-len(cv) // 8) and all(blk["iterations"] > 0 for blk in r["blocks"])   # blocks of 8 handles
     # Linear precision: the rest cage reproduces the mesh.
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     assert np.abs(sc.deform(b.weights, cv) - mv).max() / diag < 1e-8
@@ -153,9 +158,9 @@ def test_gil_is_released_during_bind(data):
 def test_shipped_poses_deform_where_the_cage_moved(armadillo, data):
     cv, cf, mv, b = armadillo
     poses = np.stack([sc.load_obj(p)[0] for p in sorted((data / "armadillo").glob("cage_deformed_*.obj"))])
-    assert poses.shape == (10, 110, 3)
+    assert poses.shape == (10, len(cv), 3)
     stack = sc.deform(b.weights, poses)
-    assert stack.shape == (10, 15002, 3) and np.isfinite(stack).all()
+    assert stack.shape == (10, len(mv), 3) and np.isfinite(stack).all()
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     for k, pose in enumerate(poses):
         np.testing.assert_allclose(stack[k], sc.deform(b.weights, pose), atol=1e-9)

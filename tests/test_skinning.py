@@ -130,10 +130,10 @@ def test_progress_can_cancel():
 
 
 @pytest.fixture(scope="module")
-def armadillo(data):
-    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
-    mv, _ = sc.load_obj(data / "armadillo" / "mesh.obj")
-    poses = np.array([sc.load_obj(p)[0] for p in sorted((data / "armadillo").glob("cage_deformed_*.obj"))])
+def armadillo(shipped):
+    cv, cf = sc.load_obj(shipped / "armadillo" / "cage.obj")
+    mv, _ = sc.load_obj(shipped / "armadillo" / "mesh.obj")
+    poses = np.array([sc.load_obj(p)[0] for p in sorted((shipped / "armadillo").glob("cage_deformed_*.obj"))])
     return cv, mv, poses, sc.bind(cv, cf, mv, resolution=64).weights
 
 

@@ -65,9 +65,9 @@ def test_live_deformer_matches_native_deform_for_every_pose(armadillo, data):
     assert bpy.ops.object.stokes_cage_bind(resolution=32) == {"FINISHED"}
     assert mesh.modifiers[0].type == "NODES" and mesh.modifiers[0].name == "StokesCage Cage"
     meta = dict(mesh["stokes_cage"])
-    assert meta["cage_vertices"] == 110 and meta["mesh_vertices"] == 15002
+    assert meta["cage_vertices"] == len(cv) and meta["mesh_vertices"] == len(mv)
     from bl_ext.user_default.stokes_cage import storage
-    w = storage.read_weights(mesh.data, 110).astype(np.float64)
+    w = storage.read_weights(mesh.data, len(cv)).astype(np.float64)
     np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-5)
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     # Rest pose: the deformer leaves the mesh where it was.
@@ -348,7 +348,7 @@ def test_strength_scales_the_offset_and_pc2_bake_plays_back(armadillo, data, tmp
 
 
 def test_rebind_is_asked_for_when_the_cage_changes(armadillo):
-    mesh, cage, *_ = armadillo
+    mesh, cage, mv, cv, cf = armadillo
     select_for_bind(mesh, cage)
     assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
     from bl_ext.user_default.stokes_cage import storage
@@ -360,7 +360,7 @@ def test_rebind_is_asked_for_when_the_cage_changes(armadillo):
     bm.to_mesh(cage.data)
     bm.free()
     problem = storage.binding_problem(mesh)
-    assert problem is not None and "rebind" in problem and "110" in problem
+    assert problem is not None and "rebind" in problem and str(len(cv)) in problem
     evaluated_positions(mesh)  # evaluating the stale binding must not crash
 
 

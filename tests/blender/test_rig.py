@@ -152,12 +152,12 @@ def test_unbind_removes_the_rig_and_undo_restores_the_bake(blob):
     assert operators.our_modifiers(mesh) == []
 
 
-def test_armature_bake_of_the_armadillo_meets_the_engine_budget(extension, data):
+def test_armature_bake_of_the_armadillo_meets_the_engine_budget(extension, shipped):
     """The issue's figure: rest and 4 shipped poses, 4 influences, RMS <= 5e-3 and max <= 5e-2 of the diagonal."""
     clean_scene()
-    mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
-    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
-    poses = [cv] + [sc.load_obj(p)[0] for p in sorted((data / "armadillo").glob("cage_deformed_*.obj"))[:4]]
+    mv, mf = sc.load_obj(shipped / "armadillo" / "mesh.obj")
+    cv, cf = sc.load_obj(shipped / "armadillo" / "cage.obj")
+    poses = [cv] + [sc.load_obj(p)[0] for p in sorted((shipped / "armadillo").glob("cage_deformed_*.obj"))[:4]]
     mesh, cage = mesh_object("Armadillo", mv, mf), mesh_object("Cage", cv, cf)
     key_cage_poses(cage, poses)
     select_for_bind(mesh, cage)
