@@ -39,7 +39,6 @@ class Renderer:
         bpy.context.view_layer.update()
         scene = bpy.context.scene
         stage(scene, self.ob, (size, size))
-        scene.camera.data.lens = 80                      # frame the model tighter than the demo does
         scene.view_settings.view_transform = "Standard"   # colour maps as drawn, not tone-mapped
         scene.render.film_transparent = False
         self.tmp = Path(tempfile.mkdtemp(prefix="stokes_pictures_"))
