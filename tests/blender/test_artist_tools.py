@@ -7,7 +7,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import (blob_scene, clean_scene, evaluated_positions, mesh_object, select_for_bind,  # noqa: E402
+from helpers import (blob_scene, clean_scene, draw_panel, evaluated_positions, mesh_object, select_for_bind,  # noqa: E402
                      set_cage, undo_context)
 
 INFLUENCE = "Stokes Influence"
@@ -152,6 +152,8 @@ def test_two_cages_add_their_offsets_and_unbind_separately(extension, data):
         metas = storage.bindings(mesh)
         assert [(m["cage"], m["slot"], m["prefix"]) for m in metas] == [("Body", 0, ".sc_"), ("Head", 1, ".sc1_")]
         assert [m.name for m in mesh.modifiers] == ["StokesCage Body", "StokesCage Head"]
+        drawn = draw_panel(mesh)
+        assert "Bound to Body" in drawn and "Bound to Head" in drawn and "Unbind All" in drawn
         w_body = storage.read_weights(mesh.data, len(cv), ".sc_").astype(np.float64)
         w_head = storage.read_weights(mesh.data, 8, ".sc1_").astype(np.float64)
         outside = np.abs(w_head).sum(1) == 0
@@ -192,10 +194,19 @@ def test_two_cages_add_their_offsets_and_unbind_separately(extension, data):
     assert bpy.ops.object.stokes_cage_unbind(cage="Body") == {"FINISHED"}
     assert [m["cage"] for m in storage.bindings(mesh)] == ["Head"] and "stokes_cage" not in mesh.keys()
     assert np.abs(evaluated_positions(mesh) - (mv + w_head @ (head_pose - bv))).max() < 1e-5 * diag
-    # Rebinding the body takes the free slot 0 again; Unbind without a cage removes every binding.
+    # Rebinding the body (posed: its pose is the new rest) takes the free slot 0 again and leaves the
+    # head's offsets; rebinding the head keeps its slot and replaces its binding: the mesh is at rest.
     select_for_bind(mesh, bpy.data.objects["Body"])
     assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
     assert [(m["cage"], m["slot"]) for m in storage.bindings(mesh)] == [("Body", 0), ("Head", 1)]
+    assert np.abs(evaluated_positions(mesh) - (mv + w_head @ (head_pose - bv))).max() < 1e-5 * diag
+    select_for_bind(mesh, bpy.data.objects["Head"])
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, outside="FIXED") == {"FINISHED"}
+    assert [(m["cage"], m["slot"]) for m in storage.bindings(mesh)] == [("Body", 0), ("Head", 1)]
+    assert len(mesh.modifiers) == 2 and np.abs(evaluated_positions(mesh) - mv).max() < 1e-5 * diag
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
     bpy.ops.object.select_all(action="DESELECT")
     mesh.select_set(True)
     assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}

@@ -175,3 +175,34 @@ def test_armature_bake_of_the_armadillo_meets_the_engine_budget(extension, shipp
     groups = our_groups(mesh, "Cage.")
     assert max(len(g) for g in groups) <= 4 and min(min(g.values()) for g in groups) >= 0
     assert np.abs(np.array([sum(g.values()) for g in groups]) - 1).max() < 1e-5
+
+
+def test_strength_and_mask_bake_onto_the_static_root(blob):
+    """A deformer at half strength and masked to one side: the rig reproduces it, the masked-out side rests
+    on the root bone (which never moves)."""
+    from bl_ext.user_default.stokes_cage import nodes
+    mesh, cage = blob
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    co = np.array([v.co for v in mesh.data.vertices])
+    left = np.flatnonzero(co[:, 0] < 0)
+    group = mesh.vertex_groups.new(name="Left")
+    group.add(left.tolist(), 1.0, "REPLACE")
+    mod = mesh.modifiers[0]
+    mod[nodes.input_identifier(mod.node_group, "Strength")] = 0.5
+    ident = nodes.input_identifier(mod.node_group, "Mask")
+    mod[ident + "_use_attribute"] = True
+    mod[ident + "_attribute_name"] = "Left"
+    mesh.update_tag()
+    frames = [1, 2, 3, 4]
+    live = frames_of(mesh, frames, world=False)
+    right = np.setdiff1d(np.arange(len(co)), left)
+    assert np.abs(live[:, right] - co[right]).max() < 1e-6 and np.abs(live[:, left] - co[left]).max() > 1e-2
+    bake_rig(mesh, 1, 4, k=4)
+    baked = frames_of(mesh, frames, world=False)
+    diag = np.linalg.norm(co.max(0) - co.min(0))
+    assert np.abs(baked - live).max() <= mesh["stokes_cage"]["rig"]["max"] * diag * 1.01 + 1e-6 * diag
+    assert np.abs(baked[:, right] - co[right]).max() < 1e-5 * diag          # still, as the live deformer left them
+    groups = our_groups(mesh, "Box.")
+    assert all(g.get("Box.root", 0.0) == pytest.approx(1.0) for g in (groups[i] for i in right))
+    assert all(g.get("Box.root", 0.0) < 0.75 for g in (groups[i] for i in left))
