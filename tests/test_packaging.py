@@ -20,12 +20,12 @@ from build_extension import choose, glibc, platforms  # noqa: E402
 def package(tmp_path_factory):
     if importlib.util.find_spec("bpy") is None:
         pytest.skip("bpy is not installed: Blender's extension CLI builds the zip (bash scripts/test.sh installs it)")
-    out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--blender-python", sys.executable,
-                    "--out", str(out)], check=True, capture_output=True)
-    zips = sorted(out.glob("stokes_cage-*.zip"))
-    assert len(zips) == 1
-    return zips[0], out
+    # dist/, where the README's build command puts the zip users install.
+    subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--blender-python", sys.executable],
+                   check=True, capture_output=True)
+    zip_path = ROOT / "dist" / "stokes_cage-0.1.0.zip"
+    assert zip_path.exists()
+    return zip_path, tmp_path_factory.mktemp("unpacked")
 
 
 def test_the_bundled_wheel_is_manylinux2014(package):
