@@ -533,7 +533,7 @@ class OBJECT_OT_stokes_cage_bake(bpy.types.Operator):
             return {"CANCELLED"}
         cage = bpy.data.objects[meta["cage"]]
         weights = storage.read_dense_weights(obj.data, meta)
-        rest = rig.rest_cage(obj, meta, weights)
+        rest = rig.bind_rest_cage(obj, meta, weights)
         # The deformer's Strength and Mask scale its offsets: scaled rows put the rest on the static bone.
         scaled = weights * rig.deformer_gain(obj, mod)[:, None]
         cages = np.array(read_frames(context, self.frame_start, self.frame_end,

@@ -190,7 +190,7 @@ def deformer_gain(obj, mod) -> np.ndarray:
     return strength * mask
 
 
-def rest_cage(obj, meta: dict, weights: np.ndarray) -> np.ndarray:
+def bind_rest_cage(obj, meta: dict, weights: np.ndarray) -> np.ndarray:
     """The cage at bind time in obj's local space: stored by the bind, or (bindings made before it was
     stored) recovered from the rest term Σ w c by least squares."""
     stored = meta.get("rest_cage")

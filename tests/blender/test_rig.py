@@ -206,3 +206,22 @@ def test_strength_and_mask_bake_onto_the_static_root(blob):
     groups = our_groups(mesh, "Box.")
     assert all(g.get("Box.root", 0.0) == pytest.approx(1.0) for g in (groups[i] for i in right))
     assert all(g.get("Box.root", 0.0) < 0.75 for g in (groups[i] for i in left))
+
+
+def test_a_binding_made_before_the_rest_cage_was_stored_still_bakes(blob):
+    """Bindings from before this version have no rest cage in their metadata: it is recovered from the
+    stored rest term Σ w c by least squares, and the rig matches the live deformer as closely."""
+    mesh, cage = blob
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
+    stored = np.array(list(mesh["stokes_cage"]["rest_cage"])).reshape(-1, 3)
+    del mesh["stokes_cage"]["rest_cage"]
+    from bl_ext.user_default.stokes_cage import rig, storage
+    meta = storage.metadata(mesh)
+    recovered = rig.bind_rest_cage(mesh, meta, storage.read_dense_weights(mesh.data, meta))
+    diag = np.linalg.norm(stored.max(0) - stored.min(0))
+    assert np.abs(recovered - stored).max() < 1e-4 * diag        # float32 attributes limit it
+    live = frames_of(mesh, [1, 2, 3, 4], world=False)
+    bake_rig(mesh, 1, 4, k=4)
+    baked = frames_of(mesh, [1, 2, 3, 4], world=False)
+    assert np.abs(baked - live).max() <= mesh["stokes_cage"]["rig"]["max"] * np.linalg.norm(live[0].max(0) - live[0].min(0)) * 1.01 + 1e-5
