@@ -32,19 +32,12 @@ def weights_of(obj, meta, vertices) -> np.ndarray:
     out = np.zeros(n)
     if not len(vertices):
         return out
-    attrs, buf = obj.data.attributes, np.empty(n, dtype=np.float32)
-    if meta.get("storage") != "TOPK":
-        for v in vertices:
-            attrs[f"{prefix}w_{v}"].data.foreach_get("value", buf)
-            out += buf
-        return out
-    idx, wanted = np.empty(n, dtype=np.int32), np.asarray(list(vertices))
-    j = 0
-    while f"{prefix}i_{j}" in attrs:
-        attrs[f"{prefix}i_{j}"].data.foreach_get("value", idx)
-        attrs[f"{prefix}t_{j}"].data.foreach_get("value", buf)
-        out += np.where(np.isin(idx, wanted), buf, 0.0)
-        j += 1
+    if meta.get("storage") == "TOPK":   # every slot holds some cage vertex: scatter them all
+        return storage.read_dense_weights(obj.data, meta)[:, list(vertices)].sum(1)
+    buf = np.empty(n, dtype=np.float32)
+    for v in vertices:                  # dense: only the attributes of the chosen cage vertices
+        obj.data.attributes[f"{prefix}w_{v}"].data.foreach_get("value", buf)
+        out += buf
     return out
 
 

@@ -18,7 +18,8 @@ from .nodes import NAMESPACE
 FORMAT = 1
 META = "stokes_cage"
 _META_KEY = re.compile(r"^stokes_cage(\.(\d+))?$")
-_OURS = re.compile(r"^\.sc\d*_(w_\d+|i_\d+|t_\d+|rest)$")
+_KIND = r"(w_\d+|i_\d+|t_\d+|rest)"          # what follows a binding's namespace in its attribute names
+_OURS = re.compile(r"^\.sc\d*_" + _KIND + "$")
 
 
 def namespace(slot: int) -> str:
@@ -59,8 +60,11 @@ def write_topk(mesh, idx: np.ndarray, w: np.ndarray, rest_term: np.ndarray, pref
 
 def remove_weights(mesh, prefix=None) -> int:
     """Removes one binding's attributes (its namespace), or every binding's with prefix None."""
-    names = [a.name for a in mesh.attributes if _OURS.match(a.name)
-             and (prefix is None or a.name.startswith(prefix) and _OURS.match(NAMESPACE + a.name[len(prefix):]))]
+    if prefix is None:
+        names = [a.name for a in mesh.attributes if _OURS.match(a.name)]
+    else:
+        names = [a.name for a in mesh.attributes
+                 if a.name.startswith(prefix) and re.fullmatch(_KIND, a.name[len(prefix):])]
     for name in names:
         mesh.attributes.remove(mesh.attributes[name])
     return len(names)
