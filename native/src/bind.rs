@@ -1,14 +1,15 @@
-//! The whole bind: cage → voxels → boundary data → solve → weights, with a report of every stage.
+//! The whole bind: cage → voxels → boundary data → solve → weights, with a report of every stage. [`bind`]
+//! reads as that pipeline, one short function per stage (validate, voxelize, boundary, solve, sample); the
+//! work of each lives in its own module.
 //!
 //! Input: cage vertices (C x 3), cage polygons, points (N x 3). Output: W (N x C, row-major, rows summing
 //! to 1) and a [`Report`].
 
-use crate::boundary::{self, BoundaryKind};
-use crate::coords::{harmonic, mvc};
+use crate::boundary::{self, BoundaryData, BoundaryKind};
+use crate::coords::mvc;
 use crate::mesh::{validate_cage, Cage};
 use crate::progress::Progress;
-use crate::solve::{cg::pcg, direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur_pcg, SchurWorkspace, SolverKind};
-use crate::stencil::stokes::{self, Row};
+use crate::solve::{solve_blocks, Equation, SolveOptions, SolverKind, Solved};
 use crate::stencil::{Domain, LANES};
 use crate::voxel::{inside_mask, winding_number, Grid};
 use crate::weights::SamplePlan;
@@ -19,6 +20,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
+
+pub use crate::memory::{default_budget, estimate_bytes};
+pub use crate::solve::BlockReport;
+pub use crate::stencil::stokes::coupled_residual;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -115,14 +120,6 @@ pub struct Stage {
     pub peak_bytes: usize,
 }
 
-#[derive(Debug, Clone, Serialize)]
-pub struct BlockReport {
-    pub first_handle: usize,
-    pub handles: usize,
-    pub iterations: usize,
-    pub rel_residual: f64,
-}
-
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Report {
     pub method: Option<Method>,
@@ -215,15 +212,38 @@ pub fn bind(
     progress: &Progress,
 ) -> Result<Binding> {
     let t0 = Instant::now();
-    let mut report = Report {
-        method: Some(opts.method),
-        boundary: Some(opts.boundary),
-        solver: Some(opts.solver),
-        resolution: opts.resolution,
-        tol: opts.tol,
-        points: points.len(),
-        ..Report::default()
+    let mut report = Report::for_options(opts, points.len());
+    check_options(opts)?;
+    let (cage, pts, outside) = validate(cage_vertices, cage_faces, points, opts.outside, &mut report)?;
+    progress.report(0.01)?;
+    let weights = if opts.method == Method::Mvc {
+        mean_value_weights(&cage, &pts, &mut report)?
+    } else {
+        let (dom, plan) = voxelize(&cage, &pts, opts, &mut report, progress)?;
+        progress.report(0.03)?;
+        let kind = if opts.method == Method::Harmonic { BoundaryKind::Clamped } else { opts.boundary };
+        let (bd, extra) = boundary_stage(kind, &cage, &dom, &plan, &mut report, progress)?;
+        let solved = solve_stage(opts, &dom, &bd, &mut report, progress)?;
+        sample_stage(&cage, &pts, &plan, &bd, &extra, solved, kind, opts, &mut report)?
     };
+    finish(weights, outside, opts.outside, report, t0, progress)
+}
+
+impl Report {
+    fn for_options(opts: &Options, points: usize) -> Report {
+        Report {
+            method: Some(opts.method),
+            boundary: Some(opts.boundary),
+            solver: Some(opts.solver),
+            resolution: opts.resolution,
+            tol: opts.tol,
+            points,
+            ..Report::default()
+        }
+    }
+}
+
+fn check_options(opts: &Options) -> Result<()> {
     if opts.method != Method::Mvc && !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&opts.resolution) {
         return Err(Error::BadOption(format!(
             "resolution {} is out of range; use {MIN_RESOLUTION} to {MAX_RESOLUTION} cells along the cage's longest axis (64 is a good default)",
@@ -233,34 +253,48 @@ pub fn bind(
     if !(opts.tol > 0.0 && opts.tol < 1.0) {
         return Err(Error::BadOption(format!("tol {} must be between 0 and 1 (1e-10 is the default)", opts.tol)));
     }
+    Ok(())
+}
 
+/// Stage "validate": the points, the cage, and which points lie outside (first, so refusing them, or an
+/// entirely outside mesh, costs no solve).
+fn validate(
+    cage_vertices: &[[f64; 3]],
+    cage_faces: &[Vec<i64>],
+    points: &[[f64; 3]],
+    rule: Outside,
+    report: &mut Report,
+) -> Result<(Cage, Vec<DVec3>, Vec<bool>)> {
     let timer = Timer::start();
     let pts = check_points(points)?;
     let cage = validate_cage(cage_vertices, cage_faces)?;
     report.cage_vertices = cage.vertices.len();
     report.cage_triangles = cage.triangles.len();
     report.warnings.extend(cage.warnings.iter().cloned());
-    // Outside points first, so refusing (or an entirely outside mesh) costs no solve.
-    let outside = classify_outside(&cage, &pts, opts.outside, &mut report)?;
-    timer.stop("validate", &mut report);
-    progress.report(0.01)?;
+    let outside = classify_outside(&cage, &pts, rule, report)?;
+    timer.stop("validate", report);
+    Ok((cage, pts, outside))
+}
 
-    if opts.method == Method::Mvc {
-        let timer = Timer::start();
-        let w = mvc::mvc_matrix(&cage, &pts);
-        timer.stop("mvc", &mut report);
-        let mut weights = Array2::from_shape_vec((pts.len(), cage.vertices.len()), w)
-            .map_err(|e| Error::Internal(e.to_string()))?;
-        share_welded(&cage, &mut weights);
-        return finish(weights, outside, opts.outside, report, t0, progress);
-    }
+/// Stage "mvc": mean value coordinates in closed form, no grid.
+fn mean_value_weights(cage: &Cage, pts: &[DVec3], report: &mut Report) -> Result<Array2<f64>> {
+    let timer = Timer::start();
+    let w = mvc::mvc_matrix(cage, pts);
+    timer.stop("mvc", report);
+    let mut weights =
+        Array2::from_shape_vec((pts.len(), cage.vertices.len()), w).map_err(|e| Error::Internal(e.to_string()))?;
+    share_welded(cage, &mut weights);
+    Ok(weights)
+}
 
-    // Voxelize.
+/// Stage "voxelize": the grid around the cage, its interior domain, the memory check, and where each point
+/// samples the grid.
+fn voxelize(cage: &Cage, pts: &[DVec3], opts: &Options, report: &mut Report, progress: &Progress) -> Result<(Domain, SamplePlan)> {
     let timer = Timer::start();
     let (lo, hi) = cage.bbox();
     let grid = Grid::around(lo, hi, opts.resolution);
     report.grid = Some(grid);
-    let mask = inside_mask(&cage, &grid, &|| progress.is_cancelled())?;
+    let mask = inside_mask(cage, &grid, &|| progress.is_cancelled())?;
     let dom = Domain::new(grid, &mask);
     drop(mask);
     if dom.n() == 0 {
@@ -269,125 +303,94 @@ pub fn bind(
     report.interior_nodes = dom.n();
     report.exterior_nodes = dom.exterior.len();
     report.unknowns = 4 * dom.n();
-    let budget = opts.memory_budget.unwrap_or_else(default_budget);
-    let (volume_part, surface_part, point_part) =
-        estimate_bytes(dom.n(), dom.exterior.len(), cage.vertices.len(), pts.len());
-    let estimate = volume_part + surface_part + point_part;
-    report.estimated_bytes = estimate;
-    report.memory_budget = budget;
-    if estimate > budget {
-        // Interior storage scales like resolution³, the exterior layer's like resolution²: the largest
-        // scale s = r / resolution with volume s³ + surface s² within the room left, by bisection.
-        let room = budget.saturating_sub(point_part) as f64;
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for _ in 0..60 {
-            let s = 0.5 * (lo + hi);
-            if volume_part as f64 * s.powi(3) + surface_part as f64 * s.powi(2) <= room { lo = s } else { hi = s }
-        }
-        let fit = (opts.resolution as f64 * lo * 0.97).floor() as usize; // a little slack for rounding of the grid
-        let fit = if fit >= MIN_RESOLUTION { fit } else { 0 };
-        return Err(Error::TooBig { resolution: opts.resolution, estimated: estimate, budget, max_resolution: fit });
-    }
-    let plan = SamplePlan::new(&dom, &pts);
+    check_memory(&dom, cage.vertices.len(), pts.len(), opts, report)?;
+    let plan = SamplePlan::new(&dom, pts);
     report.points_all_corners_inside = plan.all_interior;
     report.points_outside_grid_interior = plan.none_interior;
     report.points_near_cage = pts.len() - plan.all_interior - plan.none_interior;
-    timer.stop("voxelize", &mut report);
-    progress.report(0.03)?;
+    timer.stop("voxelize", report);
+    Ok((dom, plan))
+}
 
-    // Boundary data.
+/// Refuses a bind whose estimated peak exceeds the budget, before anything large is allocated, naming the
+/// largest resolution that fits.
+fn check_memory(dom: &Domain, handles: usize, points: usize, opts: &Options, report: &mut Report) -> Result<()> {
+    let budget = opts.memory_budget.unwrap_or_else(memory::default_budget);
+    let parts = memory::estimate_bytes(dom.n(), dom.exterior.len(), handles, points);
+    let estimate = parts.0 + parts.1 + parts.2;
+    report.estimated_bytes = estimate;
+    report.memory_budget = budget;
+    if estimate > budget {
+        let max_resolution = memory::max_resolution_within(budget, parts, opts.resolution, MIN_RESOLUTION);
+        return Err(Error::TooBig { resolution: opts.resolution, estimated: estimate, budget, max_resolution });
+    }
+    Ok(())
+}
+
+/// Stage "boundary": every handle's values and slopes on the exterior layer, and the extra values the
+/// points near the cage sample.
+fn boundary_stage(
+    kind: BoundaryKind,
+    cage: &Cage,
+    dom: &Domain,
+    plan: &SamplePlan,
+    report: &mut Report,
+    progress: &Progress,
+) -> Result<(BoundaryData, Vec<f64>)> {
     let timer = Timer::start();
-    let kind = if opts.method == Method::Harmonic { BoundaryKind::Clamped } else { opts.boundary };
     let done = AtomicU64::new(0);
     let total = dom.exterior.len().max(1) as f64;
-    let bd = boundary::data_at_nodes(kind, &cage, &grid, &dom.exterior, &dom.exterior_needs_gradient, &|k| {
+    let bd = boundary::data_at_nodes(kind, cage, &dom.grid, &dom.exterior, &dom.exterior_needs_gradient, &|k| {
         let d = done.fetch_add(k as u64, Ordering::Relaxed) as f64;
         progress.report(0.03 + 0.12 * d / total).is_ok()
     })?;
     progress.check()?;
-    let extra = plan.extra_values(kind, &cage, &dom);
-    timer.stop("boundary", &mut report);
+    let extra = plan.extra_values(kind, cage, dom);
+    timer.stop("boundary", report);
+    Ok((bd, extra))
+}
 
-    // Solve, block by block, sampling each block right away so full fields never pile up.
+/// Stage "solve": every block of handles with the chosen solver (see `solve::solve_blocks`).
+fn solve_stage(opts: &Options, dom: &Domain, bd: &BoundaryData, report: &mut Report, progress: &Progress) -> Result<Solved> {
     let timer = Timer::start();
-    let mut weights = plan.boundary_part(&bd, &extra);
-    let hcount = cage.vertices.len();
-    let nblocks = hcount.div_ceil(LANES);
+    let nblocks = bd.handles.div_ceil(LANES);
     let fractions: Vec<AtomicU64> = (0..nblocks).map(|_| AtomicU64::new(0)).collect();
     let tick = |b: usize, f: f64| -> Result<()> {
         fractions[b].store(f.to_bits(), Ordering::Relaxed);
         let mean = fractions.iter().map(|a| f64::from_bits(a.load(Ordering::Relaxed))).sum::<f64>() / nblocks as f64;
         progress.report(0.15 + 0.83 * mean)
     };
-    let solved: Vec<(Vec<Row>, BlockReport)> = match (opts.method, opts.solver) {
-        (Method::Harmonic, _) => {
-            let mg = Hierarchy::new(&dom);
-            report.multigrid_levels = mg.levels.len();
-            let max_iter = opts.max_iterations.unwrap_or(2000);
-            (0..nblocks)
-                .into_par_iter()
-                .map_init(
-                    || mg.workspace(),
-                    |ws, b| {
-                        let rhs = harmonic::laplace_rhs(&dom, &bd, b * LANES);
-                        let mut x = stokes::zeros(dom.n());
-                        let st = pcg(&rhs, &mut x, |p, q| mg.apply(p, q), |r, z| mg.vcycle(r, z, ws), opts.tol, max_iter,
-                            |_, rel| tick(b, progress_of(rel, opts.tol)))?;
-                        Ok((x, block_report(b, hcount, st.iterations, &st.rel_residual)))
-                    },
-                )
-                .collect::<Result<_>>()?
-        }
-        (_, SolverKind::Multigrid) => {
-            let mg = Hierarchy::new(&dom);
-            report.multigrid_levels = mg.levels.len();
-            let max_iter = opts.max_iterations.unwrap_or(2000);
-            (0..nblocks)
-                .into_par_iter()
-                .map_init(
-                    || SchurWorkspace::new(&dom, &mg),
-                    |ws, b| {
-                        let (bphi, bg) = stokes::coupled_rhs(&dom, &bd, b * LANES);
-                        let (x, st) = schur_pcg(&dom, &mg, ws, &bphi, &bg, opts.tol, max_iter, |_, rel| {
-                            tick(b, progress_of(rel, opts.tol))
-                        })?;
-                        Ok((x, block_report(b, hcount, st.iterations, &st.rel_residual)))
-                    },
-                )
-                .collect::<Result<_>>()?
-        }
-        (_, SolverKind::Jacobi) => {
-            let max_iter = opts.max_iterations.unwrap_or(10_000_000);
-            (0..nblocks)
-                .into_par_iter()
-                .map(|b| {
-                    let (bphi, bg) = stokes::coupled_rhs(&dom, &bd, b * LANES);
-                    let (phi, _, st) = jacobi(&dom, &bphi, &bg, opts.jacobi_omega, opts.tol, max_iter, |it, rel| {
-                        if it % 16 == 0 { tick(b, progress_of(rel, opts.tol)) } else { progress.check() }
-                    })?;
-                    Ok((phi, block_report(b, hcount, st.iterations, &st.rel_residual)))
-                })
-                .collect::<Result<_>>()?
-        }
-        (_, SolverKind::Direct) => {
-            let direct = Direct::factor(&dom)?;
-            progress.report(0.5)?;
-            (0..nblocks)
-                .into_par_iter()
-                .map(|b| {
-                    let (bphi, bg) = stokes::coupled_rhs(&dom, &bd, b * LANES);
-                    let (phi, g) = direct.solve(&bphi, &bg);
-                    let rel = coupled_residual(&dom, &phi, &g, &bphi, &bg);
-                    tick(b, 1.0)?;
-                    Ok((phi, block_report(b, hcount, 1, &rel)))
-                })
-                .collect::<Result<_>>()?
-        }
+    let equation = if opts.method == Method::Harmonic { Equation::Laplace } else { Equation::Biharmonic };
+    let solve_opts = SolveOptions {
+        solver: opts.solver,
+        tol: opts.tol,
+        max_iterations: opts.max_iterations,
+        jacobi_omega: opts.jacobi_omega,
     };
-    timer.stop("solve", &mut report);
+    let solved = solve_blocks(equation, dom, bd, &solve_opts, progress, &tick)?;
+    report.multigrid_levels = solved.multigrid_levels;
+    timer.stop("solve", report);
+    Ok(solved)
+}
 
+/// Stage "sample": W = the boundary part plus the trilinear samples of every solved block; Stokes weights
+/// with mean value data are then polished onto the identities they satisfy exactly.
+#[allow(clippy::too_many_arguments)]
+fn sample_stage(
+    cage: &Cage,
+    pts: &[DVec3],
+    plan: &SamplePlan,
+    bd: &BoundaryData,
+    extra: &[f64],
+    solved: Solved,
+    kind: BoundaryKind,
+    opts: &Options,
+    report: &mut Report,
+) -> Result<Array2<f64>> {
     let timer = Timer::start();
-    for (b, (phi, rep)) in solved.into_iter().enumerate() {
+    let hcount = cage.vertices.len();
+    let mut weights = plan.boundary_part(bd, extra);
+    for (b, (phi, rep)) in solved.blocks.into_iter().enumerate() {
         let part = plan.interior_part(&phi);
         for (p, row) in part.iter().enumerate() {
             for l in 0..rep.handles {
@@ -400,19 +403,18 @@ pub fn bind(
     }
     let mut weights =
         Array2::from_shape_vec((pts.len(), hcount), weights).map_err(|e| Error::Internal(e.to_string()))?;
-    let converged = report.rel_residual_max <= opts.tol;
-    if !converged {
+    if report.rel_residual_max > opts.tol {
         // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
         report.warnings.push(format!(
             "the solver stopped at relative residual {:.2e}, above the tolerance {:.0e} (iteration cap); weights are approximate",
             report.rel_residual_max, opts.tol
         ));
     } else if opts.method == Method::Stokes && kind == BoundaryKind::Mvc {
-        polish(&cage, &pts, &mut weights, &mut report)?;
+        polish(cage, pts, &mut weights, report)?;
     }
-    share_welded(&cage, &mut weights);
-    timer.stop("sample", &mut report);
-    finish(weights, outside, opts.outside, report, t0, progress)
+    share_welded(cage, &mut weights);
+    timer.stop("sample", report);
+    Ok(weights)
 }
 
 /// The exact discrete solution with mean value data satisfies Σ_l w_l = 1 and Σ_l w_l c_l = p at every
@@ -456,29 +458,6 @@ fn share_welded(cage: &Cage, w: &mut Array2<f64>) {
     }
 }
 
-/// Peak memory of a bind, from the sizes it works on (calibrated against the report's measured peaks:
-/// 849 MB measured for 1.2x less estimated at resolution 128 on the armadillo). Per interior node: the
-/// domain and multigrid hierarchy (~200 B) and, per solving thread, a block of CG and V-cycle vectors
-/// (~880 B); boundary data φ and ∇φ per exterior node and handle; weights and sampling per point.
-/// Returns (interior part, exterior-layer part, part set by the points and handles), bytes.
-pub fn estimate_bytes(interior: usize, exterior: usize, handles: usize, points: usize) -> (usize, usize, usize) {
-    let threads = rayon::current_num_threads().min(handles.div_ceil(LANES)).max(1);
-    let f = |b: usize| (b as f64 * 1.2) as usize;
-    (f(interior * (200 + threads * 880)), f(exterior * handles * 32), f(points * (handles * 24 + 200)))
-}
-
-/// Half the machine's physical memory (Linux: /proc/meminfo), or 8 GiB where it cannot be read.
-pub fn default_budget() -> usize {
-    let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
-        m.lines()
-            .find(|l| l.starts_with("MemTotal:"))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|kb| kb.parse::<usize>().ok())
-            .map(|kb| kb * 1024)
-    });
-    total.unwrap_or(16 << 30) / 2
-}
-
 /// Which points lie outside the cage (winding number below 1/2); refuses where the rule or the input says so.
 fn classify_outside(cage: &Cage, pts: &[DVec3], rule: Outside, report: &mut Report) -> Result<Vec<bool>> {
     let flags: Vec<bool> = pts.par_iter().map(|p| winding_number(cage, *p) < 0.5).collect();
@@ -492,40 +471,6 @@ fn classify_outside(cage: &Cage, pts: &[DVec3], rule: Outside, report: &mut Repo
         return Err(Error::PointsOutside { count: n_out, total: pts.len(), first });
     }
     Ok(flags)
-}
-
-fn progress_of(rel: f64, tol: f64) -> f64 {
-    if rel <= tol { 1.0 } else { (rel.max(1e-300).ln() / tol.ln()).clamp(0.0, 1.0) }
-}
-
-fn block_report(b: usize, hcount: usize, iterations: usize, rel: &Row) -> BlockReport {
-    let handles = LANES.min(hcount - b * LANES);
-    BlockReport {
-        first_handle: b * LANES,
-        handles,
-        iterations,
-        rel_residual: rel[..handles].iter().cloned().fold(0.0, f64::max),
-    }
-}
-
-/// Relative residual of the coupled system per lane.
-pub fn coupled_residual(dom: &Domain, phi: &[Row], g: &[Vec<Row>; 3], bphi: &[Row], bg: &[Vec<Row>; 3]) -> Row {
-    let n = dom.n();
-    let mut yp = stokes::zeros(n);
-    let mut yg = [stokes::zeros(n), stokes::zeros(n), stokes::zeros(n)];
-    stokes::apply_coupled(dom, phi, g, &mut yp, &mut yg);
-    let (mut rn, mut bn) = ([0.0; LANES], [0.0; LANES]);
-    for i in 0..n {
-        for l in 0..LANES {
-            rn[l] += (bphi[i][l] - yp[i][l]).powi(2);
-            bn[l] += bphi[i][l].powi(2);
-            for a in 0..3 {
-                rn[l] += (bg[a][i][l] - yg[a][i][l]).powi(2);
-                bn[l] += bg[a][i][l].powi(2);
-            }
-        }
-    }
-    std::array::from_fn(|l| if bn[l] > 0.0 { (rn[l] / bn[l]).sqrt() } else { 0.0 })
 }
 
 fn finish(

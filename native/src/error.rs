@@ -45,6 +45,88 @@ pub enum Error {
 
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// What an error points at, as data, so a front end can show it (select the open edge, the face) without
+/// reading the message. Empty where the error names nothing.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Location {
+    /// A cage edge (vertex indices).
+    pub edge: Option<(u32, u32)>,
+    /// The cage face the error is about.
+    pub face: Option<usize>,
+    /// Further faces it names (the two faces that meet with opposite orientation).
+    pub faces: Vec<usize>,
+    /// Cage vertices it names: the boundary loop of a hole, or the vertex of one piece inside another.
+    pub vertices: Vec<u32>,
+    /// A mesh vertex (point) it names: the first NaN one, the first outside the cage.
+    pub point: Option<usize>,
+    /// How many things are wrong (open edges, outside points, faces on a non-manifold edge).
+    pub count: Option<usize>,
+    /// For a bind over the memory budget: the largest resolution that fits (0: none does).
+    pub max_resolution: Option<usize>,
+}
+
+impl Error {
+    /// A stable name for the kind of error (snake case), for programs that branch on it.
+    pub fn kind(&self) -> &'static str {
+        use Error::*;
+        match self {
+            BadInput(_) => "bad_input",
+            NonFinite { .. } => "non_finite",
+            IndexOutOfRange { .. } => "index_out_of_range",
+            TooSmall { .. } => "too_small",
+            DegenerateFace { .. } => "degenerate_face",
+            OpenEdge { .. } => "open_edge",
+            NonManifoldEdge { .. } => "non_manifold_edge",
+            InconsistentOrientation { .. } => "inconsistent_orientation",
+            OverlappingPieces { .. } => "overlapping_pieces",
+            EmptyInterior { .. } => "empty_interior",
+            AllOutside { .. } => "all_outside",
+            PointsOutside { .. } => "points_outside",
+            TooBig { .. } => "too_big",
+            BadOption(_) => "bad_option",
+            Cancelled => "cancelled",
+            Internal(_) => "internal",
+            Io(_) => "io",
+            Parse { .. } => "parse",
+        }
+    }
+
+    /// The edge, faces, vertices or points the error names.
+    pub fn location(&self) -> Location {
+        use Error::*;
+        let mut at = Location::default();
+        match self {
+            NonFinite { what: "cage vertex", index } => at.vertices = vec![*index as u32],
+            NonFinite { index, .. } => at.point = Some(*index),
+            IndexOutOfRange { face, .. } | DegenerateFace { face, .. } => at.face = Some(*face),
+            OpenEdge { a, b, face, boundary_edges, loop_vertices } => {
+                at.edge = Some((*a, *b));
+                at.face = Some(*face);
+                at.vertices = loop_vertices.clone();
+                at.count = Some(*boundary_edges);
+            }
+            NonManifoldEdge { a, b, faces } => {
+                at.edge = Some((*a, *b));
+                at.count = Some(*faces);
+            }
+            InconsistentOrientation { a, b, face1, face2 } => {
+                at.edge = Some((*a, *b));
+                at.face = Some(*face1);
+                at.faces = vec![*face1, *face2];
+            }
+            OverlappingPieces { vertex, .. } => at.vertices = vec![*vertex],
+            AllOutside { points } => at.count = Some(*points),
+            PointsOutside { count, first, .. } => {
+                at.count = Some(*count);
+                at.point = Some(*first);
+            }
+            TooBig { max_resolution, .. } => at.max_resolution = Some(*max_resolution),
+            _ => {}
+        }
+        at
+    }
+}
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         use Error::*;

@@ -13,6 +13,7 @@ pub mod capture;
 pub mod coords;
 pub mod deform;
 pub mod error;
+pub mod geometry;
 pub mod memory;
 pub mod mesh;
 pub mod progress;
@@ -28,5 +29,7 @@ mod python;
 pub use bind::{bind, Binding, Method, Options, Report};
 pub use error::{Error, Result};
 
+// The unit tests measure peaks like the Python module does; the library itself leaves the allocator alone.
+#[cfg(all(test, not(feature = "python")))]
 #[global_allocator]
 static ALLOC: memory::Counting = memory::Counting;

@@ -1,5 +1,13 @@
-//! Heap accounting for the report: a thin wrapper over the system allocator that keeps the current and
-//! peak number of live bytes, so each stage can say how much memory it needed.
+//! Memory: heap accounting for the report, and the estimate a bind is checked against before it allocates.
+//!
+//! [`Counting`] is a thin wrapper over the system allocator that keeps the current and peak number of live
+//! bytes, so each stage can say how much memory it needed. The library does not install it (a Rust user
+//! keeps their own allocator; the report's peaks then read 0); the Python module does, and so do the tests:
+//!
+//! ```ignore
+//! #[global_allocator]
+//! static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
+//! ```
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -48,4 +56,63 @@ pub fn peak() -> usize {
 
 pub fn reset_peak() {
     PEAK.store(current(), Ordering::Relaxed);
+}
+
+/// Calibration of [`estimate_bytes`] against the report's measured peaks (849 MB measured for 1.2x less
+/// estimated at resolution 128 on the armadillo).
+const SAFETY: f64 = 1.2;
+/// Per interior node: the domain and the multigrid hierarchy.
+const NODE_BYTES: usize = 200;
+/// Per interior node and solving thread: a block of CG and V-cycle vectors.
+const NODE_THREAD_BYTES: usize = 880;
+/// Per exterior node and handle: boundary value and gradient (4 f64).
+const EXTERIOR_HANDLE_BYTES: usize = 32;
+/// Per point and handle: the weight and its sampling (3 f64); per point: the sample plan.
+const POINT_HANDLE_BYTES: usize = 24;
+const POINT_BYTES: usize = 200;
+/// The suggested resolution is taken this much below the exact fit, for the rounding of the grid.
+const SUGGESTION_SLACK: f64 = 0.97;
+
+/// Peak memory of a bind, from the sizes it works on: (interior part, exterior-layer part, part set by
+/// the points and handles), bytes.
+pub fn estimate_bytes(interior: usize, exterior: usize, handles: usize, points: usize) -> (usize, usize, usize) {
+    let threads = rayon::current_num_threads().min(handles.div_ceil(crate::stencil::LANES)).max(1);
+    let f = |b: usize| (b as f64 * SAFETY) as usize;
+    (
+        f(interior * (NODE_BYTES + threads * NODE_THREAD_BYTES)),
+        f(exterior * handles * EXTERIOR_HANDLE_BYTES),
+        f(points * (handles * POINT_HANDLE_BYTES + POINT_BYTES)),
+    )
+}
+
+/// The largest resolution whose estimate fits the budget, given the parts estimated at `resolution`, or 0
+/// when even the lowest (`min_resolution`) would not. Interior storage scales like resolution³, the
+/// exterior layer's like resolution², the points' not at all: the largest scale s with
+/// volume s³ + surface s² within the room the points leave, by bisection.
+pub fn max_resolution_within(
+    budget: usize,
+    (volume_part, surface_part, point_part): (usize, usize, usize),
+    resolution: usize,
+    min_resolution: usize,
+) -> usize {
+    let room = budget.saturating_sub(point_part) as f64;
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..60 {
+        let s = 0.5 * (lo + hi);
+        if volume_part as f64 * s.powi(3) + surface_part as f64 * s.powi(2) <= room { lo = s } else { hi = s }
+    }
+    let fit = (resolution as f64 * lo * SUGGESTION_SLACK).floor() as usize;
+    if fit >= min_resolution { fit } else { 0 }
+}
+
+/// Half the machine's physical memory (Linux: /proc/meminfo), or 8 GiB where it cannot be read.
+pub fn default_budget() -> usize {
+    let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        m.lines()
+            .find(|l| l.starts_with("MemTotal:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|kb| kb.parse::<usize>().ok())
+            .map(|kb| kb * 1024)
+    });
+    total.unwrap_or(16 << 30) / 2
 }

@@ -10,14 +10,38 @@ use pyo3::prelude::*;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Mutex;
 
+// The report's per-stage peaks count through this allocator; only the Python module installs it.
+#[global_allocator]
+static ALLOC: crate::memory::Counting = crate::memory::Counting;
+
 pyo3::create_exception!(_native, StokesCageError, PyValueError, "A bind or deform could not be done; the message says why and what to do.");
 pyo3::create_exception!(_native, Cancelled, PyException, "The progress callback cancelled the bind; nothing was changed.");
 
+/// The exception for a core error: the message, plus what it points at as attributes (`kind`, `edge`,
+/// `face`, `faces`, `vertices`, `point`, `count`, `max_resolution`; see `Error::location`), so callers such
+/// as the Blender add-on read fields instead of parsing text.
 fn to_py(e: Error) -> PyErr {
-    match e {
-        Error::Cancelled => Cancelled::new_err(e.to_string()),
-        _ => StokesCageError::new_err(e.to_string()),
+    if e == Error::Cancelled {
+        return Cancelled::new_err(e.to_string());
     }
+    let err = StokesCageError::new_err(e.to_string());
+    Python::attach(|py| {
+        let at = e.location();
+        let value = err.value(py);
+        let set = |name: &str, v: Bound<'_, PyAny>| {
+            let _ = value.setattr(name, v);
+        };
+        let or_none = |v: Option<usize>| v.into_pyobject(py).map(|o| o.into_any()).unwrap();
+        set("kind", e.kind().into_pyobject(py).unwrap().into_any());
+        set("edge", at.edge.into_pyobject(py).unwrap().into_any());
+        set("face", or_none(at.face));
+        set("faces", pyo3::types::PyTuple::new(py, &at.faces).unwrap().into_any());
+        set("vertices", pyo3::types::PyTuple::new(py, &at.vertices).unwrap().into_any());
+        set("point", or_none(at.point));
+        set("count", or_none(at.count));
+        set("max_resolution", or_none(at.max_resolution));
+    });
+    err
 }
 
 /// Runs `f`, turning a panic into an error rather than unwinding into Python.
@@ -263,7 +287,15 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(generate_cage, m)?)?;
     m.add_function(wrap_pyfunction!(fit_cage_sequence, m)?)?;
     m.add_function(wrap_pyfunction!(fit_skinning, m)?)?;
-    m.add("StokesCageError", m.py().get_type::<StokesCageError>())?;
+    let err_type = m.py().get_type::<StokesCageError>();
+    // Class-level defaults, so errors raised from Python (input checks) carry the same fields.
+    err_type.setattr("kind", "bad_input")?;
+    for name in ["edge", "face", "point", "count", "max_resolution"] {
+        err_type.setattr(name, m.py().None())?;
+    }
+    err_type.setattr("faces", pyo3::types::PyTuple::empty(m.py()))?;
+    err_type.setattr("vertices", pyo3::types::PyTuple::empty(m.py()))?;
+    m.add("StokesCageError", err_type)?;
     m.add("Cancelled", m.py().get_type::<Cancelled>())?;
     m.add("MIN_RESOLUTION", crate::bind::MIN_RESOLUTION)?;
     m.add("MAX_RESOLUTION", crate::bind::MAX_RESOLUTION)?;

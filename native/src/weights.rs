@@ -10,7 +10,7 @@
 use crate::boundary::{values_into, BoundaryData, BoundaryKind};
 use crate::mesh::Cage;
 use crate::stencil::domain::{Domain, EXT, NONE};
-use crate::stencil::stokes::Row;
+use crate::stencil::Row;
 use crate::stencil::LANES;
 use glam::DVec3;
 use rayon::prelude::*;

@@ -9,6 +9,10 @@ use stokes_cage::progress::Progress;
 use stokes_cage::solve::SolverKind;
 use stokes_cage::{bind, Error, Method, Options};
 
+// The report's peaks need the counting allocator, which the library leaves to the program (here, the test).
+#[global_allocator]
+static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
+
 fn opts(resolution: usize) -> Options {
     Options { resolution, ..Options::default() }
 }

@@ -6,9 +6,9 @@ mod common;
 use glam::DVec3;
 use stokes_cage::boundary::{data_at_nodes, BoundaryData, BoundaryKind};
 use stokes_cage::mesh::validate_cage;
-use stokes_cage::solve::{direct::{coupled_triplets, Direct}, jacobi::jacobi, multigrid::Hierarchy, schur_pcg, SchurWorkspace};
-use stokes_cage::stencil::stokes::{self, apply_schur, coupled_rhs, LineScratch, Row};
-use stokes_cage::stencil::{Domain, LANES};
+use stokes_cage::solve::{direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur_pcg, SchurWorkspace};
+use stokes_cage::stencil::stokes::{apply_schur, coupled_rhs, coupled_triplets, LineScratch};
+use stokes_cage::stencil::{dot, zeros, Domain, Row, LANES};
 use stokes_cage::voxel::{inside_mask, Grid};
 
 /// Domain from an implicit function (negative inside) on a grid over [-1.2, 1.2]^3 with spacing h.
@@ -119,7 +119,7 @@ fn coupled_matrix_and_schur_complement_are_symmetric() {
     let n = dom.n();
     let rnd = |seed: u64| -> Vec<Row> {
         let mut s = seed;
-        let mut v = stokes::zeros(n);
+        let mut v = zeros(n);
         for row in v.iter_mut().take(n) {
             for x in row.iter_mut() {
                 s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -130,11 +130,11 @@ fn coupled_matrix_and_schur_complement_are_symmetric() {
     };
     let (x, y) = (rnd(1), rnd(2));
     let mut ls = LineScratch::new(&dom);
-    let (mut sx, mut sy) = (stokes::zeros(n), stokes::zeros(n));
+    let (mut sx, mut sy) = (zeros(n), zeros(n));
     apply_schur(&dom, &x, &mut sx, &mut ls);
     apply_schur(&dom, &y, &mut sy, &mut ls);
-    let (a, b) = (stokes::dot(&sx, &y), stokes::dot(&x, &sy));
-    let xx = stokes::dot(&x, &sx);
+    let (a, b) = (dot(&sx, &y), dot(&x, &sy));
+    let xx = dot(&x, &sx);
     for l in 0..LANES {
         assert!((a[l] - b[l]).abs() <= 1e-12 * a[l].abs().max(1.0), "S not symmetric: {} vs {}", a[l], b[l]);
         assert!(xx[l] > 0.0, "S not positive definite");

@@ -5,8 +5,7 @@
 
 use crate::boundary::BoundaryData;
 use crate::stencil::domain::{EXT, FACES, NONE};
-use crate::stencil::stokes::{zeros, Row};
-use crate::stencil::{Domain, LANES};
+use crate::stencil::{zeros, Domain, Row, LANES};
 
 /// Right-hand side of the Laplace system for handles h0..h0+LANES.
 pub fn laplace_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> Vec<Row> {

@@ -2,8 +2,7 @@
 //! SPD operator. Every lane has its own step lengths; a lane that has converged (or has a zero right-hand
 //! side) is frozen so its solution stops changing while the others finish.
 
-use crate::stencil::stokes::{dot, zeros, Row};
-use crate::stencil::LANES;
+use crate::stencil::{dot, zeros, Row, LANES};
 
 #[derive(Debug, Clone, Copy)]
 pub struct CgStats {

@@ -3,8 +3,8 @@
 //! back-substitution. Fill grows fast (about 3 GB at 64³), so this is for small grids and for checking the
 //! iterative solver.
 
-use crate::stencil::stokes::{zeros, Row};
-use crate::stencil::{Domain, LANES};
+use crate::stencil::stokes::coupled_triplets;
+use crate::stencil::{zeros, Domain, Row, LANES};
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 use faer::sparse::{SparseColMat, Triplet};
@@ -13,41 +13,6 @@ use faer::Side;
 pub struct Direct {
     n: usize,
     llt: faer::sparse::linalg::solvers::Llt<usize, f64>,
-}
-
-/// The coupled matrix as (row, col, value) triplets, unknown order [φ; g_x; g_y; g_z].
-pub fn coupled_triplets(dom: &Domain) -> Vec<(usize, usize, f64)> {
-    let n = dom.n();
-    let mut t = Vec::with_capacity(n * 40);
-    for i in 0..n {
-        t.push((i, i, 48.0));
-        for &q in &dom.faces[i] {
-            if (q as usize) < n {
-                t.push((i, q as usize, -10.0));
-            }
-        }
-        for &q in &dom.edges[i] {
-            if (q as usize) < n {
-                t.push((i, q as usize, 1.0));
-            }
-        }
-        for a in 0..3 {
-            let gi = n * (1 + a) + i;
-            let (lo, hi) = (dom.faces[i][2 * a] as usize, dom.faces[i][2 * a + 1] as usize);
-            t.push((gi, gi, 4.0));
-            if hi < n {
-                t.push((i, n * (1 + a) + hi, 3.0)); // φ row: +3 g_a(i+e_a)
-                t.push((gi, n * (1 + a) + hi, 1.0));
-                t.push((gi, hi, -3.0)); // g row: −3 φ(i+e_a)
-            }
-            if lo < n {
-                t.push((i, n * (1 + a) + lo, -3.0));
-                t.push((gi, n * (1 + a) + lo, 1.0));
-                t.push((gi, lo, 3.0));
-            }
-        }
-    }
-    t
 }
 
 impl Direct {

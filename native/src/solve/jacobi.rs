@@ -5,8 +5,8 @@
 //! direct solution, but the slowest mode decays like 87/n⁴ per sweep, so this is a reference for tiny
 //! grids, not a solver.
 
-use crate::stencil::stokes::{apply_coupled, zeros, Row};
-use crate::stencil::{Domain, LANES};
+use crate::stencil::stokes::{apply_coupled, CENTER, PADE_CENTER};
+use crate::stencil::{zeros, Domain, Row, LANES};
 
 #[derive(Debug, Clone, Copy)]
 pub struct JacobiStats {
@@ -65,9 +65,9 @@ where
         }
         for i in 0..n {
             for l in 0..LANES {
-                phi[i][l] += omega * (bphi[i][l] - yphi[i][l]) / 48.0;
+                phi[i][l] += omega * (bphi[i][l] - yphi[i][l]) / CENTER;
                 for a in 0..3 {
-                    g[a][i][l] += omega * (bg[a][i][l] - yg[a][i][l]) / 4.0;
+                    g[a][i][l] += omega * (bg[a][i][l] - yg[a][i][l]) / PADE_CENTER;
                 }
             }
         }

@@ -10,7 +10,24 @@
 //! coarsest level. The V-cycle is thus a fixed symmetric positive definite operator, as CG requires.
 
 use crate::stencil::domain::Domain;
-use crate::stencil::stokes::Row;
+use crate::stencil::laplacian;
+use crate::stencil::{Row, LANES};
+
+/// Stop coarsening once a level has at most this many active nodes: a few symmetric Gauss-Seidel sweeps
+/// solve it well enough, and a further level costs more in bookkeeping than it saves.
+const COARSEST_NODES: usize = 64;
+/// Stop when every axis has at most this many nodes (nothing left to halve).
+const COARSEST_AXIS: usize = 3;
+/// At most this many levels (a 256³ grid needs 8).
+const MAX_LEVELS: usize = 12;
+/// Coarsening must shrink a level to at most 9/10 of its nodes: on very thin domains every coarse node
+/// stays active and another level would only repeat the last one.
+const MIN_SHRINK: (usize, usize) = (9, 10);
+/// Gauss-Seidel sweeps before and after the coarse correction, and symmetric sweep pairs on the coarsest
+/// level: measured on the armadillo, more sweeps cost more than the CG iterations they save.
+const PRE_SWEEPS: usize = 2;
+const POST_SWEEPS: usize = 2;
+const COARSE_SWEEPS: usize = 16;
 
 /// The V-cycle runs in single precision: it is only a preconditioner inside a double-precision CG
 /// (flexible, so the rounding of the preconditioner cannot stall it), and half the bytes per lane make
@@ -21,7 +38,6 @@ type PRow = [P; LANES];
 fn pzeros(n: usize) -> Vec<PRow> {
     vec![[0.0; LANES]; n + 1]
 }
-use crate::stencil::LANES;
 
 enum Op {
     /// 6u − Σ_F u with face neighbours (sentinel n) and red/black colour lists.
@@ -71,7 +87,7 @@ impl Hierarchy {
         }];
         loop {
             let fine_n = coords.len();
-            if fine_n <= 64 || dims.iter().all(|&d| d <= 3) || levels.len() >= 12 {
+            if fine_n <= COARSEST_NODES || dims.iter().all(|&d| d <= COARSEST_AXIS) || levels.len() >= MAX_LEVELS {
                 break;
             }
             let cd = dims.map(|d| d / 2 + 1);
@@ -95,8 +111,8 @@ impl Hierarchy {
                 }
             }
             let nc = ccoords.len();
-            if nc * 10 > fine_n * 9 {
-                break; // coarsening no longer pays (very thin domain)
+            if nc * MIN_SHRINK.1 > fine_n * MIN_SHRINK.0 {
+                break;
             }
             let fine = levels.last_mut().unwrap();
             for c in &coords {
@@ -115,9 +131,7 @@ impl Hierarchy {
             let mut val = vec![[0.0f64; 27]; nc];
             for i in 0..fine.n {
                 let row: Vec<(usize, f64)> = match &fine.op {
-                    Op::Seven { nbr, .. } => std::iter::once((i, 6.0))
-                        .chain(nbr[i].iter().filter(|&&j| (j as usize) < fine.n).map(|&j| (j as usize, -1.0)))
-                        .collect(),
+                    Op::Seven { nbr, .. } => laplacian::row(i, &nbr[i], fine.n).collect(),
                     Op::Full { nbr, val } => (0..27)
                         .filter(|&q| (nbr[i][q] as usize) < fine.n && val[i][q] != 0.0)
                         .map(|q| (nbr[i][q] as usize, val[i][q] as f64))
@@ -161,7 +175,7 @@ impl Hierarchy {
             coords = ccoords;
             dims = cd;
         }
-        Hierarchy { levels, pre: 2, post: 2, coarse_sweeps: 16 }
+        Hierarchy { levels, pre: PRE_SWEEPS, post: POST_SWEEPS, coarse_sweeps: COARSE_SWEEPS }
     }
 
     /// Active nodes per level, finest first.
@@ -177,19 +191,10 @@ impl Hierarchy {
         }
     }
 
-    /// Finest-level operator y = L x (6x − Σ_F x), in double precision.
+    /// Finest-level operator y = L x (the 7-point Laplacian), in double precision.
     pub fn apply(&self, x: &[Row], y: &mut [Row]) {
         let Op::Seven { nbr, .. } = &self.levels[0].op else { unreachable!("level 0 is the 7-point operator") };
-        let n = self.levels[0].n;
-        for i in 0..n {
-            let nb = &nbr[i];
-            for l in 0..LANES {
-                y[i][l] = 6.0 * x[i][l]
-                    - (x[nb[0] as usize][l] + x[nb[1] as usize][l] + x[nb[2] as usize][l]
-                        + x[nb[3] as usize][l] + x[nb[4] as usize][l] + x[nb[5] as usize][l]);
-            }
-        }
-        y[n] = [0.0; LANES];
+        laplacian::apply(nbr, x, y);
     }
 
     /// z ≈ L⁻¹ r by one V-cycle (z is overwritten).
@@ -295,7 +300,7 @@ fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
                         s[l] = (f[i][l]
                             + u[nb[0] as usize][l] + u[nb[1] as usize][l] + u[nb[2] as usize][l]
                             + u[nb[3] as usize][l] + u[nb[4] as usize][l] + u[nb[5] as usize][l])
-                            * (1.0 / 6.0);
+                            * (1.0 / laplacian::CENTER as P);
                     }
                     u[i] = s;
                 }
@@ -338,7 +343,7 @@ fn residual(lev: &Level, u: &[PRow], f: Option<&[PRow]>, r: &mut [PRow]) {
             Op::Seven { nbr, .. } => {
                 let nb = &nbr[i];
                 std::array::from_fn(|l| {
-                    6.0 * u[i][l]
+                    laplacian::CENTER as P * u[i][l]
                         - (u[nb[0] as usize][l] + u[nb[1] as usize][l] + u[nb[2] as usize][l]
                             + u[nb[3] as usize][l] + u[nb[4] as usize][l] + u[nb[5] as usize][l])
                 })

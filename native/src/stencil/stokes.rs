@@ -11,16 +11,23 @@
 //!
 //! All vectors are blocks of `LANES` handles: row i = values of node i for every lane; row n is zero.
 
-use super::{Domain, LANES};
+use super::{zeros, Domain, Row, LANES};
 use crate::boundary::BoundaryData;
 use crate::stencil::domain::{EDGES, EXT, FACES, NONE};
 
-pub type Row = [f64; LANES];
-
-#[inline]
-pub fn zeros(n: usize) -> Vec<Row> {
-    vec![[0.0; LANES]; n + 1]
-}
+/// φ row: weight of the node itself.
+pub const CENTER: f64 = 48.0;
+/// φ row: weight of each of the 6 face neighbours.
+pub const FACE: f64 = -10.0;
+/// φ row: weight of each of the 12 edge neighbours.
+pub const EDGE: f64 = 1.0;
+/// Coupling between φ and the scaled gradient: +3 (g(0+e) − g(0−e)) in the φ row, −3 (φ(0+e) − φ(0−e))
+/// in the g row, so that M stays symmetric.
+pub const COUPLING: f64 = 3.0;
+/// g row (Padé relation): diagonal of tridiag(1, 4, 1) along each grid line.
+pub const PADE_CENTER: f64 = 4.0;
+/// g row: the two neighbours along the line.
+pub const PADE_SIDE: f64 = 1.0;
 
 /// y = A x (19-point part).
 pub fn apply_a(dom: &Domain, x: &[Row], y: &mut [Row]) {
@@ -35,13 +42,13 @@ pub fn apply_a(dom: &Domain, x: &[Row], y: &mut [Row]) {
             for &q in e {
                 se += x[q as usize][l];
             }
-            acc[l] = 48.0 * x[i][l] - 10.0 * sf + se;
+            acc[l] = CENTER * x[i][l] + FACE * sf + EDGE * se;
         }
         y[i] = acc;
     }
 }
 
-/// Thomas coefficients of tridiag(1, 4, 1), shared by every line: they depend only on the position along
+/// Thomas coefficients of tridiag(PADE_SIDE, PADE_CENTER, PADE_SIDE) = tridiag(1, 4, 1), shared by every line: they depend only on the position along
 /// the line, never on its length (elimination runs from the start).
 pub struct Thomas {
     pub cp: Vec<f64>,
@@ -54,9 +61,9 @@ impl Thomas {
         let mut inv_m = Vec::with_capacity(max_len);
         let mut prev = 0.0;
         for _ in 0..max_len {
-            let m = 4.0 - prev;
+            let m = PADE_CENTER - PADE_SIDE * prev;
             inv_m.push(1.0 / m);
-            prev = 1.0 / m;
+            prev = PADE_SIDE / m;
             cp.push(prev);
         }
         Thomas { cp, inv_m }
@@ -133,7 +140,7 @@ pub fn add_dtd(dom: &Domain, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineS
 /// y = S x = A x − 9 Σ_a D_a T_a⁻¹ D_aᵀ x.
 pub fn apply_schur(dom: &Domain, x: &[Row], y: &mut [Row], ws: &mut LineScratch) {
     apply_a(dom, x, y);
-    add_dtd(dom, x, y, -9.0, ws);
+    add_dtd(dom, x, y, -COUPLING * COUPLING, ws);
 }
 
 /// Right-hand sides of the coupled system for handles `h0 .. h0+LANES` (lanes past the last handle are 0):
@@ -155,16 +162,16 @@ pub fn coupled_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> (Vec<Row>, [Ve
                     let phi = bd.phi(e, h0 + l);
                     let g = bd.grad(e, a, h0 + l);
                     // φ row: −10 φ_F + 3 (±g_a)
-                    rp[l] -= -10.0 * phi + 3.0 * sign * g;
+                    rp[l] -= FACE * phi + COUPLING * sign * g;
                     // g row along a: g_a(±) + 3 (φ(−) − φ(+))
-                    bg[a][i][l] -= g - 3.0 * sign * phi;
+                    bg[a][i][l] -= PADE_SIDE * g - COUPLING * sign * phi;
                 }
             }
         }
         for d in EDGES.iter() {
             if let Some(e) = ext(dom.code_at(b, *d)) {
                 for l in 0..lanes {
-                    rp[l] -= bd.phi(e, h0 + l);
+                    rp[l] -= EDGE * bd.phi(e, h0 + l);
                 }
             }
         }
@@ -199,7 +206,7 @@ fn add_d_tinv(dom: &Domain, a: usize, v: &[Row], y: &mut [Row], coef: f64, ws: &
 pub fn schur_rhs(dom: &Domain, bphi: &[Row], bg: &[Vec<Row>; 3], ws: &mut LineScratch) -> Vec<Row> {
     let mut b = bphi.to_vec();
     for a in 0..3 {
-        add_d_tinv(dom, a, &bg[a], &mut b, -3.0, ws);
+        add_d_tinv(dom, a, &bg[a], &mut b, -COUPLING, ws);
     }
     b
 }
@@ -212,21 +219,66 @@ pub fn apply_coupled(dom: &Domain, phi: &[Row], g: &[Vec<Row>; 3], yphi: &mut [R
         for a in 0..3 {
             let (lo, hi) = (f[2 * a] as usize, f[2 * a + 1] as usize);
             for l in 0..LANES {
-                yphi[i][l] += 3.0 * (g[a][hi][l] - g[a][lo][l]);
-                yg[a][i][l] = g[a][lo][l] + 4.0 * g[a][i][l] + g[a][hi][l] + 3.0 * (phi[lo][l] - phi[hi][l]);
+                yphi[i][l] += COUPLING * (g[a][hi][l] - g[a][lo][l]);
+                yg[a][i][l] = PADE_SIDE * g[a][lo][l] + PADE_CENTER * g[a][i][l] + PADE_SIDE * g[a][hi][l]
+                    + COUPLING * (phi[lo][l] - phi[hi][l]);
             }
         }
     }
 }
 
-/// Per-lane dot product over the n interior rows.
-#[inline]
-pub fn dot(a: &[Row], b: &[Row]) -> Row {
-    let mut s = [0.0; LANES];
-    for (x, y) in a.iter().zip(b) {
-        for l in 0..LANES {
-            s[l] += x[l] * y[l];
+/// The coupled matrix M as (row, col, value) triplets over the interior unknowns, order [φ; g_x; g_y; g_z]:
+/// the same scheme as `apply_coupled`, written out for the direct solver and the tests.
+pub fn coupled_triplets(dom: &Domain) -> Vec<(usize, usize, f64)> {
+    let n = dom.n();
+    let mut t = Vec::with_capacity(n * 40);
+    for i in 0..n {
+        t.push((i, i, CENTER));
+        for &q in &dom.faces[i] {
+            if (q as usize) < n {
+                t.push((i, q as usize, FACE));
+            }
+        }
+        for &q in &dom.edges[i] {
+            if (q as usize) < n {
+                t.push((i, q as usize, EDGE));
+            }
+        }
+        for a in 0..3 {
+            let gi = n * (1 + a) + i;
+            let (lo, hi) = (dom.faces[i][2 * a] as usize, dom.faces[i][2 * a + 1] as usize);
+            t.push((gi, gi, PADE_CENTER));
+            if hi < n {
+                t.push((i, n * (1 + a) + hi, COUPLING)); // φ row: +3 g_a(i+e_a)
+                t.push((gi, n * (1 + a) + hi, PADE_SIDE));
+                t.push((gi, hi, -COUPLING)); // g row: −3 φ(i+e_a)
+            }
+            if lo < n {
+                t.push((i, n * (1 + a) + lo, -COUPLING));
+                t.push((gi, n * (1 + a) + lo, PADE_SIDE));
+                t.push((gi, lo, COUPLING));
+            }
         }
     }
-    s
+    t
+}
+
+/// Relative residual ‖b − M (φ, g)‖ / ‖b‖ of the coupled system, per lane.
+pub fn coupled_residual(dom: &Domain, phi: &[Row], g: &[Vec<Row>; 3], bphi: &[Row], bg: &[Vec<Row>; 3]) -> Row {
+    let n = dom.n();
+    let mut yp = zeros(n);
+    let mut yg = [zeros(n), zeros(n), zeros(n)];
+    apply_coupled(dom, phi, g, &mut yp, &mut yg);
+    let (mut rn, mut bn) = ([0.0; LANES], [0.0; LANES]);
+    for i in 0..n {
+        for l in 0..LANES {
+            rn[l] += (bphi[i][l] - yp[i][l]).powi(2);
+            bn[l] += bphi[i][l].powi(2);
+            for a in 0..3 {
+                rn[l] += (bg[a][i][l] - yg[a][i][l]).powi(2);
+                bn[l] += bg[a][i][l].powi(2);
+            }
+        }
+    }
+    std::array::from_fn(|l| if bn[l] > 0.0 { (rn[l] / bn[l]).sqrt() } else { 0.0 })
 }

@@ -9,6 +9,7 @@
 //! carry boundary data, which is the cage's own value there).
 
 use super::Grid;
+use crate::geometry::{point_triangle_distance, solid_angle};
 use crate::mesh::Cage;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -17,13 +18,8 @@ use rayon::prelude::*;
 pub fn winding_number(cage: &Cage, p: DVec3) -> f64 {
     let mut total = 0.0;
     for t in &cage.triangles {
-        let a = cage.vertices[t[0] as usize] - p;
-        let b = cage.vertices[t[1] as usize] - p;
-        let c = cage.vertices[t[2] as usize] - p;
-        let (la, lb, lc) = (a.length(), b.length(), c.length());
-        let det = a.dot(b.cross(c));
-        let den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
-        total += 2.0 * det.atan2(den);
+        let [a, b, c] = t.map(|i| cage.vertices[i as usize]);
+        total += solid_angle(p, a, b, c);
     }
     total / (4.0 * std::f64::consts::PI)
 }
@@ -34,8 +30,7 @@ pub fn distance_to_surface(cage: &Cage, p: DVec3) -> f64 {
         .iter()
         .map(|t| {
             let [a, b, c] = t.map(|i| cage.vertices[i as usize]);
-            let w = crate::boundary::hat::closest_barycentric(p, a, b, c);
-            (a * w[0] + b * w[1] + c * w[2] - p).length()
+            point_triangle_distance(p, a, b, c)
         })
         .fold(f64::INFINITY, f64::min)
 }
