@@ -140,7 +140,7 @@ def main():
     t0 = time.perf_counter()
     install_extension()
     import stokes_cage as sc
-    from bl_ext.user_default.stokes_cage import operators
+    from bl_ext.user_default.stokes_cage.utils.pc2 import write_pc2
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     if a.data:
@@ -159,7 +159,7 @@ def main():
         frames = procedural_capture(mv, a.frames)
         axis = "Z"
     pc2 = a.out / "capture.pc2"
-    operators.write_pc2(str(pc2), frames.astype(np.float32), 1)
+    write_pc2(str(pc2), frames.astype(np.float32), 1)
     cache = mesh.modifiers.new("Capture", "MESH_CACHE")
     cache.cache_format = "PC2"
     cache.filepath = str(pc2)

@@ -1,14 +1,20 @@
 """Stokes Cage: bind meshes to a control cage with Stokes coordinates and deform them live.
 
-Registration only; see operators.py (bind, unbind, bake), rig.py (the armature bake), capture_ops.py
-(generate a cage, fit a captured sequence, edit it), influence.py and influence_ops.py (show a cage vertex's
-influence), nodes.py (the Geometry Nodes deformer), storage.py and ui.py.
+Registration only. The layout (docs/development.md has the whole map):
+- ``operators/``: the operators, by job (bind, bake, capture, influence), operators only;
+- ``worker.py``: the one way long work runs (thread, progress, Esc and Cancel, all-or-nothing apply);
+- ``scene_io.py``: reading scene data (positions, frames, sequences) and small writes (modifier order,
+  the selection of a problem); ``names.py``: every name written into a .blend;
+- ``binding.py`` (write and remove a binding), ``storage.py`` (where its weights live), ``nodes.py`` (the
+  Geometry Nodes deformer), ``bake.py`` and ``rig.py`` (bakes), ``capture.py`` (performance capture),
+  ``influence.py`` (the influence display), ``shapekeys.py``, ``ui.py`` (panel and menu);
+- ``utils/``: helpers without bpy, tested without Blender.
 """
 import bpy
 
-from . import capture_ops, influence, influence_ops, operators, ui
+from . import influence, operators, ui
 
-CLASSES = operators.classes + capture_ops.classes + influence_ops.classes + ui.classes
+CLASSES = operators.classes + ui.classes
 
 
 @bpy.app.handlers.persistent

@@ -16,9 +16,7 @@ import numpy as np
 
 from . import storage
 
-ATTRIBUTE = "Stokes Influence"
-COLOR_ATTRIBUTE = "Stokes Influence Color"
-MATERIAL = "Stokes Influence Preview"
+from .names import INFLUENCE_ATTRIBUTE as ATTRIBUTE, INFLUENCE_COLOR_ATTRIBUTE as COLOR_ATTRIBUTE, INFLUENCE_MATERIAL as MATERIAL
 SELECTION = -1
 
 # mesh name -> {"cage": name, "vertex": int, "signature": selection bytes, "material": added?, "active": colour}

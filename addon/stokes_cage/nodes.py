@@ -11,16 +11,11 @@ name comes from Value to String + Join Strings (4.2 has no Format String node an
 """
 import bpy
 
-TREE_NAME = "Stokes Cage Deformer"
+from .names import EDIT_TREE_NAME, MEAN_ATTRIBUTE, NAMESPACE, REST, TOPK_INDEX, TOPK_TREE_NAME, TOPK_WEIGHT, TREE_NAME, WEIGHT
+
 TREE_VERSION = 2
 # A binding's attributes are "<namespace>w_<i>", "<namespace>rest" (and "<namespace>i_<j>", "t_<j>" for
 # top-k); the modifier's Namespace input names them, so several bindings on one mesh never collide.
-NAMESPACE = ".sc_"
-WEIGHT_PREFIX = NAMESPACE + "w_"
-REST_ATTRIBUTE = NAMESPACE + "rest"
-TOPK_TREE_NAME = "Stokes Cage Deformer (Top K)"
-TOPK_INDEX_PREFIX = NAMESPACE + "i_"
-TOPK_WEIGHT_PREFIX = NAMESPACE + "t_"
 
 
 def _socket(tree, name, in_out, socket_type, default=None, min_value=None, max_value=None):
@@ -103,7 +98,7 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
 
     weight = n.new("GeometryNodeInputNamedAttribute")
     weight.data_type = "FLOAT"
-    link(attribute_name("t_" if topk else "w_"), weight.inputs["Name"])
+    link(attribute_name(TOPK_WEIGHT if topk else WEIGHT), weight.inputs["Name"])
 
     position = n.new("GeometryNodeInputPosition")
     sample = n.new("GeometryNodeSampleIndex")
@@ -114,7 +109,7 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
     if topk:
         index = n.new("GeometryNodeInputNamedAttribute")
         index.data_type = "INT"
-        link(attribute_name("i_"), index.inputs["Name"])
+        link(attribute_name(TOPK_INDEX), index.inputs["Name"])
         link(index.outputs["Attribute"], sample.inputs["Index"])
     else:
         link(rin.outputs["Index"], sample.inputs["Index"])
@@ -136,7 +131,7 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
 
     rest = n.new("GeometryNodeInputNamedAttribute")
     rest.data_type = "FLOAT_VECTOR"
-    link(attribute_name("rest", numbered=False), rest.inputs["Name"])
+    link(attribute_name(REST, numbered=False), rest.inputs["Name"])
     delta = n.new("ShaderNodeVectorMath")
     delta.operation = "SUBTRACT"
     link(rout.outputs["Sum"], delta.inputs[0])
@@ -165,9 +160,7 @@ def input_identifier(tree, name: str) -> str:
     raise KeyError(name)
 
 
-EDIT_TREE_NAME = "Stokes Cage Edit"
 EDIT_TREE_VERSION = 1
-MEAN_ATTRIBUTE = ".sc_mean"
 
 
 def ensure_edit_tree() -> bpy.types.NodeTree:

@@ -13,8 +13,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-RIG_SUFFIX = " Rig"
-MODIFIER_PREFIX = "StokesCage Rig"
+from .names import RIG_MODIFIER, RIG_SUFFIX
 
 
 def bone_names(cage_name: str, cage_vertices: int) -> list:
@@ -75,7 +74,7 @@ def build_rig(context, obj, cage_name: str, rest_cage: np.ndarray, cage_frames: 
     _add_bones(context, rig, names, rest_cage, length)
     _animate(rig, names[:c], rest_cage, cage_frames, frame_start)
     groups = _vertex_groups(obj, names, indices, weights)
-    mod = obj.modifiers.new(f"{MODIFIER_PREFIX} {cage_name}", "ARMATURE")
+    mod = obj.modifiers.new(f"{RIG_MODIFIER} {cage_name}", "ARMATURE")
     mod.object = rig
     mod.use_vertex_groups = True
     mod.use_bone_envelopes = False

@@ -13,12 +13,11 @@ import re
 
 import numpy as np
 
-from .nodes import NAMESPACE
+from .names import FORMAT, META, NAMESPACE, REST, TOPK_INDEX, TOPK_WEIGHT, WEIGHT
 
-FORMAT = 1
-META = "stokes_cage"
-_META_KEY = re.compile(r"^stokes_cage(\.(\d+))?$")
-_KIND = r"(w_\d+|i_\d+|t_\d+|rest)"          # what follows a binding's namespace in its attribute names
+_META_KEY = re.compile(rf"^{re.escape(META)}(\.(\d+))?$")
+# What follows a binding's namespace in its attribute names.
+_KIND = rf"({WEIGHT}\d+|{TOPK_INDEX}\d+|{TOPK_WEIGHT}\d+|{REST})"
 _OURS = re.compile(r"^\.sc\d*_" + _KIND + "$")
 
 
@@ -33,28 +32,19 @@ def meta_key(slot: int) -> str:
 def write_weights(mesh, weights: np.ndarray, rest_term: np.ndarray, prefix: str = NAMESPACE) -> None:
     attrs = mesh.attributes
     for l in range(weights.shape[1]):
-        a = attrs.new(f"{prefix}w_{l}", "FLOAT", "POINT")
+        a = attrs.new(f"{prefix}{WEIGHT}{l}", "FLOAT", "POINT")
         a.data.foreach_set("value", np.ascontiguousarray(weights[:, l], dtype=np.float32))
-    r = attrs.new(f"{prefix}rest", "FLOAT_VECTOR", "POINT")
+    r = attrs.new(f"{prefix}{REST}", "FLOAT_VECTOR", "POINT")
     r.data.foreach_set("vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
-
-
-def top_k(weights: np.ndarray, k: int):
-    """The k largest weights per row, renormalised to sum to 1: (indices (N, k) int32, weights (N, k))."""
-    k = min(k, weights.shape[1])
-    idx = np.argpartition(-weights, k - 1, axis=1)[:, :k]
-    w = np.take_along_axis(weights, idx, axis=1)
-    w = w / w.sum(axis=1, keepdims=True)
-    return idx.astype(np.int32), w
 
 
 def write_topk(mesh, idx: np.ndarray, w: np.ndarray, rest_term: np.ndarray, prefix: str = NAMESPACE) -> None:
     attrs = mesh.attributes
     for j in range(idx.shape[1]):
-        attrs.new(f"{prefix}i_{j}", "INT", "POINT").data.foreach_set("value", np.ascontiguousarray(idx[:, j]))
-        attrs.new(f"{prefix}t_{j}", "FLOAT", "POINT").data.foreach_set(
+        attrs.new(f"{prefix}{TOPK_INDEX}{j}", "INT", "POINT").data.foreach_set("value", np.ascontiguousarray(idx[:, j]))
+        attrs.new(f"{prefix}{TOPK_WEIGHT}{j}", "FLOAT", "POINT").data.foreach_set(
             "value", np.ascontiguousarray(w[:, j], dtype=np.float32))
-    attrs.new(f"{prefix}rest", "FLOAT_VECTOR", "POINT").data.foreach_set(
+    attrs.new(f"{prefix}{REST}", "FLOAT_VECTOR", "POINT").data.foreach_set(
         "vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
 
 
@@ -74,9 +64,16 @@ def read_weights(mesh, cage_vertices: int, prefix: str = NAMESPACE) -> np.ndarra
     w = np.empty((len(mesh.vertices), cage_vertices), dtype=np.float32)
     buf = np.empty(len(mesh.vertices), dtype=np.float32)
     for l in range(cage_vertices):
-        mesh.attributes[f"{prefix}w_{l}"].data.foreach_get("value", buf)
+        mesh.attributes[f"{prefix}{WEIGHT}{l}"].data.foreach_get("value", buf)
         w[:, l] = buf
     return w
+
+
+def read_rest_term(mesh, prefix: str = NAMESPACE) -> np.ndarray:
+    """The rest term Σ_l w_l c_l stored at bind time, (N, 3) float64."""
+    rest = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.attributes[prefix + REST].data.foreach_get("vector", rest)
+    return rest.reshape(-1, 3).astype(np.float64)
 
 
 def read_dense_weights(mesh, meta: dict) -> np.ndarray:
@@ -90,9 +87,9 @@ def read_dense_weights(mesh, meta: dict) -> np.ndarray:
     idx, val = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.float32)
     rows = np.arange(n)
     j = 0
-    while f"{prefix}i_{j}" in mesh.attributes:
-        mesh.attributes[f"{prefix}i_{j}"].data.foreach_get("value", idx)
-        mesh.attributes[f"{prefix}t_{j}"].data.foreach_get("value", val)
+    while f"{prefix}{TOPK_INDEX}{j}" in mesh.attributes:
+        mesh.attributes[f"{prefix}{TOPK_INDEX}{j}"].data.foreach_get("value", idx)
+        mesh.attributes[f"{prefix}{TOPK_WEIGHT}{j}"].data.foreach_get("value", val)
         np.add.at(w, (rows, idx), val)
         j += 1
     return w

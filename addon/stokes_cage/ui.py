@@ -1,8 +1,9 @@
 """Sidebar panel (View3D > Sidebar > Stokes Cage) and Object menu entries."""
 import bpy
 
-from . import influence, storage
-from .operators import OBJECT_OT_stokes_cage_bake, OBJECT_OT_stokes_cage_bind, OBJECT_OT_stokes_cage_unbind
+from . import influence, names, storage
+from .operators.bake import OBJECT_OT_stokes_cage_bake
+from .operators.bind import OBJECT_OT_stokes_cage_bind, OBJECT_OT_stokes_cage_unbind
 
 
 class VIEW3D_PT_stokes_cage(bpy.types.Panel):
@@ -17,7 +18,7 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         progress = context.window_manager.stokes_cage_progress
         if progress > 0.0:
             row = layout.row()
-            row.label(text=f"Binding... {100 * progress:.0f}%", icon="TIME")
+            row.label(text=f"Working... {100 * progress:.0f}%", icon="TIME")
             row.operator("object.stokes_cage_cancel", text="", icon="CANCEL")
         layout.operator(OBJECT_OT_stokes_cage_bind.bl_idname, icon="MOD_MESHDEFORM")
         if obj is None:
@@ -74,7 +75,7 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         box.operator("object.stokes_cage_generate", icon="MESH_ICOSPHERE")
         if storage.is_bound(obj):
             box.operator("object.stokes_cage_fit_sequence", icon="ANIM")
-        if obj.get("stokes_cage_capture") is not None and "mesh" in obj["stokes_cage_capture"]:
+        if obj.get(names.CAPTURE_META) is not None and "mesh" in obj[names.CAPTURE_META]:
             box.operator("object.stokes_cage_squash_stretch", icon="FULLSCREEN_ENTER")
             box.operator("object.stokes_cage_exaggerate", icon="FORCE_HARMONIC")
             box.operator("object.stokes_cage_smooth_motion", icon="SMOOTHCURVE")

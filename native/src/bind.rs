@@ -109,6 +109,15 @@ impl Default for Options {
     }
 }
 
+/// Largest deviation from Σw = 1 a converged solve may show: above it something is wrong (a bug), since the
+/// scheme reproduces constants to round-off.
+const POU_TOLERANCE: f64 = 1e-6;
+/// Where each stage ends on the progress bar (the solve takes the rest, to 0.98; sampling the last 2%).
+const PROGRESS_VALIDATED: f64 = 0.01;
+const PROGRESS_VOXELIZED: f64 = 0.03;
+const PROGRESS_BOUNDARY: f64 = 0.15;
+const PROGRESS_SOLVED: f64 = 0.98;
+
 pub const MIN_RESOLUTION: usize = 16;
 pub const MAX_RESOLUTION: usize = 256;
 
@@ -215,12 +224,12 @@ pub fn bind(
     let mut report = Report::for_options(opts, points.len());
     check_options(opts)?;
     let (cage, pts, outside) = validate(cage_vertices, cage_faces, points, opts.outside, &mut report)?;
-    progress.report(0.01)?;
+    progress.report(PROGRESS_VALIDATED)?;
     let weights = if opts.method == Method::Mvc {
         mean_value_weights(&cage, &pts, &mut report)?
     } else {
         let (dom, plan) = voxelize(&cage, &pts, opts, &mut report, progress)?;
-        progress.report(0.03)?;
+        progress.report(PROGRESS_VOXELIZED)?;
         let kind = if opts.method == Method::Harmonic { BoundaryKind::Clamped } else { opts.boundary };
         let (bd, extra) = boundary_stage(kind, &cage, &dom, &plan, &mut report, progress)?;
         let solved = solve_stage(opts, &dom, &bd, &mut report, progress)?;
@@ -342,7 +351,7 @@ fn boundary_stage(
     let total = dom.exterior.len().max(1) as f64;
     let bd = boundary::data_at_nodes(kind, cage, &dom.grid, &dom.exterior, &dom.exterior_needs_gradient, &|k| {
         let d = done.fetch_add(k as u64, Ordering::Relaxed) as f64;
-        progress.report(0.03 + 0.12 * d / total).is_ok()
+        progress.report(PROGRESS_VOXELIZED + (PROGRESS_BOUNDARY - PROGRESS_VOXELIZED) * d / total).is_ok()
     })?;
     progress.check()?;
     let extra = plan.extra_values(kind, cage, dom);
@@ -358,7 +367,7 @@ fn solve_stage(opts: &Options, dom: &Domain, bd: &BoundaryData, report: &mut Rep
     let tick = |b: usize, f: f64| -> Result<()> {
         fractions[b].store(f.to_bits(), Ordering::Relaxed);
         let mean = fractions.iter().map(|a| f64::from_bits(a.load(Ordering::Relaxed))).sum::<f64>() / nblocks as f64;
-        progress.report(0.15 + 0.83 * mean)
+        progress.report(PROGRESS_BOUNDARY + (PROGRESS_SOLVED - PROGRESS_BOUNDARY) * mean)
     };
     let equation = if opts.method == Method::Harmonic { Equation::Laplace } else { Equation::Biharmonic };
     let solve_opts = SolveOptions {
@@ -426,7 +435,7 @@ fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) 
     let diag = cage.diagonal();
     let pou = w.rows().into_iter().map(|r| (r.sum() - 1.0).abs()).fold(0.0, f64::max);
     report.partition_of_unity_error = pou;
-    if !pou.is_finite() || pou > 1e-6 {
+    if !pou.is_finite() || pou > POU_TOLERANCE {
         return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
     }
     let defect = w
@@ -489,7 +498,7 @@ fn finish(
     }
     // A capped solve (max_iterations) stopped above the tolerance; the grid-free MVC path has no solve.
     let capped = report.rel_residual_max > report.tol;
-    if !err.is_finite() || (err > 1e-6 && !capped) {
+    if !err.is_finite() || (err > POU_TOLERANCE && !capped) {
         return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
     }
     if rule == Outside::Fixed && report.points_outside_cage > 0 {

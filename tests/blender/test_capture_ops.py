@@ -14,7 +14,7 @@ FRAMES = 24
 
 @pytest.fixture()
 def capture(extension, data, tmp_path):
-    from bl_ext.user_default.stokes_cage import operators
+    from bl_ext.user_default.stokes_cage.utils.pc2 import write_pc2
     clean_scene()
     mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
     cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
@@ -29,7 +29,7 @@ def capture(extension, data, tmp_path):
     frames = np.einsum("nc,fcd->fnd", w, truth) + 1e-3 * diag * np.random.default_rng(0).standard_normal((FRAMES, len(mv), 3))
     frames[0] = mv   # the capture starts in the template pose
     pc2 = tmp_path / "capture.pc2"
-    operators.write_pc2(str(pc2), frames.astype(np.float32), 1)
+    write_pc2(str(pc2), frames.astype(np.float32), 1)
     mesh = mesh_object("Capture", mv, mf)
     cache = mesh.modifiers.new("Cache", "MESH_CACHE")
     cache.cache_format = "PC2"

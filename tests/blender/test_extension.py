@@ -266,8 +266,8 @@ def test_top_k_storage_deforms_with_the_renormalised_sparse_weights(armadillo, d
     names = {a.name for a in mesh.data.attributes}
     assert {f".sc_i_{j}" for j in range(8)} <= names and ".sc_w_0" not in names
     w = np.asarray(sc.bind(cv, cf, mv, method="mvc").weights)
-    from bl_ext.user_default.stokes_cage import storage
-    idx, t = storage.top_k(w, 8)
+    from bl_ext.user_default.stokes_cage.utils.topk import top_k
+    idx, t = top_k(w, 8)
     sparse = np.zeros_like(w)
     np.put_along_axis(sparse, idx, t, axis=1)
     pose = sc.load_obj(data / "armadillo" / "cage_deformed_05.obj")[0]
@@ -279,10 +279,10 @@ def test_top_k_storage_deforms_with_the_renormalised_sparse_weights(armadillo, d
 
 def test_cancel_mid_bind_writes_nothing(armadillo):
     mesh, cage, *_ = armadillo
-    from bl_ext.user_default.stokes_cage import operators
+    from bl_ext.user_default.stokes_cage import binding, scene_io
     before = snapshot(mesh)
-    co, faces = operators.evaluated_cage_local(bpy.context, mesh, cage)
-    job = operators._BindJob(mesh, cage, operators.mesh_points(mesh), co, faces,
+    co, faces = scene_io.evaluated_cage_local(bpy.context, mesh, cage)
+    job = binding.BindJob(mesh, cage, scene_io.mesh_points(mesh), co, faces,
                              dict(method="stokes", resolution=48, boundary="mvc", tol=1e-10))
     seen = []
 
@@ -291,10 +291,10 @@ def test_cancel_mid_bind_writes_nothing(armadillo):
         return f < 0.3  # the user presses Esc part-way through the solve
 
     with pytest.raises(sc.Cancelled):
-        operators.compute([job], progress)
+        binding.compute([job], progress)
     assert max(seen) > 0.1
     with pytest.raises(RuntimeError, match="nothing was written"):
-        operators.apply_all([job], {})
+        binding.apply_all([job], {})
     assert snapshot(mesh) == before
 
 
@@ -368,9 +368,9 @@ def test_undo_reverts_bind_unbind_and_bake(armadillo):
     """In background mode Blender makes no undo step after an operator by itself, so the steps the UI
     makes for operators with the UNDO flag are pushed here by hand; what is tested is that every change
     the operators make lives in undoable data and comes back exactly."""
-    from bl_ext.user_default.stokes_cage import operators
-    for op in (operators.OBJECT_OT_stokes_cage_bind, operators.OBJECT_OT_stokes_cage_unbind,
-               operators.OBJECT_OT_stokes_cage_bake):
+    from bl_ext.user_default.stokes_cage.operators import bake, bind
+    for op in (bind.OBJECT_OT_stokes_cage_bind, bind.OBJECT_OT_stokes_cage_unbind,
+               bake.OBJECT_OT_stokes_cage_bake):
         assert {"REGISTER", "UNDO"} <= set(op.bl_options)
     mesh, cage, mv, cv, cf = armadillo
     before = snapshot(mesh)

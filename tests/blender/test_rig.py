@@ -68,9 +68,9 @@ def test_armature_bake_on_a_primitive_reproduces_the_live_deformer(blob):
     sums = np.array([sum(g.values()) for g in groups])
     assert np.abs(sums - 1).max() < 1e-5 and min(min(g.values()) for g in groups) > 0
     # The rig is exactly linear blend skinning of those groups with bones that follow the cage vertices.
-    from bl_ext.user_default.stokes_cage import operators, storage
+    from bl_ext.user_default.stokes_cage import scene_io, storage
     rest = np.array(list(mesh["stokes_cage"]["rest_cage"])).reshape(-1, 3)
-    cages = np.array(operators.read_frames(bpy.context, 1, 4, lambda f: operators.evaluated_cage_points(bpy.context, mesh, cage)))
+    cages = np.array(scene_io.read_frames(bpy.context, 1, 4, lambda f: scene_io.evaluated_cage_points(bpy.context, mesh, cage)))
     names = [b.name for b in rig.data.bones if b.name != "Box.root"]
     assert names == [f"Box.{j:03d}" for j in range(len(cage.data.vertices))]
     dense = np.array([[g.get(n, 0.0) for n in names] for g in groups])
@@ -124,7 +124,7 @@ def test_armature_bake_survives_gltf_and_fbx_round_trips(blob, tmp_path):
 
 
 def test_unbind_removes_the_rig_and_undo_restores_the_bake(blob):
-    from bl_ext.user_default.stokes_cage import operators
+    from bl_ext.user_default.stokes_cage import scene_io
     mesh, cage = blob
     select_for_bind(mesh, cage)
     assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
@@ -149,7 +149,7 @@ def test_unbind_removes_the_rig_and_undo_restores_the_bake(blob):
     after = (np.array(mesh.matrix_world), mesh.parent, [m.name for m in mesh.modifiers], len(mesh.vertex_groups))
     np.testing.assert_allclose(after[0], before[0], atol=1e-6)
     assert after[1] is None and after[2] == [] and after[3] == 0
-    assert operators.our_modifiers(mesh) == []
+    assert scene_io.our_modifiers(mesh) == []
 
 
 def test_armature_bake_of_the_armadillo_meets_the_engine_budget(extension, shipped):

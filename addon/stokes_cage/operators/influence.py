@@ -1,9 +1,9 @@
-"""Operators: Show Influence (a cage vertex's weight, or the cage selection's, on the bound mesh) and
+"""Show Influence (a cage vertex's weight, or the cage selection's, on the bound mesh) and
 Hide Influence. The display itself is influence.py."""
 import bpy
 from bpy.props import IntProperty, StringProperty
 
-from . import influence, storage
+from .. import influence, names, storage
 
 
 class OBJECT_OT_stokes_cage_show_influence(bpy.types.Operator):
@@ -51,7 +51,7 @@ class OBJECT_OT_stokes_cage_hide_influence(bpy.types.Operator):
 
     def execute(self, context):
         n = sum(influence.hide(o) for o in list(bpy.data.objects) if o.type == "MESH" and
-                (influence.is_shown(o) or influence.ATTRIBUTE in o.data.attributes))
+                (influence.is_shown(o) or names.INFLUENCE_ATTRIBUTE in o.data.attributes))
         self.report({"INFO"}, f"Influence hidden on {n} mesh(es)")
         return {"FINISHED"}
 

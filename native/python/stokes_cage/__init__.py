@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
 from . import _native
 from ._inputs import faces as _faces, points3 as _points
 from ._native import Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION
+
+if TYPE_CHECKING:  # the option names as Literal types (native/python/stokes_cage/_native.pyi)
+    from ._native import Boundary, Method, Outside, Solver
 
 from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage, mesh_volume,  # noqa: E402
                       rebuild_frames, smooth_trajectory, squash_stretch)
@@ -40,11 +43,11 @@ class Binding:
     outside: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
 
-def bind(cage_vertices, cage_faces, points, *, method: str = "stokes", resolution: int = 64,
-         boundary: str = "mvc", solver: str = "multigrid", tol: float = 1e-10,
+def bind(cage_vertices, cage_faces, points, *, method: "Method" = "stokes", resolution: int = 64,
+         boundary: "Boundary" = "mvc", solver: "Solver" = "multigrid", tol: float = 1e-10,
          max_iterations: Optional[int] = None,
          progress: Optional[Callable[[float], Optional[bool]]] = None,
-         outside: str = "deform", memory_budget: Optional[int] = None) -> Binding:
+         outside: "Outside" = "deform", memory_budget: Optional[int] = None) -> Binding:
     """Binds ``points`` (N, 3) to the cage (C vertices, polygon faces) and returns a :class:`Binding`.
 
     method: "stokes" (biharmonic, default), "harmonic" (like Blender's Mesh Deform) or "mvc" (no grid).

@@ -6,10 +6,13 @@ use glam::DVec3;
 
 pub use crate::geometry::closest_barycentric;
 
+/// Triangles whose distances differ by less than this fraction of the cage's diagonal tie for closest.
+const TIE: f64 = 1e-9;
+
 /// Hat values of all cage vertices at the cage point closest to x. Where several (weighted) triangles
 /// tie for closest (a quad's two triangulations, a shared edge) their barycentric values are averaged.
 pub fn closest_hat_into(cage: &Cage, x: DVec3, out: &mut [f64]) {
-    let tie = 1e-9 * cage.diagonal();
+    let tie = TIE * cage.diagonal();
     let mut best = f64::INFINITY;
     let dists: Vec<(f64, [f64; 3])> = cage
         .sym_triangles

@@ -19,6 +19,10 @@ use crate::voxel::Grid;
 use glam::DVec3;
 use rayon::prelude::*;
 
+/// Central-difference step of the slopes, over the grid step: small against h so the slope is the node's
+/// own, large against round-off.
+const SLOPE_STEP: f64 = 1e-3;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BoundaryKind {
@@ -82,8 +86,7 @@ pub fn data_at_nodes(
     let hcount = cage.vertices.len();
     let mut phi = vec![0.0; nodes.len() * hcount];
     let mut grad = vec![0.0; nodes.len() * 3 * hcount];
-    // Central-difference step: small against h so the slope is the node's own, large against round-off.
-    let delta = 1e-3 * grid.h;
+    let delta = SLOPE_STEP * grid.h;
     const CHUNK: usize = 64;
     let ok = phi
         .par_chunks_mut(CHUNK * hcount)

@@ -14,6 +14,10 @@ use crate::mesh::Cage;
 use glam::DVec3;
 use rayon::prelude::*;
 
+/// Nodes closer to the surface than this fraction of the cage's diagonal count as on it (so outside), and
+/// rays that pass this close to a triangle edge fall back to the generalized winding number.
+const ON_SURFACE: f64 = 1e-10;
+
 /// Generalized winding number of the triangle surface at `p` (van Oosterom-Strackee solid angles / 4π).
 pub fn winding_number(cage: &Cage, p: DVec3) -> f64 {
     let mut total = 0.0;
@@ -38,7 +42,7 @@ pub fn distance_to_surface(cage: &Cage, p: DVec3) -> f64 {
 /// Inside mask over all grid nodes (box order). `cancel` is polled once per column batch.
 pub fn inside_mask(cage: &Cage, grid: &Grid, cancel: &(dyn Fn() -> bool + Sync)) -> crate::Result<Vec<bool>> {
     let [nx, ny, nz] = grid.dims;
-    let eps = 1e-10 * cage.diagonal();
+    let eps = ON_SURFACE * cage.diagonal();
     // Triangles projected to xy with their z-plane, precomputed once.
     struct Tri {
         a: DVec3,

@@ -1,0 +1,44 @@
+"""Every name the add-on writes into a .blend, in one place: attribute namespaces, metadata keys, modifier,
+node-tree, shape-key and material names. Saved files depend on them, so they change only with ``FORMAT``
+(storage) or a tree version (nodes). No bpy here."""
+
+# Weights and the rest term (storage.py): binding k owns the attribute namespace NAMESPACE (k = 0) or
+# ".sc<k>_"; inside it "w_<l>" per cage vertex, "rest", and with Top K storage "i_<j>" and "t_<j>".
+NAMESPACE = ".sc_"
+WEIGHT = "w_"
+REST = "rest"
+TOPK_INDEX = "i_"
+TOPK_WEIGHT = "t_"
+# Binding metadata on the object: META (slot 0) or "<META>.<k>"; FORMAT versions its layout.
+META = "stokes_cage"
+FORMAT = 1
+
+# The live deformer (nodes.py) and its modifier, one per binding.
+TREE_NAME = "Stokes Cage Deformer"
+TOPK_TREE_NAME = "Stokes Cage Deformer (Top K)"
+MODIFIER_PREFIX = "StokesCage "
+
+# Bakes: shape keys "<prefix> <frame>", a Mesh Cache modifier, the armature (rig.py).
+BAKE_KEYS = "StokesCage"
+CACHE_MODIFIER = "StokesCage Cache"
+RIG_SUFFIX = " Rig"
+RIG_MODIFIER = "StokesCage Rig"
+
+# Performance capture: cage keys "Fit <frame>", mesh keys "Capture <frame>", the edit modifier on the cage
+# and the attribute holding the average fitted pose.
+CAGE_KEYS = "Fit"
+MESH_KEYS = "Capture"
+CAPTURE_META = "stokes_cage_capture"
+EDIT_TREE_NAME = "Stokes Cage Edit"
+EDIT_MODIFIER = "StokesCage Edit"
+MEAN_ATTRIBUTE = ".sc_mean"
+
+# The influence display (influence.py).
+INFLUENCE_ATTRIBUTE = "Stokes Influence"
+INFLUENCE_COLOR_ATTRIBUTE = "Stokes Influence Color"
+INFLUENCE_MATERIAL = "Stokes Influence Preview"
+
+
+def modifier_name(cage_name: str) -> str:
+    """The deformer modifier of the binding to this cage."""
+    return f"{MODIFIER_PREFIX}{cage_name}"

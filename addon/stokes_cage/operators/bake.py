@@ -1,0 +1,114 @@
+"""Bake the live deformation over a frame range: shape keys, a PC2 cache, or an armature with fitted skin
+weights for game engines (the fit runs in the worker thread)."""
+import bpy
+import numpy as np
+from bpy.props import EnumProperty, IntProperty, StringProperty
+
+from .. import bake, rig, scene_io, storage, worker
+
+
+class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
+    """Bake the live cage deformation of the active mesh over a frame range (shape keys or a PC2 cache)"""
+
+    bl_idname = "object.stokes_cage_bake"
+    bl_label = "Bake Cage Deformation"
+    bl_options = {"REGISTER", "UNDO"}
+    verb = "fitting skin weights"
+
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=250)
+    target: EnumProperty(name="Target", items=[
+        ("SHAPE_KEYS", "Shape Keys", "One shape key per frame, keyed"),
+        ("CACHE", "Point Cache", "A PC2 file played by a Mesh Cache modifier"),
+        ("ARMATURE", "Armature", "A rig with one bone per cage vertex, keyed per frame, and fitted skin weights "
+         "(vertex groups): exports to glTF and FBX for game engines")], default="SHAPE_KEYS")
+    filepath: StringProperty(name="Cache File", subtype="FILE_PATH", default="//stokes_cage.pc2")
+    cage: StringProperty(name="Cage", description="Armature target: the binding to bake (its cage's name; "
+                         "empty: the first). Shape keys and caches bake what the mesh shows, every binding")
+    max_influences: IntProperty(name="Influences", description="Bones per vertex for the armature bake "
+                                "(game engines take 4, some 8)", default=4, min=1, max=16)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(self, "target")
+        row = layout.row(align=True)
+        row.prop(self, "frame_start")
+        row.prop(self, "frame_end")
+        if self.target == "CACHE":
+            layout.prop(self, "filepath")
+        elif self.target == "ARMATURE":
+            layout.prop(self, "max_influences")
+
+    @classmethod
+    def poll(cls, context):
+        o = context.active_object
+        return o is not None and storage.is_bound(o)
+
+    def invoke(self, context, event):
+        self.frame_start, self.frame_end = context.scene.frame_start, context.scene.frame_end
+        return context.window_manager.invoke_props_dialog(self)
+
+    def prepare(self, context):
+        obj = self._obj = context.active_object
+        if self.frame_end < self.frame_start:
+            return "End frame is before start frame"
+        meta = self._meta = storage.metadata(obj, self.cage or None)
+        if meta is None:
+            return f"{obj.name} is not bound to '{self.cage}'"
+        mod = self._mod = obj.modifiers.get(meta.get("modifier", ""))
+        if mod is None:
+            return "The Stokes Cage modifier is missing: rebind first"
+        self._fit = None
+        if self.target == "ARMATURE":
+            return self._prepare_armature(context, obj, meta, mod)
+        # Read every frame first, then write: adding shape keys inside the loop slows every frame_set.
+        try:
+            self._frames = scene_io.evaluated_frames(context, obj, self.frame_start, self.frame_end)
+        except ValueError:
+            return "A modifier changes the vertex count; only deformations can be baked"
+        return None
+
+    def _prepare_armature(self, context, obj, meta, mod):
+        problem = storage.binding_problem(obj, meta)
+        if problem:
+            return f"{obj.name}: {problem}"
+        cage = bpy.data.objects[meta["cage"]]
+        weights = storage.read_dense_weights(obj.data, meta)
+        self._rest = rig.bind_rest_cage(obj, meta, weights)
+        # The deformer's Strength and Mask scale its offsets: scaled rows put the rest on the static bone.
+        self._scaled = weights * rig.deformer_gain(obj, mod)[:, None]
+        self._cages = np.array(scene_io.read_frames(context, self.frame_start, self.frame_end,
+                                                    lambda f: scene_io.evaluated_cage_points(context, obj, cage)))
+        self._points = scene_io.mesh_points(obj)
+        return None
+
+    def work(self, progress):
+        if self.target != "ARMATURE":
+            return  # shape keys and caches were read in prepare; writing them is apply's
+        import stokes_cage as sc
+        self._fit = sc.fit_skinning(self._scaled, self._cages, self._rest, max_influences=self.max_influences,
+                                    static_bone=True, rest_points=self._points, progress=progress)
+
+    def report_failure(self, error):
+        self.report({"ERROR"}, f"{self._obj.name}: {error}")
+
+    def apply(self, context):
+        obj = self._obj
+        if self.target == "ARMATURE":
+            idx, skin, report = self._fit
+            baked = bake.install_rig(context, obj, self._meta, self._mod, self._meta["cage"], self._rest, self._cages,
+                                     self.frame_start, self.frame_end, idx, skin, self.max_influences, report)
+            self.report({"INFO"}, f"Baked {len(self._cages)} frames of {obj.name} to {baked['rig']} "
+                                  f"({len(baked['groups'])} bones, {self.max_influences} per vertex): RMS "
+                                  f"{report['rms_all']:.1e}, max {report['max_all']:.1e} of the diagonal")
+            return {"FINISHED"}
+        bake.switch_off_deformers(obj)
+        if self.target == "CACHE":
+            bake.bake_cache(obj, self.filepath, self._frames, self.frame_start)
+        else:
+            bake.bake_shape_keys(obj, self._frames, self.frame_start)
+        self.report({"INFO"}, f"Baked {len(self._frames)} frames of {obj.name}")
+        return {"FINISHED"}
+
+
+classes = (OBJECT_OT_stokes_cage_bake,)

@@ -1,0 +1,135 @@
+"""Reading scene data into NumPy and writing small things back: mesh and evaluated cage positions in the
+mesh's space, per-frame evaluation, captured sequences, our modifiers and their order, the selection of a
+problem on the cage. Operators call these; the weights themselves are storage.py's."""
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from . import names
+from .utils import frames as frame_utils
+from .utils import problem
+
+
+def mesh_points(mesh_obj) -> np.ndarray:
+    """The mesh's own vertex positions (N, 3) float64, its local space."""
+    me = mesh_obj.data
+    co = np.empty(len(me.vertices) * 3, dtype=np.float64)
+    me.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3)
+
+
+def evaluated_cage_points(context, mesh_obj, cage_obj) -> np.ndarray:
+    """Evaluated cage vertices (C, 3) in the mesh's local space, as the deformer's Object Info (relative)
+    sees them."""
+    ev = cage_obj.evaluated_get(context.evaluated_depsgraph_get())
+    me = ev.data
+    co = np.empty(len(me.vertices) * 3, dtype=np.float32)
+    me.attributes["position"].data.foreach_get("vector", co)
+    m = np.array(mesh_obj.matrix_world.inverted() @ ev.matrix_world)
+    return co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+
+
+def evaluated_cage_local(context, mesh_obj, cage_obj):
+    """Cage vertices in the mesh's local space and the cage's faces (index lists)."""
+    ev = cage_obj.evaluated_get(context.evaluated_depsgraph_get())
+    return evaluated_cage_points(context, mesh_obj, cage_obj), [list(p.vertices) for p in ev.data.polygons]
+
+
+def cage_to_mesh_matrix(mesh_obj, cage_obj) -> np.ndarray:
+    """4x4 from the cage's local space to the mesh's."""
+    return np.array(mesh_obj.matrix_world.inverted() @ cage_obj.matrix_world)
+
+
+def read_frames(context, frame_start: int, frame_end: int, read) -> list:
+    """[read(frame) for every frame in the range], with progress; the current frame is restored."""
+    scene, wm = context.scene, context.window_manager
+    keep = scene.frame_current
+    out = []
+    frames = frame_utils.frame_range(frame_start, frame_end)
+    wm.progress_begin(0, len(frames))
+    try:
+        for k, f in enumerate(frames):
+            scene.frame_set(f)
+            out.append(read(f))
+            wm.progress_update(k)
+    finally:
+        wm.progress_end()
+        scene.frame_set(keep)
+    return out
+
+
+def evaluated_frames(context, obj, frame_start: int, frame_end: int) -> np.ndarray:
+    """obj's evaluated vertex positions (its local space) for each frame, (F, N, 3) float32; the current
+    frame is restored. Raises ValueError naming the first frame whose vertex count is not the mesh's."""
+    n = len(obj.data.vertices)
+
+    def read(f):
+        ev = obj.evaluated_get(context.evaluated_depsgraph_get()).data
+        frame_utils.check_vertex_count(f"frame {f}", len(ev.vertices), n)
+        co = np.empty((n, 3), dtype=np.float32)
+        ev.attributes["position"].data.foreach_get("vector", co.reshape(-1))
+        return co
+
+    return np.array(read_frames(context, frame_start, frame_end, read), dtype=np.float32).reshape(-1, n, 3)
+
+
+def read_sequence_from_modifiers(context, obj, frame_start, frame_end) -> np.ndarray:
+    """The object's evaluated vertex positions (its local space) per frame, with our deformers switched off:
+    what Mesh Cache (PC2/MDD), Mesh Sequence Cache (Alembic) or any other deforming modifier plays."""
+    state = [(m, m.show_viewport) for m in our_modifiers(obj)]
+    try:
+        for m, _ in state:
+            m.show_viewport = False
+        return evaluated_frames(context, obj, frame_start, frame_end).astype(np.float64)
+    finally:
+        for m, s in state:
+            m.show_viewport = s
+
+
+def read_obj_folder(directory, n: int) -> np.ndarray:
+    """One OBJ per frame, sorted by file name, as (F, n, 3); ValueError naming a file that does not match."""
+    import stokes_cage as sc
+    files = sorted(Path(bpy.path.abspath(directory)).glob("*.obj"))
+    if not files:
+        raise ValueError(f"no .obj files in {directory}")
+    frames = []
+    for p in files:
+        v, _ = sc.load_obj(p)
+        frame_utils.check_vertex_count(p.name, len(v), n)
+        frames.append(v)
+    return np.array(frames)
+
+
+def our_modifiers(obj) -> list:
+    """The Stokes Cage deformer modifiers on obj (dense or top-k tree)."""
+    return [m for m in obj.modifiers if m.type == "NODES" and m.node_group is not None
+            and m.node_group.name.startswith(names.TREE_NAME)]
+
+
+def move_modifier(obj, mod, index: int) -> None:
+    if hasattr(obj.modifiers, "move"):
+        obj.modifiers.move(list(obj.modifiers).index(mod), index)
+    else:  # Blender 4.2
+        with bpy.context.temp_override(object=obj):
+            bpy.ops.object.modifier_move_to_index(modifier=mod.name, index=index)
+
+
+def select_problem(cage, error) -> bool:
+    """Selects the edge or face a StokesCageError names on the cage (its ``edge``, ``face`` and, for a hole,
+    ``vertices`` fields), for Edit Mode. True if it did."""
+    me = cage.data
+    edges = np.empty(2 * len(me.edges), dtype=np.int32)
+    me.edges.foreach_get("vertices", edges)
+    masks = problem.selection(error, len(me.vertices), edges.reshape(-1, 2), [list(p.vertices) for p in me.polygons])
+    if masks is None:
+        return False
+    # Through the selection attributes: setting .select element by element creates them mid-iteration,
+    # which crashed Blender 5.0.
+    for name, domain, values in zip((".select_vert", ".select_edge", ".select_poly"), ("POINT", "EDGE", "FACE"), masks):
+        attr = me.attributes.get(name) or me.attributes.new(name, "BOOLEAN", domain)
+        if attr.data_type != "BOOLEAN" or len(attr.data) != len(values):
+            continue  # seen in 5.0 for .select_edge after from_pydata; selected vertices still show the edge
+        attr.data.foreach_set("value", values.tolist())
+    me.update()
+    return True

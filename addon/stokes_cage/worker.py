@@ -1,0 +1,126 @@
+"""The one way long work runs: a mixin for operators whose work goes to a thread (the native core releases
+the GIL) while Blender stays responsive.
+
+An operator using it defines
+- ``prepare(context)``: reads the scene on the main thread; returns a sentence if it cannot run, else None;
+- ``work(progress)``: the computation, in the worker thread, touching no bpy data; ``progress(fraction)``
+  returns False once the user cancelled, and the native calls then raise ``Cancelled``;
+- ``apply(context)``: writes the result on the main thread and returns the operator's result set;
+and may override ``status()`` (the status-bar text) and ``report_failure(error)``.
+
+Invoked from the UI it runs modal: a timer polls the thread, the progress shows in the status bar, the
+cursor and the panel, and Esc or the panel's Cancel (``request_cancel``) stops it. Run from a script
+(``execute``) or after a dialog, the same work runs in the thread while the main thread shows its progress.
+Either way ``apply`` runs only when ``work`` finished: a cancelled or failed run writes nothing.
+"""
+import threading
+
+_cancel_requested = False
+
+
+def request_cancel() -> None:
+    """Asks the running work to stop (the panel's Cancel button)."""
+    global _cancel_requested
+    _cancel_requested = True
+
+
+def _native():
+    import stokes_cage as sc  # the bundled wheel (top-level package, not this add-on)
+    return sc
+
+
+class Worker:
+    verb = "working"
+    _fraction = 0.0
+
+    # -- to override ---------------------------------------------------------------------------------------
+    def prepare(self, context):
+        return None
+
+    def work(self, progress):
+        raise NotImplementedError
+
+    def apply(self, context):
+        return {"FINISHED"}
+
+    def status(self) -> str:
+        return f"Stokes Cage: {self.verb} {100 * self._fraction:.0f}% (Esc to cancel)"
+
+    def report_failure(self, error) -> None:
+        self.report({"ERROR"}, str(error))
+
+    # -- the machinery -------------------------------------------------------------------------------------
+    def _progress(self, fraction) -> bool:
+        self._fraction = fraction
+        return not (self._cancel or _cancel_requested)
+
+    def _run(self):
+        try:
+            self.work(self._progress)
+        except Exception as e:  # reported on the main thread
+            self._error = e
+
+    def _start(self, context):
+        global _cancel_requested
+        _cancel_requested = False
+        self._error, self._cancel, self._fraction = None, False, 0.0
+        problem = self.prepare(context)
+        if problem:
+            self.report({"ERROR"}, problem)
+            return False
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+        return True
+
+    def _finish(self, context):
+        if self._error is not None:
+            if isinstance(self._error, _native().Cancelled):
+                self.report({"WARNING"}, f"{self.bl_label} cancelled; nothing was changed")
+            else:
+                self.report_failure(self._error)
+            return {"CANCELLED"}
+        return self.apply(context)
+
+    def execute(self, context):
+        if not self._start(context):
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        try:
+            while self._thread.is_alive():
+                self._thread.join(0.05)
+                wm.progress_update(int(100 * self._fraction))
+        finally:
+            wm.progress_end()
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        if not self._start(context):
+            return {"CANCELLED"}
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        wm.progress_begin(0, 100)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC" or _cancel_requested:
+            self._cancel = True
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}
+        wm = context.window_manager
+        if self._thread.is_alive():
+            wm.progress_update(int(100 * self._fraction))
+            wm.stokes_cage_progress = max(self._fraction, 1e-3)
+            for area in context.screen.areas if context.screen else []:
+                if area.type == "VIEW_3D":
+                    area.tag_redraw()
+            if context.workspace is not None:
+                context.workspace.status_text_set(self.status())
+            return {"RUNNING_MODAL"}
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        wm.stokes_cage_progress = 0.0
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        return self._finish(context)
