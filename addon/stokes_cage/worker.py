@@ -90,6 +90,7 @@ class Worker:
             while self._thread.is_alive():
                 self._thread.join(0.05)
                 wm.progress_update(int(100 * self._fraction))
+            wm.progress_update(int(100 * self._fraction))
         finally:
             wm.progress_end()
         return self._finish(context)

@@ -7,6 +7,9 @@
 //! the whole pipeline and reports on every stage. [`capture`] generates a cage for a mesh that has none and
 //! fits cage poses to a captured mesh sequence.
 
+// Lane loops (`for l in 0..LANES`) index several blocks in lockstep; written so, they vectorise.
+#![allow(clippy::needless_range_loop)]
+
 pub mod bind;
 pub mod boundary;
 pub mod capture;

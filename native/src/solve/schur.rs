@@ -22,6 +22,7 @@ impl SchurWorkspace {
 
 /// The default solver for one block of handles: eliminate the gradients (Schur complement S, SPD), run CG
 /// on S preconditioned by two Poisson V-cycles (S ≈ L²/2). Returns φ at the interior nodes.
+#[allow(clippy::too_many_arguments)]
 pub fn schur_pcg(
     dom: &Domain,
     mg: &multigrid::Hierarchy,
