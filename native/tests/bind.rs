@@ -265,3 +265,49 @@ fn weights_move_continuously_across_the_cage_surface() {
         assert!(worst < 2e-3, "{method:?}: weights jump by {worst:.2e} between neighbouring points");
     }
 }
+
+/// A cage perturbed by 1e-8 of its diagonal (every vertex, random directions) moves every weight by at most
+/// 1e-5: the boundary data are smooth in the cage (exact slopes of mean value coordinates, never
+/// differences across the surface), so nothing in the bind jumps.
+#[test]
+fn weights_move_continuously_with_the_cage() {
+    let Some(d) = data_dir() else { return };
+    let cases: &[(&str, &[usize], u64)] =
+        &[("armadillo", &[48, 64], 2), ("arm", &[48], 1), ("botijo", &[48], 1), ("cactus", &[48], 1), ("sphere", &[48, 64], 1)];
+    for &(model, resolutions, seeds) in cases {
+        let (cv, cf) = load(&d.join(model), "cage.obj");
+        let (mv, _) = load(&d.join(model), "mesh.obj");
+        let diag = {
+            let (lo, hi) = cv.iter().fold(([f64::MAX; 3], [f64::MIN; 3]), |(lo, hi), p| {
+                (std::array::from_fn(|a| lo[a].min(p[a])), std::array::from_fn(|a| hi[a].max(p[a])))
+            });
+            (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt()
+        };
+        for &res in resolutions {
+            let base = bind(&cv, &cf, &mv, &opts(res), &Progress::none()).unwrap();
+            for seed in 0..seeds {
+                // A small deterministic generator (splitmix64): uniform directions, length 1e-8 of the diagonal.
+                let mut state = 0x9E37_79B9_7F4A_7C15u64.wrapping_mul(seed + 1);
+                let mut next = || {
+                    state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+                    let mut z = state;
+                    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+                    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+                };
+                let moved: Vec<[f64; 3]> = cv
+                    .iter()
+                    .map(|p| {
+                        let r = [next(), next(), next()];
+                        let n = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt().max(1e-12);
+                        std::array::from_fn(|a| p[a] + 1e-8 * diag * r[a] / n)
+                    })
+                    .collect();
+                let b = bind(&moved, &cf, &mv, &opts(res), &Progress::none()).unwrap();
+                let change = base.weights.iter().zip(b.weights.iter()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+                println!("{model} resolution {res} seed {seed}: largest weight change {change:.2e}");
+                assert!(change <= 1e-5, "{model} at resolution {res}, seed {seed}: a weight moved by {change:.2e}");
+            }
+        }
+    }
+}

@@ -83,6 +83,28 @@ def test_live_deformer_matches_native_deform_for_every_pose(armadillo, data):
         assert np.abs(expected - mv).max() > 1e-3 * diag
 
 
+def test_bind_in_blender_matches_the_native_bind_of_the_float64_data(armadillo, data):
+    """The cage reaches the bind through float32 vertices and two object transforms; the weights move
+    continuously with the cage, so the deformation still equals the one bound from the float64 files."""
+    mesh, cage, mv, cv, cf = armadillo
+    from mathutils import Matrix
+    A = Matrix.Translation((0.4, -0.2, 0.1)) @ Matrix.Rotation(0.7, 4, "Z") @ Matrix.Scale(1.7, 4)
+    Ainv = np.array(A.inverted())
+    cage.matrix_world = mesh.matrix_world @ A
+    set_cage(cage, cv @ Ainv[:3, :3].T + Ainv[:3, 3])
+    bpy.context.view_layer.update()
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=48) == {"FINISHED"}
+    reference = sc.bind(cv, cf, mv, resolution=48).weights       # the float64 data, no transforms
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    for p in sorted((data / "armadillo").glob("cage_deformed_*.obj")):
+        pose = sc.load_obj(p)[0]
+        set_cage(cage, pose @ Ainv[:3, :3].T + Ainv[:3, 3])
+        expected = sc.deform(reference, pose, rest_points=mv, rest_cage=cv)
+        err = np.abs(evaluated_positions(mesh) - expected).max() / diag
+        assert err < 1e-5, f"{p.name}: bound in Blender off the float64 bind by {err:.2e} of the diagonal"
+
+
 def test_unbind_restores_the_mesh_bit_for_bit(armadillo):
     mesh, cage, *_ = armadillo
     before = snapshot(mesh)

@@ -2,8 +2,8 @@
 //!
 //! The compact scheme reads φ at exterior face and edge neighbours and the full gradient at exterior face
 //! neighbours. On the cage, φ_l is the hat ("fall-off") function of cage vertex l. Off the cage:
-//! - `Mvc` (default): φ and ∇φ of mean value coordinates at the node (gradient by central differences,
-//!   which reproduce linear functions exactly). MVC restricted to the cage are the hats, and since the data
+//! - `Mvc` (default): φ and ∇φ of mean value coordinates at the node (the exact gradient, see
+//!   `coords/mvc_gradient.rs`; central differences only where the closed form has no derivative). MVC restricted to the cage are the hats, and since the data
 //!   reproduce constants and linear functions exactly, the solved weights are partitions of unity and
 //!   exactly linearly precise.
 //! - `Clamped`: φ = hat at the closest cage point, ∇φ = 0 (the paper's no-slip reading). Partition of unity
@@ -14,6 +14,7 @@
 pub mod hat;
 
 use crate::coords::mvc::mvc_into;
+use crate::coords::mvc_gradient::mvc_gradient_into;
 use crate::mesh::Cage;
 use crate::voxel::Grid;
 use glam::DVec3;
@@ -93,24 +94,33 @@ pub fn data_at_nodes(
         .zip(grad.par_chunks_mut(CHUNK * 3 * hcount))
         .zip(nodes.par_chunks(CHUNK).zip(needs_gradient.par_chunks(CHUNK)))
         .map_init(
-            || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount], vec![0.0; hcount]),
-            |(s, wp, wm), ((pc, gc), (nc, ng))| {
+            || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount], vec![0.0; hcount], vec![0.0; 3 * hcount], Vec::new()),
+            |(s, wp, wm, gq, sd), ((pc, gc), (nc, ng))| {
                 if !tick(nc.len()) {
                     return false;
                 }
                 for (q, &b) in nc.iter().enumerate() {
                     let [i, j, k] = grid.coords(b as usize);
                     let x = grid.position(i as i64, j as i64, k as i64);
-                    values_into(kind, cage, x, &mut pc[q * hcount..(q + 1) * hcount], s);
+                    let values = &mut pc[q * hcount..(q + 1) * hcount];
+                    let g = &mut gc[q * 3 * hcount..(q + 1) * 3 * hcount];
+                    // Exact slopes where the closed form has them (off the surface and the face planes),
+                    // differences where it has not (there they never straddle a kink).
+                    if kind == BoundaryKind::Mvc && ng[q] && mvc_gradient_into(cage, x, grid.h, values, gq, sd) {
+                        for a in 0..3 {
+                            g[a * hcount..(a + 1) * hcount].copy_from_slice(&gq[a * hcount..(a + 1) * hcount]);
+                        }
+                        continue;
+                    }
+                    values_into(kind, cage, x, values, s);
                     if kind == BoundaryKind::Mvc && ng[q] {
                         for a in 0..3 {
                             let mut e = DVec3::ZERO;
                             e[a] = delta;
                             mvc_into(cage, x + e, wp, s);
                             mvc_into(cage, x - e, wm, s);
-                            let g = &mut gc[(q * 3 + a) * hcount..(q * 3 + a + 1) * hcount];
                             for l in 0..hcount {
-                                g[l] = grid.h * (wp[l] - wm[l]) / (2.0 * delta);
+                                g[a * hcount + l] = grid.h * (wp[l] - wm[l]) / (2.0 * delta);
                             }
                         }
                     }

@@ -91,6 +91,13 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
 /// t = [x − c̄; 1]. Near an edge seen edge-on the closed form loses up to ~1e-9 of the cage size; the
 /// slopes taken from it by finite differences would amplify that, so the identities are restored here.
 pub(crate) fn project_linear(cage: &Cage, x: DVec3, w: &mut [f64]) {
+    let t = x - cage.centroid;
+    project_onto(cage, [t.x, t.y, t.z, 1.0], w);
+}
+
+/// The least-norm correction of w onto Σ_l w_l (c_l − c̄) = t[0..3], Σ_l w_l = t[3]: the identities of
+/// coordinates (t = [x − c̄; 1]) or of their slopes along an axis (t = [e_a; 0]).
+pub(crate) fn project_onto(cage: &Cage, t: [f64; 4], w: &mut [f64]) {
     let (ctr, ginv) = (&cage.centroid, &cage.gram_inverse);
     let mut r = [0.0; 4];
     for (l, c) in cage.vertices.iter().enumerate() {
@@ -100,11 +107,9 @@ pub(crate) fn project_linear(cage: &Cage, x: DVec3, w: &mut [f64]) {
         r[2] += w[l] * d.z;
         r[3] += w[l];
     }
-    let t = x - *ctr;
-    r[0] -= t.x;
-    r[1] -= t.y;
-    r[2] -= t.z;
-    r[3] -= 1.0;
+    for a in 0..4 {
+        r[a] -= t[a];
+    }
     let mut y = [0.0; 4];
     for a in 0..4 {
         for b in 0..4 {

@@ -1,6 +1,6 @@
 //! Regular node grid around the cage.
 //!
-//! `resolution` = cells along the cage's longest bounding-box axis, so h = longest extent / resolution.
+//! `resolution` = cells across the cage's longest bounding-box extent, so h = longest extent / resolution.
 //! Two padding nodes on every side hold the exterior layer the compact stencil and trilinear sampling read.
 //! Node (i, j, k) sits at origin + h (i, j, k); box index = i + nx (j + ny k).
 
@@ -22,7 +22,11 @@ impl Grid {
         let mut dims = [0; 3];
         let mut origin = [0.0; 3];
         for a in 0..3 {
-            let cells = (ext[a] / h - 1e-9).ceil().max(1.0) as usize;
+            // At least half a cell more than the extent, centred: the box's faces then sit between a quarter
+            // and three quarters of a cell from the nodes, so no node lies on an axis-aligned cage face
+            // (flat bottoms, box cages), where a 1e-8 move of the cage would flip a whole plane of nodes
+            // between inside and outside and the weights with it.
+            let cells = (ext[a] / h + 0.5 - 1e-9).ceil().max(1.0) as usize;
             dims[a] = cells + 1 + 2 * PAD;
             // Centre the cage in the box so both sides get the same clearance.
             let span = (dims[a] - 1) as f64 * h;
@@ -70,12 +74,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn longest_axis_gets_resolution_cells_plus_padding() {
+    fn cells_of_size_extent_over_resolution_with_the_box_off_the_nodes() {
         let g = Grid::around(DVec3::ZERO, DVec3::new(2.0, 1.0, 0.5), 16);
-        assert_eq!(g.dims, [16 + 1 + 2 * PAD, 8 + 1 + 2 * PAD, 4 + 1 + 2 * PAD]);
+        // Each extent is a whole number of cells here (16, 8, 4): one more cell, so its faces sit half a cell
+        // from the nodes on both sides.
+        assert_eq!(g.dims, [17 + 1 + 2 * PAD, 9 + 1 + 2 * PAD, 5 + 1 + 2 * PAD]);
         assert!((g.h - 0.125).abs() < 1e-15);
         let p = g.position(PAD as i64, PAD as i64, PAD as i64);
-        assert!(p.length() < 1e-12);
+        assert!((p - DVec3::splat(-0.0625)).length() < 1e-12);
         assert_eq!(g.coords(g.index(3, 4, 5)), [3, 4, 5]);
+        // Any extent: both faces between a quarter and three quarters of a cell from the nearest node.
+        for ext in [0.3, 0.77, 1.0, 1.5, 1.9, 2.0] {
+            let g = Grid::around(DVec3::ZERO, DVec3::new(2.0, ext, 0.1), 16);
+            for face in [0.0, ext] {
+                let f = (face - g.origin[1]) / g.h;
+                let off = (f - f.round()).abs();
+                assert!((0.25 - 1e-9..=0.5).contains(&off), "extent {ext}, face {face}: {off} of a cell");
+            }
+        }
     }
 }

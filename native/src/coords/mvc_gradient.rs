@@ -1,0 +1,170 @@
+//! Mean value coordinates with their exact gradient: λ_l(x) and ∇λ_l(x) (C values and C x 3 slopes) at a
+//! point off the cage. The closed form of `mvc.rs` (Ju, Schaefer & Warren 2005) is evaluated in forward-mode
+//! dual numbers (num-dual), so the slope is the derivative of the same formula, smooth wherever the
+//! coordinates are: everywhere off the cage surface. Finite differences of the coordinates, which the
+//! boundary data used before, straddle the surface next to it, where mean value coordinates are only C0,
+//! and so jumped when a node or the cage moved by a hair.
+//!
+//! Both are projected onto the identities they satisfy exactly: Σ λ = 1, Σ λ c = x, and so Σ ∇λ = 0,
+//! Σ c ∇λᵀ = I. Returns false (nothing written) where the closed form has no derivative to offer: on or
+//! within round-off of a cage triangle, at a cage vertex, or in the plane of a triangle outside it (there
+//! the triangle's term is 0/0); callers fall back to differences, which are exact there to O(δ²) because the
+//! coordinates are smooth across the plane of a triangle away from it.
+
+use super::mvc::project_onto;
+use crate::mesh::Cage;
+use glam::DVec3;
+use nalgebra::SVector;
+use num_dual::{Derivative, DualNum, DualSVec64};
+use std::f64::consts::PI;
+
+type D = DualSVec64<3>;
+type V = [D; 3];
+
+/// Below this |s| (the sine of the point's elevation over a triangle's plane, as seen along the triangle)
+/// the point is too close to the triangle's plane for the closed form's derivative: its terms are 0/0 there
+/// and the slope loses about ε/s² of its digits. Differences are exact to O(δ²) there instead, since the
+/// coordinates are smooth across the plane away from the triangle.
+const PLANE_EPS: f64 = 1e-4;
+
+fn sub(a: V, b: V) -> V {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn add(a: V, b: V) -> V {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+fn norm(a: V) -> D {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+fn constant(p: DVec3) -> V {
+    [D::from(p.x), D::from(p.y), D::from(p.z)]
+}
+
+/// Writes λ (length C) and h·∇λ (`grad[(a, l)]` at `grad[a * C + l]`, three rows of C) for the point x;
+/// false where x is on the cage, at a vertex or in the plane of a triangle (nothing written then).
+pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mut [f64], scratch: &mut Vec<(D, V)>) -> bool {
+    let c = cage.vertices.len();
+    let eps = 1e-12 * cage.diagonal().max(1e-300);
+    let xd: V = std::array::from_fn(|a| {
+        let mut e = SVector::<f64, 3>::zeros();
+        e[a] = 1.0;
+        D::new(x[a], Derivative::some(e))
+    });
+    scratch.clear();
+    for p in &cage.vertices {
+        let d = sub(constant(*p), xd);
+        let dl = norm(d);
+        if dl.re < eps {
+            return false;
+        }
+        scratch.push((dl, [d[0] / dl, d[1] / dl, d[2] / dl]));
+    }
+    let mut acc: Vec<D> = vec![D::from(0.0); c];
+    let mut total = D::from(0.0);
+    for (t, tw) in &cage.sym_triangles {
+        let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
+        let d = idx.map(|i| scratch[i].0);
+        let u = idx.map(|i| scratch[i].1);
+        let theta: [D; 3] = std::array::from_fn(|i| {
+            let (a, b) = (u[(i + 1) % 3], u[(i + 2) % 3]);
+            norm(sub(a, b)).atan2(norm(add(a, b))) * 2.0
+        });
+        let hh = (theta[0] + theta[1] + theta[2]) * 0.5;
+        if PI - hh.re < 1e-14 {
+            return false; // on this triangle
+        }
+        let re = |v: V| DVec3::new(v[0].re, v[1].re, v[2].re);
+        let sgn = re(u[0]).dot(re(u[1]).cross(re(u[2]))).signum();
+        let mut cc = [D::from(0.0); 3];
+        let mut ss = [D::from(0.0); 3];
+        for i in 0..3 {
+            cc[i] = hh.sin() * (hh - theta[i]).sin() * 2.0 / (theta[(i + 1) % 3].sin() * theta[(i + 2) % 3].sin()) - 1.0;
+            let one_minus = -(cc[i] * cc[i]) + 1.0;
+            if one_minus.re <= PLANE_EPS * PLANE_EPS {
+                return false; // in the triangle's plane
+            }
+            ss[i] = one_minus.sqrt() * sgn;
+        }
+        for i in 0..3 {
+            let (ip, im) = ((i + 1) % 3, (i + 2) % 3);
+            let v = (theta[i] - cc[ip] * theta[im] - cc[im] * theta[ip]) * *tw / (d[i] * theta[ip].sin() * ss[im]);
+            acc[idx[i]] += v;
+            total += v;
+        }
+    }
+    for (l, a) in acc.iter().enumerate() {
+        let lam = *a / total;
+        w[l] = lam.re;
+        let g = lam.eps.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<1>);
+        for ax in 0..3 {
+            grad[ax * c + l] = h * g[ax];
+        }
+    }
+    let t = x - cage.centroid;
+    project_onto(cage, [t.x, t.y, t.z, 1.0], w);
+    for ax in 0..3 {
+        let mut e = [0.0; 4];
+        e[ax] = h;
+        project_onto(cage, e, &mut grad[ax * c..(ax + 1) * c]);
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coords::mvc::mvc;
+    use crate::mesh::validate_cage;
+
+    fn bumpy_cage() -> Cage {
+        // An octahedron with uneven vertices: no face lies in a grid plane.
+        let v = vec![[1.1, 0.1, 0.05], [-0.9, -0.05, 0.1], [0.07, 1.2, -0.1], [0.03, -1.0, 0.12], [0.1, 0.05, 1.3], [-0.08, 0.1, -0.95]];
+        let f = vec![vec![0, 2, 4], vec![2, 1, 4], vec![1, 3, 4], vec![3, 0, 4], vec![2, 0, 5], vec![1, 2, 5], vec![3, 1, 5], vec![0, 3, 5]];
+        validate_cage(&v, &f).unwrap()
+    }
+
+    #[test]
+    fn matches_central_differences_inside_and_outside_and_keeps_the_identities() {
+        let cage = bumpy_cage();
+        let c = cage.vertices.len();
+        let (mut w, mut g, mut s) = (vec![0.0; c], vec![0.0; 3 * c], Vec::new());
+        for x in [DVec3::new(0.1, 0.2, 0.05), DVec3::new(-0.3, 0.1, 0.2), DVec3::new(1.4, 0.7, -0.6), DVec3::new(0.2, -1.5, 1.1)] {
+            assert!(mvc_gradient_into(&cage, x, 1.0, &mut w, &mut g, &mut s));
+            let reference = mvc(&cage, x);
+            let delta = 1e-5;
+            for l in 0..c {
+                assert!((w[l] - reference[l]).abs() < 1e-12, "value {l} at {x}");
+                for a in 0..3 {
+                    let mut e = DVec3::ZERO;
+                    e[a] = delta;
+                    let fd = (mvc(&cage, x + e)[l] - mvc(&cage, x - e)[l]) / (2.0 * delta);
+                    assert!((g[a * c + l] - fd).abs() < 1e-7, "slope {l},{a} at {x}: {} vs {fd}", g[a * c + l]);
+                }
+            }
+            for a in 0..3 {
+                let row = &g[a * c..(a + 1) * c];
+                assert!(row.iter().sum::<f64>().abs() < 1e-12);
+                for b in 0..3 {
+                    let m: f64 = row.iter().zip(&cage.vertices).map(|(gl, p)| gl * p[b]).sum();
+                    assert!((m - if a == b { 1.0 } else { 0.0 }).abs() < 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn declines_on_the_cage_at_a_vertex_and_in_a_face_plane() {
+        let cage = bumpy_cage();
+        let c = cage.vertices.len();
+        let (mut w, mut g, mut s) = (vec![0.0; c], vec![0.0; 3 * c], Vec::new());
+        let [a, b, cc] = [0usize, 2, 4].map(|i| cage.vertices[i]);
+        assert!(!mvc_gradient_into(&cage, (a + b + cc) / 3.0, 1.0, &mut w, &mut g, &mut s));
+        assert!(!mvc_gradient_into(&cage, a, 1.0, &mut w, &mut g, &mut s));
+        // In the plane of face (0, 2, 4), outside the face and the cage.
+        let out = a + (a - (b + cc) * 0.5) * 0.7;
+        assert!(!mvc_gradient_into(&cage, out, 1.0, &mut w, &mut g, &mut s));
+    }
+}
