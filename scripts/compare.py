@@ -101,13 +101,37 @@ def interior_edges(tris):
     return np.stack([t[two], t[two + 1]], axis=1)
 
 
+def conformal_distortion(rest, deformed, tris):
+    """Per triangle, sigma1 / sigma2 - 1 of the deformation gradient in the triangle's own plane: the map from
+    the rest triangle (in an orthonormal frame of its plane) to the deformed one is a 3x2 matrix F; its
+    singular values are equal exactly when the triangle is only rotated and scaled (conformal)."""
+    def frame(v):
+        e1, e2 = v[tris[:, 1]] - v[tris[:, 0]], v[tris[:, 2]] - v[tris[:, 0]]
+        return e1, e2
+    r1, r2 = frame(rest)
+    d1, d2 = frame(deformed)
+    u = r1 / np.maximum(np.linalg.norm(r1, axis=1, keepdims=True), 1e-300)
+    n = np.cross(r1, r2)
+    w = np.cross(n, u)
+    w /= np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-300)
+    # Rest edges in 2-D: columns (e1, e2) of R (2x2); deformed edges: columns of D (3x2); F = D R^-1.
+    R = np.stack([np.stack([(r1 * u).sum(1), (r2 * u).sum(1)], 1), np.stack([(r1 * w).sum(1), (r2 * w).sum(1)], 1)], 1)
+    D = np.stack([d1, d2], 2)
+    ok = np.abs(np.linalg.det(R)) > 1e-14 * np.einsum("ijk,ijk->i", R, R)   # zero-area rest triangles have no F
+    F = D[ok] @ np.linalg.inv(R[ok])
+    s = np.linalg.svd(F, compute_uv=False)
+    return s[:, 0] / np.maximum(s[:, 1], 1e-300) - 1.0
+
+
 def pose_metrics(rest, deformed, tris, edges, diag):
     finite = bool(np.isfinite(deformed).all())
     if not finite:
         return {"finite": False}
     change = dihedral_angles(deformed, tris, edges) - dihedral_angles(rest, tris, edges)
+    conf = conformal_distortion(rest, deformed, tris)
     return {"finite": True, "dihedral_rms_deg": float(np.sqrt((change ** 2).mean())),
             "dihedral_p99_deg": float(np.percentile(np.abs(change), 99)),
+            "conformal_rms": float(np.sqrt((conf ** 2).mean())),
             "max_move": float(np.linalg.norm(deformed - rest, axis=1).max() / diag)}
 
 

@@ -7,6 +7,7 @@
 
 use crate::boundary::{self, BoundaryData, BoundaryKind};
 use crate::coords::mvc;
+use crate::coords::stokes_free::stokes_free_weights;
 use crate::mesh::{validate_cage, Cage};
 use crate::progress::Progress;
 use crate::solve::{solve_blocks, Equation, SolveOptions, SolverKind, Solved};
@@ -30,7 +31,17 @@ pub use crate::stencil::stokes::coupled_residual;
 pub enum Method {
     Stokes,
     Harmonic,
+    /// Harmonic coordinates with each row projected onto Σw = 1, Σw c = p: exact, and the smoothest
+    /// deformer measured (see docs/comparison.md).
+    ProjectedHarmonic,
     Mvc,
+}
+
+impl Method {
+    /// Whether the weights solve the Laplace equation (harmonic coordinates, projected or not).
+    pub fn is_harmonic(self) -> bool {
+        matches!(self, Method::Harmonic | Method::ProjectedHarmonic)
+    }
 }
 
 impl std::str::FromStr for Method {
@@ -39,9 +50,10 @@ impl std::str::FromStr for Method {
         match s {
             "stokes" => Ok(Method::Stokes),
             "harmonic" => Ok(Method::Harmonic),
+            "projected_harmonic" => Ok(Method::ProjectedHarmonic),
             "mvc" | "mean_value" => Ok(Method::Mvc),
             _ => Err(Error::BadOption(format!(
-                "unknown method '{s}'; use \"stokes\" (biharmonic, default), \"harmonic\" (like Mesh Deform) or \"mvc\" (mean value, no grid)"
+                "unknown method '{s}'; use \"stokes\" (biharmonic), \"projected_harmonic\" (harmonic made exact), \"harmonic\" (like Mesh Deform) or \"mvc\" (mean value, no grid)"
             ))),
         }
     }
@@ -96,7 +108,7 @@ impl std::str::FromStr for Outside {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            method: Method::Stokes,
+            method: Method::ProjectedHarmonic,
             resolution: 64,
             boundary: BoundaryKind::Mvc,
             solver: SolverKind::Multigrid,
@@ -112,6 +124,9 @@ impl Default for Options {
 /// Largest deviation from Σw = 1 a converged solve may show: above it something is wrong (a bug), since the
 /// scheme reproduces constants to round-off.
 const POU_TOLERANCE: f64 = 1e-6;
+/// Largest linear-precision defect (over the cage diagonal) a free-boundary factorisation may leave before
+/// the polish: round-off of a well-posed one is far below it.
+const FREE_DEFECT_TOLERANCE: f64 = 1e-6;
 /// Where each stage ends on the progress bar (the solve takes the rest, to 0.98; sampling the last 2%).
 const PROGRESS_VALIDATED: f64 = 0.01;
 const PROGRESS_VOXELIZED: f64 = 0.03;
@@ -159,9 +174,12 @@ pub struct Report {
     /// Estimated peak memory of the bind, and the budget it was checked against (bytes).
     pub estimated_bytes: usize,
     pub memory_budget: usize,
-    /// max |Σ_l w_l c_l − p| / cage diagonal as solved, for Stokes with mean value data (before the polish).
+    /// max |Σ_l w_l c_l − p| / cage diagonal as solved, before the polish (Stokes with mean value data:
+    /// solver round-off; projected harmonic: the harmonic weights' own defect).
     pub linear_precision_defect: f64,
-    /// Whether the weights were projected onto Σw = 1, Σwc = p (Stokes with mean value data).
+    /// Largest change of any one weight made by the polish (its correction reaches every handle).
+    pub polish_max_change: f64,
+    /// Whether the weights were projected onto Σw = 1, Σwc = p (Stokes with mean value data, projected harmonic).
     pub polished: bool,
     pub stages: Vec<Stage>,
     pub seconds: f64,
@@ -230,7 +248,11 @@ pub fn bind(
     } else {
         let (dom, plan) = voxelize(&cage, &pts, opts, &mut report, progress)?;
         progress.report(PROGRESS_VOXELIZED)?;
-        let kind = if opts.method == Method::Harmonic { BoundaryKind::Clamped } else { opts.boundary };
+        if opts.method == Method::Stokes && opts.boundary == BoundaryKind::Free {
+            let weights = free_stage(&cage, &pts, &outside, &dom, &mut report, progress)?;
+            return finish(weights, outside, opts.outside, report, t0, progress);
+        }
+        let kind = if opts.method.is_harmonic() { BoundaryKind::Clamped } else { opts.boundary };
         let (bd, extra) = boundary_stage(kind, &cage, &dom, &plan, &mut report, progress)?;
         let solved = solve_stage(opts, &dom, &bd, &mut report, progress)?;
         sample_stage(&cage, &pts, &plan, &bd, &extra, solved, kind, opts, &mut report)?
@@ -359,6 +381,36 @@ fn boundary_stage(
     Ok((bd, extra))
 }
 
+/// Stages "solve" and "sample" of the free boundary (see `coords/stokes_free.rs`): one factorisation for
+/// all handles, then the same polish as mean value data (the exact minimiser satisfies both identities;
+/// the polish removes the factorisation's round-off, and a defect above round-off is an error).
+fn free_stage(cage: &Cage, pts: &[DVec3], outside: &[bool], dom: &Domain, report: &mut Report, progress: &Progress) -> Result<Array2<f64>> {
+    let timer = Timer::start();
+    let inside: Vec<bool> = outside.iter().map(|o| !o).collect();
+    let (w, free) = stokes_free_weights(cage, pts, &inside, dom, progress, (PROGRESS_VOXELIZED, PROGRESS_SOLVED))?;
+    report.unknowns = free.nodes;
+    if free.points_mvc > 0 {
+        report.warnings.push(format!(
+            "{} points lie in grid cells not all covered by the free-boundary nodes (outside the cage); those cells' outer corners take mean value coordinates",
+            free.points_mvc
+        ));
+    }
+    timer.stop("solve", report);
+    let timer = Timer::start();
+    let mut weights = Array2::from_shape_vec((pts.len(), cage.vertices.len()), w).map_err(|e| Error::Internal(e.to_string()))?;
+    polish(cage, pts, &mut weights, report)?;
+    if report.linear_precision_defect > FREE_DEFECT_TOLERANCE {
+        return Err(Error::BadInput(format!(
+            "the free-boundary weights miss linear precision by {:.1e} of the cage size: the energy is nearly singular at this \
+             resolution (a thin part of the cage the grid does not resolve); raise the resolution or use boundary=\"mvc\"",
+            report.linear_precision_defect
+        )));
+    }
+    share_welded(cage, &mut weights);
+    timer.stop("sample", report);
+    Ok(weights)
+}
+
 /// Stage "solve": every block of handles with the chosen solver (see `solve::solve_blocks`).
 fn solve_stage(opts: &Options, dom: &Domain, bd: &BoundaryData, report: &mut Report, progress: &Progress) -> Result<Solved> {
     let timer = Timer::start();
@@ -369,7 +421,7 @@ fn solve_stage(opts: &Options, dom: &Domain, bd: &BoundaryData, report: &mut Rep
         let mean = fractions.iter().map(|a| f64::from_bits(a.load(Ordering::Relaxed))).sum::<f64>() / nblocks as f64;
         progress.report(PROGRESS_BOUNDARY + (PROGRESS_SOLVED - PROGRESS_BOUNDARY) * mean)
     };
-    let equation = if opts.method == Method::Harmonic { Equation::Laplace } else { Equation::Biharmonic };
+    let equation = if opts.method.is_harmonic() { Equation::Laplace } else { Equation::Biharmonic };
     let solve_opts = SolveOptions {
         solver: opts.solver,
         tol: opts.tol,
@@ -418,7 +470,7 @@ fn sample_stage(
             "the solver stopped at relative residual {:.2e}, above the tolerance {:.0e} (iteration cap); weights are approximate",
             report.rel_residual_max, opts.tol
         ));
-    } else if opts.method == Method::Stokes && kind == BoundaryKind::Mvc {
+    } else if opts.method == Method::Stokes && kind == BoundaryKind::Mvc || opts.method == Method::ProjectedHarmonic {
         polish(cage, pts, &mut weights, report)?;
     }
     share_welded(cage, &mut weights);
@@ -438,17 +490,20 @@ fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) 
     if !pou.is_finite() || pou > POU_TOLERANCE {
         return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
     }
-    let defect = w
+    let (defect, change) = w
         .axis_iter_mut(ndarray::Axis(0))
         .into_par_iter()
         .zip(pts.par_iter())
         .map(|(mut row, p)| {
             let row = row.as_slice_mut().expect("weights are row-major");
             let q: DVec3 = row.iter().zip(&cage.vertices).map(|(w, c)| *c * *w).sum();
+            let before = row.to_vec();
             mvc::project_linear(cage, *p, row);
-            (q - *p).length() / diag
+            let change = row.iter().zip(&before).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            ((q - *p).length() / diag, change)
         })
-        .reduce(|| 0.0, f64::max);
+        .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+    report.polish_max_change = change;
     report.linear_precision_defect = defect;
     report.polished = true;
     Ok(())

@@ -14,19 +14,21 @@ use stokes_cage::{bind, Error, Method, Options};
 static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
 
 fn opts(resolution: usize) -> Options {
-    Options { resolution, ..Options::default() }
+    Options { method: Method::Stokes, resolution, ..Options::default() }
 }
 
 #[test]
 fn cube_centre_gets_equal_weights() {
     let (v, f) = cube();
-    for method in [Method::Stokes, Method::Harmonic, Method::Mvc] {
+    for method in [Method::Stokes, Method::Harmonic, Method::ProjectedHarmonic, Method::Mvc] {
         let o = Options { method, tol: 1e-12, ..opts(16) };
         let b = bind(&v, &f, &[[0.5, 0.5, 0.5]], &o, &Progress::none()).unwrap();
         for w in b.weights.iter() {
             assert!((w - 0.125).abs() < 1e-10, "{method:?}: weight {w} at the centre, expected 1/8");
         }
     }
+    let free = bind(&v, &f, &[[0.5, 0.5, 0.5]], &Options { boundary: BoundaryKind::Free, ..opts(16) }, &Progress::none()).unwrap();
+    assert!(free.weights.iter().all(|w| (w - 0.125).abs() < 1e-10), "free boundary: {:?}", free.weights);
 }
 
 #[test]
@@ -120,6 +122,33 @@ fn harmonic_coordinates_are_a_partition_of_unity_but_only_approximately_linear()
     let lp = linear_precision_error(&b.weights, &cv, &mv);
     assert!(lp > 1e-5 && lp < 5e-2, "harmonic linear precision error {lp:.3e}");
     assert!(b.weights.iter().all(|&w| w >= -1e-12), "harmonic weights must be non-negative");
+}
+
+/// Projected harmonic = harmonic weights moved, row by row, to the nearest point (least squares) of
+/// {Σw = 1, Σw c = p}; checked against that projection done here with a dense 4 x 4 solve.
+#[test]
+fn projected_harmonic_is_the_least_norm_projection_of_harmonic() {
+    let (v, f) = cube();
+    let pts: Vec<[f64; 3]> = (0..40).map(|i| {
+        let t = i as f64 / 40.0;
+        [0.1 + 0.8 * t, 0.2 + 0.5 * (7.0 * t).sin().abs(), 0.15 + 0.7 * t * t]
+    }).collect();
+    let h = bind(&v, &f, &pts, &Options { method: Method::Harmonic, tol: 1e-12, ..opts(16) }, &Progress::none()).unwrap();
+    let p = bind(&v, &f, &pts, &Options { method: Method::ProjectedHarmonic, tol: 1e-12, ..opts(16) }, &Progress::none()).unwrap();
+    assert!(linear_precision_error(&h.weights, &v, &pts) > 1e-4, "harmonic alone is not exact here");
+    assert!(linear_precision_error(&p.weights, &v, &pts) < 1e-12);
+    assert!(p.report.polished && p.report.polish_max_change > 1e-5);
+    // A = [c_x; c_y; c_z; 1] (4 x C); w' = w − Aᵀ (A Aᵀ)⁻¹ (A w − [p; 1]).
+    let a = nalgebra::DMatrix::from_fn(4, v.len(), |r, l| if r < 3 { v[l][r] } else { 1.0 });
+    let aat_inv = (&a * a.transpose()).try_inverse().unwrap();
+    for (i, x) in pts.iter().enumerate() {
+        let w = nalgebra::DVector::from_iterator(v.len(), h.weights.row(i).iter().copied());
+        let t = nalgebra::DVector::from_vec(vec![x[0], x[1], x[2], 1.0]);
+        let expected = &w - a.transpose() * (&aat_inv * (&a * &w - t));
+        for l in 0..v.len() {
+            assert!((expected[l] - p.weights[(i, l)]).abs() < 1e-12, "point {i}, handle {l}");
+        }
+    }
 }
 
 #[test]
@@ -253,8 +282,10 @@ fn weights_move_continuously_across_the_cage_surface() {
     // Points on a segment from inside the cube to outside through its face x = 1, 2001 steps.
     let (v, f) = cube();
     let pts: Vec<[f64; 3]> = (0..=2000).map(|i| [0.8 + 0.4 * i as f64 / 2000.0, 0.43, 0.57]).collect();
-    for method in [Method::Stokes, Method::Harmonic] {
-        let b = bind(&v, &f, &pts, &Options { method, tol: 1e-12, ..opts(16) }, &Progress::none()).unwrap();
+    let variants = [(Method::Stokes, BoundaryKind::Mvc), (Method::Harmonic, BoundaryKind::Mvc),
+                    (Method::ProjectedHarmonic, BoundaryKind::Mvc), (Method::Stokes, BoundaryKind::Free)];
+    for (method, boundary) in variants {
+        let b = bind(&v, &f, &pts, &Options { method, boundary, tol: 1e-12, ..opts(16) }, &Progress::none()).unwrap();
         assert_eq!(b.report.points_outside_cage, 1000);
         let mut worst: f64 = 0.0;
         for i in 1..pts.len() {

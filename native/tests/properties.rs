@@ -64,7 +64,7 @@ proptest! {
         jitter in prop::collection::vec(-0.15f64..0.15, 5..17),
         scale in prop::array::uniform3(0.5f64..3.0),
         raw in prop::collection::vec(prop::array::uniform3(-0.3f64..0.3), 1..40),
-        method in prop::sample::select(vec![Method::Stokes, Method::Harmonic, Method::Mvc]),
+        method in prop::sample::select(vec![Method::Stokes, Method::Harmonic, Method::ProjectedHarmonic, Method::Mvc]),
     ) {
         let (v, f) = jittered_box(segs, &jitter, scale);
         // Points well inside: the box shrunk by the largest jitter.

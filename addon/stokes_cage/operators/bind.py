@@ -4,11 +4,14 @@ from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from .. import binding, scene_io, storage, worker
 
-METHODS = [("STOKES", "Stokes", "Biharmonic Stokes coordinates (smooth, exactly linearly precise)"),
+METHODS = [("PROJECTED_HARMONIC", "Projected Harmonic",
+            "Harmonic coordinates made exactly affine: the smoothest deformation measured (bends and shears least)"),
+           ("STOKES", "Stokes", "Biharmonic Stokes coordinates, the paper's method (exactly linearly precise)"),
            ("HARMONIC", "Harmonic", "Harmonic coordinates on the same grid (what Mesh Deform computes)"),
            ("MVC", "Mean Value", "Mean value coordinates: closed form, no grid, fastest")]
 BOUNDARY = [("MVC", "Mean Value Slopes", "Exactly linearly precise: affine cage motions move the mesh affinely"),
-            ("CLAMPED", "Clamped", "Zero slope at the cage (the paper's no-slip reading)")]
+            ("CLAMPED", "Clamped", "Zero slope at the cage (the paper's no-slip reading)"),
+            ("FREE", "Free", "Nothing imposed on the cage faces, only the cage vertices (exact; one direct solve)")]
 
 
 class OBJECT_OT_stokes_cage_cancel(bpy.types.Operator):
@@ -23,14 +26,14 @@ class OBJECT_OT_stokes_cage_cancel(bpy.types.Operator):
 
 
 class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
-    """Bind the selected meshes to the active cage with Stokes coordinates"""
+    """Bind the selected meshes to the active cage (projected harmonic coordinates by default, or Stokes)"""
 
     bl_idname = "object.stokes_cage_bind"
     bl_label = "Bind to Cage"
     bl_options = {"REGISTER", "UNDO"}
     verb = "binding"
 
-    method: EnumProperty(name="Coordinates", items=METHODS, default="STOKES")
+    method: EnumProperty(name="Coordinates", items=METHODS, default="PROJECTED_HARMONIC")
     resolution: IntProperty(name="Resolution", description="Grid cells along the cage's longest axis",
                             default=64, min=16, max=256)
     tolerance: FloatProperty(name="Tolerance", description="Relative residual of every solve",

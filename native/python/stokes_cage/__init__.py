@@ -43,16 +43,19 @@ class Binding:
     outside: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
 
-def bind(cage_vertices, cage_faces, points, *, method: "Method" = "stokes", resolution: int = 64,
+def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_harmonic", resolution: int = 64,
          boundary: "Boundary" = "mvc", solver: "Solver" = "multigrid", tol: float = 1e-10,
          max_iterations: Optional[int] = None,
          progress: Optional[Callable[[float], Optional[bool]]] = None,
          outside: "Outside" = "deform", memory_budget: Optional[int] = None) -> Binding:
     """Binds ``points`` (N, 3) to the cage (C vertices, polygon faces) and returns a :class:`Binding`.
 
-    method: "stokes" (biharmonic, default), "harmonic" (like Blender's Mesh Deform) or "mvc" (no grid).
+    method: "projected_harmonic" (default: harmonic coordinates projected onto sum(w) = 1, sum(w c) = p, exact
+    and the smoothest measured), "stokes" (biharmonic, the paper's), "harmonic" (like Blender's Mesh Deform)
+    or "mvc" (no grid).
     resolution: grid cells along the cage's longest axis (16 to 256).
-    boundary: "mvc" (mean value slopes: exactly linearly precise) or "clamped" (zero slope).
+    boundary (Stokes only): "mvc" (mean value slopes: exactly linearly precise), "clamped" (zero slope) or
+    "free" (only the cage vertices constrained, exact from the energy; one sparse factorisation).
     solver: "multigrid" (fast, default), "direct" (sparse Cholesky, small grids), "jacobi" (reference).
     progress: called with a fraction in [0, 1] from a worker thread; return False to cancel
     (raises :class:`Cancelled`).

@@ -5,7 +5,7 @@ from typing import Callable, Literal, Optional
 import numpy as np
 import numpy.typing as npt
 
-Method = Literal["stokes", "harmonic", "mvc", "mean_value"]
+Method = Literal["projected_harmonic", "stokes", "harmonic", "mvc", "mean_value"]
 Boundary = Literal["mvc", "clamped"]
 Solver = Literal["multigrid", "mg", "auto", "direct", "cholesky", "jacobi"]
 Outside = Literal["deform", "fixed", "refuse"]

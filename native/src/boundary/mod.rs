@@ -29,6 +29,10 @@ const SLOPE_STEP: f64 = 1e-3;
 pub enum BoundaryKind {
     Mvc,
     Clamped,
+    /// No boundary data: the weights are free on the cage faces, only the cage vertices are constrained
+    /// (Stokes only, see `coords/stokes_free.rs`). Points outside the grid's node set read mean value
+    /// coordinates where data are asked for.
+    Free,
 }
 
 impl std::str::FromStr for BoundaryKind {
@@ -37,8 +41,9 @@ impl std::str::FromStr for BoundaryKind {
         match s {
             "mvc" => Ok(BoundaryKind::Mvc),
             "clamped" => Ok(BoundaryKind::Clamped),
+            "free" => Ok(BoundaryKind::Free),
             _ => Err(crate::Error::BadOption(format!(
-                "unknown boundary data '{s}'; use \"mvc\" (mean value slopes, exactly linearly precise) or \"clamped\" (zero slope)"
+                "unknown boundary data '{s}'; use \"mvc\" (mean value slopes, exactly linearly precise), \"clamped\" (zero slope) or \"free\" (only the cage vertices constrained)"
             ))),
         }
     }
@@ -69,7 +74,7 @@ impl BoundaryData {
 /// Values φ_l(x) of the boundary function for all handles (no gradient): MVC or closest-point hat.
 pub fn values_into(kind: BoundaryKind, cage: &Cage, x: DVec3, out: &mut [f64], scratch: &mut [(f64, DVec3)]) {
     match kind {
-        BoundaryKind::Mvc => mvc_into(cage, x, out, scratch),
+        BoundaryKind::Mvc | BoundaryKind::Free => mvc_into(cage, x, out, scratch),
         BoundaryKind::Clamped => hat::closest_hat_into(cage, x, out),
     }
 }

@@ -4,3 +4,4 @@
 pub mod harmonic;
 pub mod mvc;
 pub mod mvc_gradient;
+pub mod stokes_free;

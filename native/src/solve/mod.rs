@@ -10,6 +10,7 @@ pub mod cg;
 pub mod direct;
 pub mod jacobi;
 pub mod multigrid;
+pub mod point_constrained;
 pub mod schur;
 
 pub use blocks::{solve_blocks, BlockReport, Equation, SolveOptions, Solved};

@@ -2,6 +2,7 @@
 //! compact biharmonic scheme (coupled M, its Schur complement S, its assembled matrix, its coefficients),
 //! the 7-point Laplacian, and the lane vectors every operator works on.
 pub mod domain;
+pub mod hessian;
 pub mod lanes;
 pub mod laplacian;
 pub mod stokes;
