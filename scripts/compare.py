@@ -22,7 +22,11 @@ Measured per model:
     angles across edges against the rest mesh (degrees; rigid motions and uniform scaling change nothing),
     locality = fraction of vertices moving more than 1e-3 of the diagonal when one cage vertex moves by 0.1
     of the diagonal (mean and max over cage vertices);
-  - live evaluation time per frame in Blender (the modifier's execution_time, median of 30 cage edits).
+  - conformal distortion: RMS over triangles of sigma1 / sigma2 - 1 of each triangle's deformation gradient in
+    its own plane (0 for a map that only rotates and scales it), mean over poses;
+  - live evaluation time per frame in Blender (the modifier's execution_time, median of 30 cage edits);
+  - a peer row: libigl's biharmonic coordinates on a TetGen mesh of the cage (scripts/peer_libigl.py, run in
+    .venv-peers, which this script makes with the libigl and tetgen wheels from PyPI; --no-libigl skips it).
 Writes OUT/compare.json and OUT/compare.md; with pictures (the default) docs-style images in --docs.
 """
 from __future__ import annotations
@@ -42,7 +46,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT.parent / "shared" / "data"
 R_AFFINE = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
-OURS = (("stokes", "mvc"), ("stokes", "clamped"), ("harmonic", "mvc"))
+OURS = (("projected_harmonic", "mvc"), ("stokes", "mvc"), ("stokes", "clamped"), ("stokes", "free"), ("harmonic", "mvc"))
+NAMES = {"stokes": "Stokes", "harmonic": "Harmonic", "projected_harmonic": "Projected Harmonic", "mvc": "Mean Value"}
+PEERS = ROOT / ".venv-peers"
+# libigl's TetGen mesh: largest tet volume as a fraction of the cage's bounding box (about 30k nodes and
+# 159k tets on the armadillo).
+LIBIGL_MAX_VOLUME = 2e-6
 MOVE = 0.1        # locality: the cage vertex moves this much of the diagonal ...
 MOVED = 1e-3      # ... and a mesh vertex counts as moved beyond this much of it
 PAPER_ARMADILLO = {"vertices": 15002, "faces": 30000, "cage_vertices": 110, "cage_faces": 216, "grid": 90,
@@ -118,9 +127,10 @@ def conformal_distortion(rest, deformed, tris):
     R = np.stack([np.stack([(r1 * u).sum(1), (r2 * u).sum(1)], 1), np.stack([(r1 * w).sum(1), (r2 * w).sum(1)], 1)], 1)
     D = np.stack([d1, d2], 2)
     ok = np.abs(np.linalg.det(R)) > 1e-14 * np.einsum("ijk,ijk->i", R, R)   # zero-area rest triangles have no F
-    F = D[ok] @ np.linalg.inv(R[ok])
-    s = np.linalg.svd(F, compute_uv=False)
-    return s[:, 0] / np.maximum(s[:, 1], 1e-300) - 1.0
+    s = np.linalg.svd(D[ok] @ np.linalg.inv(R[ok]), compute_uv=False)
+    out = np.zeros(len(tris))      # one value per triangle (0 where the rest triangle has no area)
+    out[ok] = s[:, 0] / np.maximum(s[:, 1], 1e-300) - 1.0
+    return out
 
 
 def pose_metrics(rest, deformed, tris, edges, diag):
@@ -297,20 +307,27 @@ def run(a):
             wpath = scratch / f"{name}_{method}_{boundary}_{res}.npy"
             r = worker({"kind": "ours", "model": str(folder), "method": method, "boundary": boundary,
                         "resolution": res, "weights": str(wpath)}, a.timeout)
-            row = {"deformer": {"stokes": "Stokes", "harmonic": "Harmonic", "mvc": "Mean Value"}[method],
+            row = {"deformer": NAMES[method],
                    "boundary": boundary, "grid": res, **r}
             if "error" not in r:
                 w = np.load(wpath)
                 m, posed = measure_ours(w, mv, cv, poses, tris, edges, diag)
                 row.update(m)
                 if (method, boundary, res) in (("stokes", "mvc", a.picture_resolution), ("harmonic", "mvc", a.picture_resolution),
-                                               ("mvc", None, None), ("stokes", "clamped", a.picture_resolution)):
+                                               ("mvc", None, None), ("stokes", "clamped", a.picture_resolution),
+                                               ("projected_harmonic", "mvc", a.picture_resolution),
+                                               ("stokes", "free", a.picture_resolution)):
                     keep[name][(method, boundary)] = (w, posed)
                 wpath.unlink()
             entry["rows"].append(row)
             print(f"  {row['deformer']:10s} {boundary or '':7s} {res or '':>4}: " + (
                 f"{r['bind_s']:7.2f} s {r['peak_rss_mb']:7.0f} MB  table1 rms {row['table1']['rms']:.1e}  "
                 f"affine {row['affine']['max']:.1e}" if "error" not in r else "ERROR " + r["error"][-300:]), flush=True)
+        if a.libigl:
+            row = libigl_row(folder, scratch, a, mv, cv, poses, tris, edges, diag, keep[name])
+            entry["rows"].append(row)
+            print(f"  libigl biharmonic: " + (f"{row['bind_s']:7.2f} s, {row['nodes']} nodes" if "error" not in row
+                                             else "ERROR " + row["error"][-300:]), flush=True)
         precisions = list(a.md_precisions) + ([7] if name in a.md7 and 7 not in a.md_precisions else [])
         for p in precisions:
             ppath = scratch / f"{name}_md{p}.npz"
@@ -347,9 +364,38 @@ def run(a):
     if a.pictures:
         draw(result, keep, a)
     if a.update_docs:
-        update_docs(md)
+        update_docs(md, a.section)
     print(f"wrote {a.out / 'compare.json'} and {a.out / 'compare.md'}")
     return result
+
+
+def peer_python():
+    """.venv-peers with libigl and tetgen (the comparison's own peers, not the product's dependencies)."""
+    py = PEERS / "bin" / "python"
+    if not py.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(PEERS)], check=True)
+    if subprocess.run([str(py), "-c", "import igl, tetgen"], capture_output=True).returncode != 0:
+        subprocess.run([str(py), "-m", "pip", "install", "-q", "libigl>=2.6", "tetgen>=0.8", "numpy"], check=True)
+    return py
+
+
+def libigl_row(folder, scratch, a, mv, cv, poses, tris, edges, diag, keep):
+    wpath = scratch / f"{folder.name}_libigl.npy"
+    row = {"deformer": "libigl biharmonic", "boundary": None, "grid": None}
+    try:
+        out = subprocess.run([str(peer_python()), str(ROOT / "scripts" / "peer_libigl.py"), str(folder), str(wpath),
+                              "--max-volume", str(a.libigl_max_volume)], capture_output=True, text=True, timeout=a.timeout)
+    except (subprocess.SubprocessError, OSError) as e:
+        return {**row, "error": f"libigl peer failed: {e}"}
+    line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
+    if line is None:
+        return {**row, "error": (out.stderr or out.stdout)[-1500:]}
+    r = json.loads(line[7:])
+    w = np.load(wpath)
+    m, posed = measure_ours(w, mv, cv, poses, tris, edges, diag)
+    keep[("libigl", None)] = (w, posed)
+    wpath.unlink()
+    return {**row, **r, "peak_rss_mb": None, "grid": f"{r['nodes'] // 1000}k nodes", **m}
 
 
 def draw(result, keep, a):
@@ -394,6 +440,7 @@ def targets(result):
     if worst:
         out.append({"target": "mean value boundary data: affine test error below 1e-5 of the diagonal at every resolution",
                     "measured": f"worst {worst[0]:.1e} ({worst[1]}, resolution {worst[2]})", "met": worst[0] < 1e-5})
+    out += fidelity_targets(result)
     for n, e in result["models"].items():
         live = e.get("live") or {}
         md = [v for k, v in live.items() if k.startswith("mesh_deform")]
@@ -405,6 +452,48 @@ def targets(result):
     return out
 
 
+def _pose_means(r):
+    ps = [p for p in r.get("poses", []) if p["finite"]]
+    return (float(np.mean([p["dihedral_rms_deg"] for p in ps])), float(np.mean([p["conformal_rms"] for p in ps]))) if ps else None
+
+
+def fidelity_targets(result, grid=64):
+    """The fidelity issue's targets: the default (projected harmonic) against libigl's and Mesh Deform's
+    figures on the armadillo, against Mesh Deform on every model; Stokes free against libigl."""
+    out = []
+    LIBIGL = (3.27, 0.390)      # libigl at 159k tets (the issue's figures); MD's conformal 0.382 likewise
+    MD_CONFORMAL = 0.382
+    for n, e in result["models"].items():
+        ph, md = _row(e, "Projected Harmonic", grid=grid), _row(e, "Mesh Deform", precision=6)
+        if not (ph and md and _pose_means(ph) and _pose_means(md)):
+            continue
+        (pd, pc), (mdd, mdc) = _pose_means(ph), _pose_means(md)
+        exact = ph["affine"]["max"] < 1e-5
+        if n == "armadillo":
+            out.append({"target": f"armadillo, default (projected harmonic, {grid}): exact, bending <= {LIBIGL[0]} deg, "
+                                  f"conformal <= {MD_CONFORMAL}",
+                        "measured": f"affine {ph['affine']['max']:.0e}, {pd:.2f} deg, {pc:.3f} (Mesh Deform p6 here: "
+                                    f"{mdd:.2f} deg, {mdc:.3f})",
+                        "met": exact and pd <= LIBIGL[0] and pc <= MD_CONFORMAL})
+        out.append({"target": f"{n}: default no worse than Mesh Deform p6 in bending and conformal distortion",
+                    "measured": f"{pd:.2f} deg / {pc:.3f} vs {mdd:.2f} deg / {mdc:.3f}",
+                    "met": exact and pd <= mdd and pc <= mdc})
+    arm = result["models"].get("armadillo")
+    free, igl = (_row(arm, "Stokes", "free", grid), _row(arm, "libigl biharmonic")) if arm else (None, None)
+    if free and _pose_means(free):
+        fd, fc = _pose_means(free)
+        out.append({"target": f"armadillo, Stokes free ({grid}): libigl's figures ({LIBIGL[0]} deg, {LIBIGL[1]}), exact",
+                    "measured": f"{fd:.2f} deg, {fc:.3f}, affine {free['affine']['max']:.0e}"
+                                + (f" (libigl here, {igl['grid']}: {_pose_means(igl)[0]:.2f} deg, {_pose_means(igl)[1]:.3f})" if igl else ""),
+                    "met": fd <= LIBIGL[0] and fc <= LIBIGL[1] and free["affine"]["max"] < 1e-5})
+        if igl:
+            out.append({"target": "armadillo, Stokes free binds at least 50x faster than libigl",
+                        "measured": f"{free['bind_s']:.1f} s vs {igl['bind_s']:.1f} s ({igl['bind_s'] / free['bind_s']:.1f}x; "
+                                    f"{free['unknowns']:,} grid nodes vs {igl['nodes']:,} tet nodes)",
+                        "met": igl["bind_s"] >= 50 * free["bind_s"]})
+    return out
+
+
 def md7_reason(result):
     """Why precision 7 was skipped, with the cost measured on a model where it ran, if any."""
     for n, e in result["models"].items():
@@ -413,6 +502,17 @@ def md7_reason(result):
             return (f"precision 7 runs only for --md7 models; it took {r['bind_s']:.0f} s and "
                     f"{r['peak_rss_mb'] / 1024:.1f} GB on the {n} here")
     return "precision 7 runs only for --md7 models (it took 442 s and 5 GB on the armadillo in blender.md)"
+
+
+def _data(r):
+    """What the row's coordinates are pinned to on the cage."""
+    if r["deformer"] == "Mesh Deform":
+        return "hat (offset)"
+    if r["deformer"] in ("Harmonic", "Projected Harmonic"):
+        return "hat"
+    if r["deformer"] == "libigl biharmonic":
+        return "free (tet mesh)"
+    return r.get("boundary") or ""
 
 
 def _f(x, spec=".1e"):
@@ -434,26 +534,28 @@ def markdown(result, a):
                 continue
             md = r["deformer"] == "Mesh Deform"
             grid = f"p{r['precision']} ({r['grid']})" if md else (r["grid"] or "none")
-            data = "hat (offset)" if md else ("hat" if r["deformer"] == "Harmonic" else r.get("boundary") or "")
+            data = _data(r)
             t1 = r.get("table1")
-            L.append(f"| {n} | {r['deformer']} | {data} | {grid} | {r['bind_s']:.2f} | {r['peak_rss_mb']:.0f} | "
+            L.append(f"| {n} | {r['deformer']} | {data} | {grid} | {r['bind_s']:.2f} | {_f(r['peak_rss_mb'], '.0f')} | "
                      f"{_f(t1 and t1['rms'])} | {_f(t1 and t1['min'])} | {_f(t1 and t1['max'])} | "
                      f"{r['affine']['max']:.1e} | {r['affine']['rms']:.1e} |")
         if e.get("md7_skipped"):
             L.append(f"| {n} | Mesh Deform | | p7 | skipped: {md7_reason(result)} | | | | | | |")
     L += ["", "### Poses (offset form, as Blender draws them)", "",
-          "| model | deformer | grid | poses finite | dihedral change RMS, mean over poses (deg) | worst pose (deg) | "
-          "locality: mean fraction moved | max |", "|---|---|---|---|---|---|---|---|"]
+          "| model | deformer | data | grid | poses finite | dihedral change RMS, mean over poses (deg) | worst pose (deg) | "
+          "conformal distortion RMS, mean over poses | worst pose | locality: mean fraction moved | max |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, e in result["models"].items():
         for r in e["rows"]:
-            if "error" in r or not r.get("poses") or (r["deformer"] == "Stokes" and r["boundary"] == "clamped"):
+            if "error" in r or not r.get("poses"):
                 continue
             ps = r["poses"]
             fin = sum(p["finite"] for p in ps)
             d = [p["dihedral_rms_deg"] for p in ps if p["finite"]]
+            c = [p["conformal_rms"] for p in ps if p["finite"]]
             grid = f"p{r['precision']}" if r["deformer"] == "Mesh Deform" else (r["grid"] or "none")
-            L.append(f"| {n} | {r['deformer']} | {grid} | {fin}/{len(ps)} | {np.mean(d):.2f} | {max(d):.2f} | "
-                     f"{r['locality_mean']:.2f} | {r['locality_max']:.2f} |")
+            L.append(f"| {n} | {r['deformer']} | {_data(r)} | {grid} | {fin}/{len(ps)} | {np.mean(d):.2f} | {max(d):.2f} | "
+                     f"{np.mean(c):.3f} | {max(c):.3f} | {r['locality_mean']:.2f} | {r['locality_max']:.2f} |")
     L += ["", f"### Live evaluation in Blender (ms per update; ours bound at {a.live_resolution})", "",
           "| model | vertices | cage | ours, dense | ours, top-16 | " + " | ".join(
               f"Mesh Deform p{p}" for p in ([p for p in a.md_precisions if p >= 5] or a.md_precisions)) + " |",
@@ -491,10 +593,12 @@ def markdown(result, a):
     return "\n".join(L) + "\n"
 
 
-def update_docs(md):
+def update_docs(md, section="compare"):
+    """Rewrites the block between <!-- SECTION:begin --> and <!-- SECTION:end --> in docs/comparison.md."""
     sys.path.insert(0, str(ROOT / "scripts"))
     from readme_section import update_section
-    update_section(DOCS_BEGIN, DOCS_END, md, ROOT / "docs" / "comparison.md")
+    begin, end = (DOCS_BEGIN, DOCS_END) if section == "compare" else (f"<!-- {section}:begin -->", f"<!-- {section}:end -->")
+    update_section(begin, end, md, ROOT / "docs" / "comparison.md")
 
 
 def main():
@@ -508,6 +612,9 @@ def main():
     ap.add_argument("--md7", nargs="*", default=["armadillo"], help="models that also get Mesh Deform precision 7")
     ap.add_argument("--timeout", type=float, default=900, help="seconds per bind before it counts as failed")
     ap.add_argument("--no-live", dest="live", action="store_false")
+    ap.add_argument("--no-libigl", dest="libigl", action="store_false", help="skip the libigl peer row")
+    ap.add_argument("--libigl-max-volume", type=float, default=LIBIGL_MAX_VOLUME,
+                    help="TetGen's largest tet, as a fraction of the cage's bounding-box volume")
     ap.add_argument("--live-resolution", type=int, default=64)
     ap.add_argument("--no-pictures", dest="pictures", action="store_false")
     ap.add_argument("--picture-resolution", type=int, default=64, help="our grid in the pictures")
@@ -520,6 +627,9 @@ def main():
     ap.add_argument("--docs", type=Path, default=ROOT / "docs", help="where the pictures go")
     ap.add_argument("--update-docs", "--update-docs", dest="update_docs", action="store_true",
                     help="rewrite the tables in docs/comparison.md")
+    ap.add_argument("--section", default="compare",
+                    help="which marked block of docs/comparison.md --update-docs rewrites (compare: the full run; "
+                         "fidelity: the run at one grid with the fidelity rows)")
     a = ap.parse_args()
     if a.worker:
         t = json.loads(a.worker)
@@ -540,7 +650,7 @@ def main():
         md = markdown(result, a)
         (a.out / "compare.md").write_text(md)
         if a.update_docs:
-            update_docs(md)
+            update_docs(md, a.section)
         print(md)
         return
     if a.pictures_only:

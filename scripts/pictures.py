@@ -5,6 +5,7 @@ make_all(result, keep, args) writes, into args.docs:
   compare_weight.png  the weight of one handle on the armadillo, Stokes vs Harmonic vs Mean Value
   compare_error.png   per-vertex error, colour-coded like the paper's Figures 4 and 7
   compare_bind.png    bind time and peak memory against grid size, ours vs Mesh Deform
+  compare_conformal.png  where each deformer shears: conformal distortion on the posed armadillo
 """
 from __future__ import annotations
 
@@ -174,7 +175,32 @@ def make_all(result, keep, a):
                       a.docs / "compare_error.png",
                       colorbar=(matplotlib.cm.ScalarMappable(norm=enorm, cmap=ecmap), "error / diagonal"),
                       suptitle=f"{m}: per-vertex error (like the paper's Figures 4 and 7)"))
-    # 4. Bind time and memory against the grid.
+    # 4. Where each deformer shears: per-vertex mean of its triangles' conformal distortion in the pose.
+    if k is not None:
+        from compare import conformal_distortion, triangles
+        tris = triangles(mf)
+        keys = [(("projected_harmonic", "mvc"), f"Projected Harmonic ({res}³)"), (("stokes", "mvc"), f"Stokes ({res}³)"),
+                (("stokes", "free"), f"Stokes, free ({res}³)"), (("libigl", None), "libigl biharmonic"),
+                ("mesh_deform", f"Mesh Deform (p{a.picture_md})")]
+        keys = [(key, label) for key, label in keys if key in keep[m]]
+        cnorm = matplotlib.colors.Normalize(vmin=0.0, vmax=1.0)
+        ccmap = matplotlib.colormaps["magma"]
+        imgs, titles = [], []
+        for key, label in keys:
+            posed = keep[m][key][1][k]
+            c = conformal_distortion(mv, posed, tris)
+            per_vertex = np.zeros(len(mv))
+            count = np.zeros(len(mv))
+            for j in range(3):
+                np.add.at(per_vertex, tris[:, j], c)
+                np.add.at(count, tris[:, j], 1.0)
+            imgs.append(r.render(posed, ccmap(cnorm(per_vertex / np.maximum(count, 1)))[:, :3]))
+            titles.append(f"{label}
+RMS {np.sqrt((c ** 2).mean()):.3f}")
+        made.append(_grid(plt, [imgs], titles, None, a.docs / "compare_conformal.png",
+                          colorbar=(matplotlib.cm.ScalarMappable(norm=cnorm, cmap=ccmap), "σ1/σ2 − 1"),
+                          suptitle=f"{m}, {poses[k][0]}: conformal distortion (0: the triangle only rotated and scaled)"))
+    # 5. Bind time and memory against the grid.
     e = result["models"][m]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8, 3.2))
     for label, pick, style in (("Stokes (ours)", lambda r: r["deformer"] == "Stokes" and r.get("boundary") == "mvc", "o-"),

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,7 +24,7 @@ def reduced(data, tmp_path_factory):
     out = tmp_path_factory.mktemp("compare")
     cmd = [sys.executable, str(ROOT / "scripts" / "compare.py"), "--data", str(data), "--models", "sphere",
            "--resolutions", "16", "--md-precisions", "3", "--md7", "--live-resolution", "16",
-           "--picture-size", "64", "--picture-models", "sphere", "--out", str(out), "--docs", str(out / "docs")]
+           "--picture-size", "64", "--picture-models", "sphere", "--no-libigl", "--out", str(out), "--docs", str(out / "docs")]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]
     return out, json.loads((out / "compare.json").read_text())
@@ -40,7 +41,11 @@ def test_every_bind_ran_and_was_measured(reduced):
         assert r["bind_s"] > 0 and r["peak_rss_mb"] >= 0
         assert all(p["finite"] for p in r["poses"]) and len(r["poses"]) == 1
         assert 0.0 < r["locality_mean"] <= r["locality_max"] <= 1.0
-    assert {r["deformer"] for r in result["models"]["sphere"]["rows"]} == {"Stokes", "Harmonic", "Mean Value", "Mesh Deform"}
+    assert {r["deformer"] for r in result["models"]["sphere"]["rows"]} == {
+        "Projected Harmonic", "Stokes", "Harmonic", "Mean Value", "Mesh Deform"}
+    assert {r["boundary"] for r in rows(result, "Stokes")} == {"mvc", "clamped", "free"}
+    for r in result["models"]["sphere"]["rows"]:
+        assert all(p["conformal_rms"] >= 0 for p in r["poses"])
 
 
 def test_reproduction_measures_separate_the_boundary_data(reduced):
@@ -87,3 +92,19 @@ def test_live_timings_tables_and_pictures_are_written(reduced):
     for name in ("compare_poses", "compare_error", "compare_weight", "compare_bind"):
         png = out / "docs" / f"{name}.png"
         assert png.stat().st_size > 5000, png
+
+
+def test_conformal_distortion_is_zero_for_similarities_and_the_stretch_for_a_stretch():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from compare import conformal_distortion
+    rng = np.random.default_rng(1)
+    rest = rng.normal(size=(30, 3))
+    tris = np.array([(i, i + 1, i + 2) for i in range(0, 27, 3)])
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    similar = 2.5 * rest @ q.T + [1.0, -2.0, 0.5]
+    assert np.abs(conformal_distortion(rest, similar, tris)).max() < 1e-9
+    # Flat triangles in the z = 0 plane stretched by 1.5 along x: sigma1 / sigma2 - 1 = 0.5 exactly.
+    flat = rest.copy()
+    flat[:, 2] = 0.0
+    stretched = flat * [1.5, 1.0, 1.0]
+    assert np.allclose(conformal_distortion(flat, stretched, tris), 0.5)

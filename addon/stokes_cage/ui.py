@@ -45,7 +45,7 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         row.label(text=f"Bound to {meta.get('cage')}", icon="LINKED")
         op = row.operator(OBJECT_OT_stokes_cage_unbind.bl_idname, text="", icon="X")
         op.cage = meta.get("cage", "")
-        box.label(text=f"{meta.get('method', '').title()}, resolution {meta.get('resolution')}, outside "
+        box.label(text=f"{meta.get('method', '').replace('_', ' ').title()}, resolution {meta.get('resolution')}, outside "
                        f"{meta.get('outside', 'DEFORM').lower()}")
         baked = meta.get("rig")
         if baked is not None:

@@ -78,7 +78,9 @@ proptest! {
         if method != Method::Harmonic {
             let lp = common::linear_precision_error(&b.weights, &v, &pts);
             prop_assert!(lp < 1e-8 || pts.len() < 2, "linear precision {lp:e}");
-            prop_assert!(b.report.linear_precision_defect < 1e-6, "defect {:e}, iterations {}, residual {:e}, warnings {:?}",
+            // Projected harmonic reports the harmonic weights' own defect, which its projection removes.
+            prop_assert!(method == Method::ProjectedHarmonic || b.report.linear_precision_defect < 1e-6,
+                "defect {:e}, iterations {}, residual {:e}, warnings {:?}",
                 b.report.linear_precision_defect, b.report.iterations_max, b.report.rel_residual_max, b.report.warnings);
         }
     }

@@ -83,7 +83,8 @@ def test_live_deformer_matches_native_deform_for_every_pose(armadillo, data):
         assert np.abs(expected - mv).max() > 1e-3 * diag
 
 
-def test_bind_in_blender_matches_the_native_bind_of_the_float64_data(armadillo, data):
+@pytest.mark.parametrize("method", ["PROJECTED_HARMONIC", "STOKES"])
+def test_bind_in_blender_matches_the_native_bind_of_the_float64_data(armadillo, data, method):
     """The cage reaches the bind through float32 vertices and two object transforms; the weights move
     continuously with the cage, so the deformation still equals the one bound from the float64 files."""
     mesh, cage, mv, cv, cf = armadillo
@@ -94,8 +95,8 @@ def test_bind_in_blender_matches_the_native_bind_of_the_float64_data(armadillo, 
     set_cage(cage, cv @ Ainv[:3, :3].T + Ainv[:3, 3])
     bpy.context.view_layer.update()
     select_for_bind(mesh, cage)
-    assert bpy.ops.object.stokes_cage_bind(resolution=48) == {"FINISHED"}
-    reference = sc.bind(cv, cf, mv, resolution=48).weights       # the float64 data, no transforms
+    assert bpy.ops.object.stokes_cage_bind(resolution=48, method=method) == {"FINISHED"}
+    reference = sc.bind(cv, cf, mv, method=method.lower(), resolution=48).weights   # the float64 data, no transforms
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     for p in sorted((data / "armadillo").glob("cage_deformed_*.obj")):
         pose = sc.load_obj(p)[0]

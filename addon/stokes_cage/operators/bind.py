@@ -50,6 +50,20 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
          "over part of the mesh (a face, a hand), layered over a body cage"),
         ("REFUSE", "Refuse", "Stop with an error if any vertex lies outside the cage")])
 
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "method")
+        if self.method != "MVC":
+            layout.prop(self, "resolution")
+            layout.prop(self, "tolerance")
+        if self.method == "STOKES":
+            layout.prop(self, "boundary")     # the other methods have no choice of boundary data
+        layout.prop(self, "storage")
+        if self.storage == "TOPK":
+            layout.prop(self, "top_k")
+        layout.prop(self, "outside")
+
     @classmethod
     def poll(cls, context):
         cage = context.active_object
