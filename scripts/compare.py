@@ -49,9 +49,8 @@ R_AFFINE = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
 OURS = (("projected_harmonic", "mvc"), ("stokes", "mvc"), ("stokes", "clamped"), ("stokes", "free"), ("harmonic", "mvc"))
 NAMES = {"stokes": "Stokes", "harmonic": "Harmonic", "projected_harmonic": "Projected Harmonic", "mvc": "Mean Value"}
 PEERS = ROOT / ".venv-peers"
-# libigl's TetGen mesh: largest tet volume as a fraction of the cage's bounding box (about 30k nodes and
-# 159k tets on the armadillo).
-LIBIGL_MAX_VOLUME = 2e-6
+# About this many nodes in libigl's TetGen mesh (30k nodes and 159k tets on the armadillo: 50 s here).
+LIBIGL_NODES = 30000
 MOVE = 0.1        # locality: the cage vertex moves this much of the diagonal ...
 MOVED = 1e-3      # ... and a mesh vertex counts as moved beyond this much of it
 PAPER_ARMADILLO = {"vertices": 15002, "faces": 30000, "cage_vertices": 110, "cage_faces": 216, "grid": 90,
@@ -384,7 +383,7 @@ def libigl_row(folder, scratch, a, mv, cv, poses, tris, edges, diag, keep):
     row = {"deformer": "libigl biharmonic", "boundary": None, "grid": None}
     try:
         out = subprocess.run([str(peer_python()), str(ROOT / "scripts" / "peer_libigl.py"), str(folder), str(wpath),
-                              "--max-volume", str(a.libigl_max_volume)], capture_output=True, text=True, timeout=a.timeout)
+                              "--nodes", str(a.libigl_nodes)], capture_output=True, text=True, timeout=a.timeout)
     except (subprocess.SubprocessError, OSError) as e:
         return {**row, "error": f"libigl peer failed: {e}"}
     line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
@@ -613,8 +612,7 @@ def main():
     ap.add_argument("--timeout", type=float, default=900, help="seconds per bind before it counts as failed")
     ap.add_argument("--no-live", dest="live", action="store_false")
     ap.add_argument("--no-libigl", dest="libigl", action="store_false", help="skip the libigl peer row")
-    ap.add_argument("--libigl-max-volume", type=float, default=LIBIGL_MAX_VOLUME,
-                    help="TetGen's largest tet, as a fraction of the cage's bounding-box volume")
+    ap.add_argument("--libigl-nodes", type=int, default=LIBIGL_NODES, help="about how many nodes libigl's tet mesh has")
     ap.add_argument("--live-resolution", type=int, default=64)
     ap.add_argument("--no-pictures", dest="pictures", action="store_false")
     ap.add_argument("--picture-resolution", type=int, default=64, help="our grid in the pictures")

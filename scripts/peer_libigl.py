@@ -6,7 +6,7 @@ the tet that holds it (`igl.in_element` over an AABB tree; a vertex in no tet ta
 Runs in its own venv (`scripts/compare.py` makes `.venv-peers` with the `libigl` and `tetgen` wheels from
 PyPI); the product does not depend on either.
 
-    .venv-peers/bin/python scripts/peer_libigl.py MODEL_DIR OUT.npy --max-volume 2e-5   # prints RESULT {...}
+    .venv-peers/bin/python scripts/peer_libigl.py MODEL_DIR OUT.npy --nodes 30000   # prints RESULT {...}
 """
 import argparse
 import json
@@ -34,17 +34,20 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("model", type=Path)
     ap.add_argument("out", type=Path)
-    ap.add_argument("--max-volume", type=float, default=2e-5,
-                    help="TetGen's largest tet volume, as a fraction of the cage's bounding-box volume")
+    ap.add_argument("--nodes", type=int, default=30000,
+                    help="about how many tet nodes: TetGen's largest tet volume is set from the cage's volume")
     a = ap.parse_args()
     import igl
     import tetgen
     mv, _ = read_obj(a.model / "mesh.obj")
     cv, ct = read_obj(a.model / "cage.obj")
-    box = np.prod(cv.max(0) - cv.min(0))
+    a_, b_, c_ = cv[ct[:, 0]], cv[ct[:, 1]], cv[ct[:, 2]]
+    volume = abs(np.einsum("ij,ij->i", a_, np.cross(b_, c_)).sum()) / 6.0
+    # Measured on the armadillo: about 5.3 tets per node, the mean tet about half the largest allowed.
+    max_volume = 2.0 * volume / (5.3 * a.nodes)
     t0 = time.perf_counter()
     tg = tetgen.TetGen(cv, ct.astype(np.int32))
-    nodes, tets = tg.tetrahedralize(switches=f"pq1.5a{a.max_volume * box:.6e}Q")[:2]
+    nodes, tets = tg.tetrahedralize(switches=f"pq1.5a{max_volume:.6e}Q")[:2]
     nodes, tets = np.asarray(nodes, dtype=np.float64), np.asarray(tets, dtype=np.int64)
     if not np.allclose(nodes[:len(cv)], cv):
         raise SystemExit("TetGen did not keep the cage vertices as its first nodes")
