@@ -386,8 +386,7 @@ fn boundary_stage(
 /// the polish removes the factorisation's round-off, and a defect above round-off is an error).
 fn free_stage(cage: &Cage, pts: &[DVec3], outside: &[bool], dom: &Domain, report: &mut Report, progress: &Progress) -> Result<Array2<f64>> {
     let timer = Timer::start();
-    let inside: Vec<bool> = outside.iter().map(|o| !o).collect();
-    let (w, free) = stokes_free_weights(cage, pts, &inside, dom, progress, (PROGRESS_VOXELIZED, PROGRESS_SOLVED))?;
+    let (w, free) = stokes_free_weights(cage, pts, outside, dom, progress, (PROGRESS_VOXELIZED, PROGRESS_SOLVED))?;
     report.unknowns = free.nodes;
     if free.points_mvc > 0 {
         report.warnings.push(format!(
@@ -494,12 +493,13 @@ fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) 
         .axis_iter_mut(ndarray::Axis(0))
         .into_par_iter()
         .zip(pts.par_iter())
-        .map(|(mut row, p)| {
+        .map_init(Vec::new, |before, (mut row, p)| {
             let row = row.as_slice_mut().expect("weights are row-major");
             let q: DVec3 = row.iter().zip(&cage.vertices).map(|(w, c)| *c * *w).sum();
-            let before = row.to_vec();
+            before.clear();
+            before.extend_from_slice(row);
             mvc::project_linear(cage, *p, row);
-            let change = row.iter().zip(&before).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let change = row.iter().zip(before.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             ((q - *p).length() / diag, change)
         })
         .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));

@@ -40,17 +40,10 @@ impl SamplePlan {
         let mut corners = Vec::with_capacity(points.len());
         let (mut all_int, mut none_int) = (0, 0);
         for p in points {
-            let t = [0, 1, 2].map(|a| (p[a] - g.origin[a]) / g.h);
-            let base = t.map(|v| v.floor() as i64);
-            let fr = [0, 1, 2].map(|a| t[a] - base[a] as f64);
             let mut cs = [(Corner::Extra(0), 0.0); 8];
             let mut n_int = 0;
-            for c in 0..8 {
-                let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
-                let q = [0, 1, 2].map(|a| base[a] + o[a] as i64);
-                let w: f64 = (0..3).map(|a| if o[a] == 1 { fr[a] } else { 1.0 - fr[a] }).product();
-                let inside_box = (0..3).all(|a| q[a] >= 0 && (q[a] as usize) < g.dims[a]);
-                let code = if inside_box { dom.code[g.index(q[0] as usize, q[1] as usize, q[2] as usize)] } else { NONE };
+            for (c, (q, w)) in g.cell_corners(*p).into_iter().enumerate() {
+                let code = g.box_index(q).map_or(NONE, |b| dom.code[b]);
                 let corner = if code == NONE {
                     let next = extra.len() as u32;
                     let id = *extra_map.entry(q).or_insert_with(|| {

@@ -32,26 +32,18 @@ pub struct FreeReport {
     pub points_mvc: usize,
 }
 
-/// The cell of x and its 8 (box index, trilinear weight) corners, or `None` outside the box.
+/// The 8 (box index, trilinear weight) corners of the cell holding x, or `None` where the cell leaves the box.
 fn cell(grid: &Grid, x: DVec3) -> Option<[(usize, f64); 8]> {
-    let t = [0, 1, 2].map(|a| (x[a] - grid.origin[a]) / grid.h);
-    let base = t.map(|v| v.floor() as i64);
-    if (0..3).any(|a| base[a] < 0 || base[a] + 1 >= grid.dims[a] as i64) {
-        return None;
-    }
-    let fr = [0, 1, 2].map(|a| t[a] - base[a] as f64);
-    Some(std::array::from_fn(|c| {
-        let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
-        let w: f64 = (0..3).map(|a| if o[a] == 1 { fr[a] } else { 1.0 - fr[a] }).product();
-        (grid.index(base[0] as usize + o[0], base[1] as usize + o[1], base[2] as usize + o[2]), w)
-    }))
+    let cs = grid.cell_corners(x);
+    let boxed: Option<Vec<usize>> = cs.iter().map(|&(q, _)| grid.box_index(q)).collect();
+    boxed.map(|b| std::array::from_fn(|c| (b[c], cs[c].1)))
 }
 
-/// Weights of every point (see the module header). `inside[p]`: point p lies inside the cage.
+/// Weights of every point (see the module header). `outside[p]`: point p lies outside the cage.
 pub fn stokes_free_weights(
     cage: &Cage,
     pts: &[DVec3],
-    inside: &[bool],
+    outside: &[bool],
     dom: &Domain,
     progress: &Progress,
     progress_span: (f64, f64),
@@ -81,7 +73,7 @@ pub fn stokes_free_weights(
     for cs in vertex_cells.iter().flatten() {
         cs.iter().for_each(|&(b, _)| add(b, &mut code));
     }
-    for (p, _) in pts.iter().zip(inside).filter(|(_, &ins)| ins) {
+    for (p, _) in pts.iter().zip(outside).filter(|(_, &out)| !out) {
         if let Some(cs) = cell(grid, *p) {
             cs.iter().for_each(|&(b, _)| add(b, &mut code));
         }
@@ -107,15 +99,9 @@ pub fn stokes_free_weights(
         .map_init(
             || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount]),
             |(scratch, at_corner), (row, p)| {
-                let t = [0, 1, 2].map(|a| (p[a] - grid.origin[a]) / grid.h);
-                let base = t.map(|v| v.floor() as i64);
                 let mut off_set = 0;
-                for c in 0..8 {
-                    let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1].map(|v| v as i64);
-                    let q = [0, 1, 2].map(|a| base[a] + o[a]);
-                    let tw: f64 = (0..3).map(|a| if o[a] == 1 { t[a] - base[a] as f64 } else { 1.0 - t[a] + base[a] as f64 }).product();
-                    let in_box = (0..3).all(|a| q[a] >= 0 && (q[a] as usize) < grid.dims[a]);
-                    let id = if in_box { code[grid.index(q[0] as usize, q[1] as usize, q[2] as usize)] } else { NONE };
+                for (q, tw) in grid.cell_corners(*p) {
+                    let id = grid.box_index(q).map_or(NONE, |b| code[b]);
                     if id != NONE {
                         for (j, &l) in handles.iter().enumerate() {
                             row[l] += tw * u[(id as usize, j)];

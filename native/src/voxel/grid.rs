@@ -67,6 +67,27 @@ impl Grid {
     pub fn strides(&self) -> [isize; 3] {
         [1, self.dims[0] as isize, (self.dims[0] * self.dims[1]) as isize]
     }
+
+    /// The 8 corners of the cell holding x, as grid coordinates that may lie outside the box, each with its
+    /// trilinear weight; corner c is offset by (c & 1, c >> 1 & 1, c >> 2 & 1).
+    pub fn cell_corners(&self, x: DVec3) -> [([i64; 3], f64); 8] {
+        let t = [0, 1, 2].map(|a| (x[a] - self.origin[a]) / self.h);
+        let base = t.map(|v| v.floor() as i64);
+        let fr = [0, 1, 2].map(|a| t[a] - base[a] as f64);
+        std::array::from_fn(|c| {
+            let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
+            let w: f64 = (0..3).map(|a| if o[a] == 1 { fr[a] } else { 1.0 - fr[a] }).product();
+            ([0, 1, 2].map(|a| base[a] + o[a] as i64), w)
+        })
+    }
+
+    /// Box index of grid coordinates q, or `None` outside the box.
+    #[inline]
+    pub fn box_index(&self, q: [i64; 3]) -> Option<usize> {
+        (0..3)
+            .all(|a| q[a] >= 0 && (q[a] as usize) < self.dims[a])
+            .then(|| self.index(q[0] as usize, q[1] as usize, q[2] as usize))
+    }
 }
 
 #[cfg(test)]
