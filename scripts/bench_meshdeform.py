@@ -10,18 +10,7 @@ import time
 import bpy
 import numpy as np
 
-
-def load_obj(path):
-    v, f = [], []
-    for line in open(path):
-        t = line.split()
-        if not t:
-            continue
-        if t[0] == "v":
-            v.append([float(x) for x in t[1:4]])
-        elif t[0] == "f":
-            f.append([int(c.split("/")[0]) - 1 for c in t[1:]])
-    return v, f
+from obj_text import read_obj as load_obj
 
 
 def make(name, v, f):

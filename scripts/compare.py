@@ -483,7 +483,7 @@ def fidelity_targets(result, grid=64):
         fd, fc = _pose_means(free)
         out.append({"target": f"armadillo, Stokes free ({grid}): libigl's figures ({LIBIGL[0]} deg, {LIBIGL[1]}), exact",
                     "measured": f"{fd:.2f} deg, {fc:.3f}, affine {free['affine']['max']:.0e}"
-                                + (f" (libigl here, {igl['grid']}: {_pose_means(igl)[0]:.2f} deg, {_pose_means(igl)[1]:.3f})" if igl else ""),
+                                + (" (libigl here, {}: {:.2f} deg, {:.3f})".format(igl["grid"], *_pose_means(igl)) if igl else ""),
                     "met": fd <= LIBIGL[0] and fc <= LIBIGL[1] and free["affine"]["max"] < 1e-5})
         if igl:
             out.append({"target": "armadillo, Stokes free binds at least 50x faster than libigl",

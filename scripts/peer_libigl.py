@@ -15,17 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
+import obj_text
+
 
 def read_obj(path):
-    v, f = [], []
-    for line in Path(path).read_text().splitlines():
-        p = line.split()
-        if not p:
-            continue
-        if p[0] == "v":
-            v.append([float(x) for x in p[1:4]])
-        elif p[0] == "f":
-            f.append([int(x.split("/")[0]) - 1 for x in p[1:]])
+    """Vertices (V, 3) and the faces' fan triangles (T, 3)."""
+    v, f = obj_text.read_obj(path)
     tris = [(g[0], g[i], g[i + 1]) for g in f for i in range(1, len(g) - 1)]
     return np.array(v, dtype=np.float64), np.array(tris, dtype=np.int64)
 
