@@ -34,9 +34,11 @@ pub struct FreeReport {
 
 /// The 8 (box index, trilinear weight) corners of the cell holding x, or `None` where the cell leaves the box.
 fn cell(grid: &Grid, x: DVec3) -> Option<[(usize, f64); 8]> {
-    let cs = grid.cell_corners(x);
-    let boxed: Option<Vec<usize>> = cs.iter().map(|&(q, _)| grid.box_index(q)).collect();
-    boxed.map(|b| std::array::from_fn(|c| (b[c], cs[c].1)))
+    let mut out = [(0, 0.0); 8];
+    for (o, (q, w)) in out.iter_mut().zip(grid.cell_corners(x)) {
+        *o = (grid.box_index(q)?, w);
+    }
+    Some(out)
 }
 
 /// Weights of every point (see the module header). `outside[p]`: point p lies outside the cage.
