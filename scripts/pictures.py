@@ -195,8 +195,7 @@ def make_all(result, keep, a):
                 np.add.at(per_vertex, tris[:, j], c)
                 np.add.at(count, tris[:, j], 1.0)
             imgs.append(r.render(posed, ccmap(cnorm(per_vertex / np.maximum(count, 1)))[:, :3]))
-            titles.append(f"{label}
-RMS {np.sqrt((c ** 2).mean()):.3f}")
+            titles.append(f"{label}\nRMS {np.sqrt((c ** 2).mean()):.3f}")
         made.append(_grid(plt, [imgs], titles, None, a.docs / "compare_conformal.png",
                           colorbar=(matplotlib.cm.ScalarMappable(norm=cnorm, cmap=ccmap), "σ1/σ2 − 1"),
                           suptitle=f"{m}, {poses[k][0]}: conformal distortion (0: the triangle only rotated and scaled)"))
