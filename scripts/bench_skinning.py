@@ -41,7 +41,7 @@ def model_rows(folder: Path, resolution: int, ks=(4, 8)):
     cv, cf = sc.load_obj(folder / "cage.obj")
     poses = np.array([sc.load_obj(p)[0] for p in sorted(folder.glob("cage_deformed_*.obj"))])
     frames = np.concatenate([cv[None], poses])
-    w = sc.bind(cv, cf, mv, resolution=resolution).weights
+    w = sc.bind(cv, cf, mv, method="stokes", resolution=resolution).weights   # the figures in docs/skinning.md
     diag = float(np.linalg.norm(mv.max(0) - mv.min(0)))
     live = sc.deform(w, frames, rest_points=mv, rest_cage=cv)
     rows = []

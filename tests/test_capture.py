@@ -24,7 +24,9 @@ def armadillo(data):
     cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
     mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
     poses = [sc.load_obj(p)[0] for p in sorted((data / "armadillo").glob("cage_deformed_*.obj"))[:4]]
-    b = sc.bind(cv, cf, mv, resolution=32)
+    # Stokes weights, as the fit's bound below was worked out for (with the projected harmonic default the fit
+    # still meets its Gauss-Markov bound, but that bound is 0.68 of the per-vertex noise, not below 0.5).
+    b = sc.bind(cv, cf, mv, method="stokes", resolution=32)
     return cv, cf, mv, mf, poses, b.weights
 
 

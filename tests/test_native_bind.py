@@ -19,7 +19,7 @@ def cube():
 def armadillo(data):
     cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
     mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
-    return cv, cf, mv, sc.bind(cv, cf, mv, resolution=32)
+    return cv, cf, mv, sc.bind(cv, cf, mv, method="stokes", resolution=32)
 
 
 def test_load_obj_shapes(data):
@@ -76,7 +76,7 @@ def test_methods_and_solvers(data):
 
 @pytest.mark.parametrize("kwargs, message", [
     (dict(method="bbw"), "unknown method"),
-    (dict(boundary="free"), "unknown boundary"),
+    (dict(boundary="neumann"), "unknown boundary"),
     (dict(solver="magic"), "unknown solver"),
     (dict(resolution=8), "16 to 256"),
     (dict(tol=0.0), "tol"),
@@ -225,3 +225,15 @@ def test_open_multi_piece_and_high_genus_meshes_bind(data, model):
     np.testing.assert_allclose(b.weights.sum(1), 1.0, atol=1e-8)
     pose = sc.load_obj(data / model / "cage_deformed_01.obj")[0]
     assert np.isfinite(sc.deform(b.weights, pose)).all()
+
+
+def test_the_default_is_projected_harmonic_and_exact():
+    cv, cf = cube()
+    pts = np.array([[0.2, 0.3, 0.7], [0.6, 0.1, 0.4], [0.5, 0.5, 0.5]])
+    b = sc.bind(cv, cf, pts, resolution=16)
+    assert b.report["method"] == "projected_harmonic" and b.report["polished"]
+    # The report keeps the harmonic weights' own defect; the weights themselves are exact.
+    assert b.report["linear_precision_defect"] > 1e-5
+    assert np.abs(b.weights @ cv - pts).max() < 1e-12
+    h = sc.bind(cv, cf, pts, method="harmonic", resolution=16)
+    assert np.abs(b.weights - h.weights).max() == pytest.approx(b.report["polish_max_change"], rel=1e-9)

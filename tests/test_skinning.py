@@ -134,7 +134,8 @@ def armadillo(shipped):
     cv, cf = sc.load_obj(shipped / "armadillo" / "cage.obj")
     mv, _ = sc.load_obj(shipped / "armadillo" / "mesh.obj")
     poses = np.array([sc.load_obj(p)[0] for p in sorted((shipped / "armadillo").glob("cage_deformed_*.obj"))])
-    return cv, mv, poses, sc.bind(cv, cf, mv, resolution=64).weights
+    # The references were measured on Stokes weights (with the projected harmonic default: RMS 3.7e-3 at k=4).
+    return cv, mv, poses, sc.bind(cv, cf, mv, method="stokes", resolution=64).weights
 
 
 @pytest.mark.parametrize("k, rms_ref, max_ref", [(4, 3.3e-3, 3.5e-2), (8, 1.5e-3, 9.6e-3)])

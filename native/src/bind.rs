@@ -27,7 +27,7 @@ pub use crate::solve::BlockReport;
 pub use crate::stencil::stokes::coupled_residual;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Method {
     Stokes,
     Harmonic,
