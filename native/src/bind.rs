@@ -11,8 +11,8 @@ use crate::coords::stokes_free::stokes_free_weights;
 use crate::mesh::{validate_cage, Cage};
 use crate::progress::Progress;
 use crate::solve::{solve_blocks, Equation, SolveOptions, SolverKind, Solved};
-use crate::stencil::{Domain, LANES};
-use crate::voxel::{inside_mask, winding_number, Grid};
+use crate::stencil::{Domain, Row, LANES};
+use crate::voxel::{inside_mask, outside_flags, Grid};
 use crate::weights::SamplePlan;
 use crate::{memory, Error, Result};
 use glam::DVec3;
@@ -449,28 +449,41 @@ fn sample_stage(
 ) -> Result<Array2<f64>> {
     let timer = Timer::start();
     let hcount = cage.vertices.len();
-    let mut weights = plan.boundary_part(bd, extra);
-    for (b, (phi, rep)) in solved.blocks.into_iter().enumerate() {
-        let part = plan.interior_part(&phi);
-        for (p, row) in part.iter().enumerate() {
-            for l in 0..rep.handles {
-                weights[p * hcount + b * LANES + l] += row[l];
-            }
-        }
+    for (_, rep) in &solved.blocks {
         report.iterations_max = report.iterations_max.max(rep.iterations);
         report.rel_residual_max = report.rel_residual_max.max(rep.rel_residual);
-        report.blocks.push(rep);
+        report.blocks.push(rep.clone());
     }
-    let mut weights =
-        Array2::from_shape_vec((pts.len(), hcount), weights).map_err(|e| Error::Internal(e.to_string()))?;
-    if report.rel_residual_max > opts.tol {
+    let capped = report.rel_residual_max > opts.tol;
+    let polishing = !capped && (opts.method == Method::Stokes && kind == BoundaryKind::Mvc || opts.method == Method::ProjectedHarmonic);
+    let blocks: Vec<&[Row]> = solved.blocks.iter().map(|(phi, _)| phi.as_slice()).collect();
+    let diag = cage.diagonal();
+    // Per row, folded by max: the solved row's partition-of-unity error, then (when polishing) its linear
+    // precision defect and how far the projection moved it.
+    let (w, [pou, defect, change]) = plan.sample_rows(bd, extra, &blocks, |p, row| {
+        if polishing {
+            return polish_row(cage, pts[p], row, diag).map(|v| if v.is_nan() { f64::INFINITY } else { v });
+        }
+        let pou = (row.iter().sum::<f64>() - 1.0).abs();
+        [if pou.is_nan() { f64::INFINITY } else { pou }, 0.0, 0.0]
+    });
+    drop(blocks);
+    drop(solved);
+    let mut weights = Array2::from_shape_vec((pts.len(), hcount), w).map_err(|e| Error::Internal(e.to_string()))?;
+    if capped {
         // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
         report.warnings.push(format!(
             "the solver stopped at relative residual {:.2e}, above the tolerance {:.0e} (iteration cap); weights are approximate",
             report.rel_residual_max, opts.tol
         ));
-    } else if opts.method == Method::Stokes && kind == BoundaryKind::Mvc || opts.method == Method::ProjectedHarmonic {
-        polish(cage, pts, &mut weights, report)?;
+    } else if polishing {
+        report.partition_of_unity_error = pou;
+        if !pou.is_finite() || pou > POU_TOLERANCE {
+            return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
+        }
+        report.polish_max_change = change;
+        report.linear_precision_defect = defect;
+        report.polished = true;
     }
     share_welded(cage, &mut weights);
     timer.stop("sample", report);
@@ -489,24 +502,36 @@ fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) 
     if !pou.is_finite() || pou > POU_TOLERANCE {
         return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
     }
-    let (defect, change) = w
+    let [_, defect, change] = w
         .axis_iter_mut(ndarray::Axis(0))
         .into_par_iter()
         .zip(pts.par_iter())
-        .map_init(Vec::new, |before, (mut row, p)| {
-            let row = row.as_slice_mut().expect("weights are row-major");
-            let q: DVec3 = row.iter().zip(&cage.vertices).map(|(w, c)| *c * *w).sum();
-            before.clear();
-            before.extend_from_slice(row);
-            mvc::project_linear(cage, *p, row);
-            let change = row.iter().zip(before.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            ((q - *p).length() / diag, change)
-        })
-        .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        .map(|(mut row, p)| polish_row(cage, *p, row.as_slice_mut().expect("weights are row-major"), diag))
+        .reduce(|| [0.0; 3], |a, b| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]);
     report.polish_max_change = change;
     report.linear_precision_defect = defect;
     report.polished = true;
     Ok(())
+}
+
+/// Projects one row onto Σ w = 1, Σ w c = p (the least-norm correction of `mvc::project_onto`, with the
+/// residuals read in the same pass as the sum); returns [|Σ w − 1|, the defect |Σ w c − p| over the
+/// diagonal, the largest change of a weight].
+fn polish_row(cage: &Cage, p: DVec3, row: &mut [f64], diag: f64) -> [f64; 3] {
+    let [dx, dy, dz] = &cage.centered;
+    let mut r = [0.0; 4];
+    for (l, &w) in row.iter().enumerate() {
+        r[0] += w * dx[l];
+        r[1] += w * dy[l];
+        r[2] += w * dz[l];
+        r[3] += w;
+    }
+    let t = p - cage.centroid;
+    let res = [r[0] - t.x, r[1] - t.y, r[2] - t.z, r[3] - 1.0];
+    // Σ w c − p = Σ w (c − c̄) − (p − c̄) + (Σ w − 1) c̄ = res[0..3] + res[3] c̄.
+    let defect = (DVec3::new(res[0], res[1], res[2]) + cage.centroid * res[3]).length() / diag;
+    let change = mvc::correct(cage, res, row);
+    [res[3].abs(), defect, change]
 }
 
 /// Welded duplicates carry no faces, so their weight went to the vertex the faces use: share it equally,
@@ -524,7 +549,7 @@ fn share_welded(cage: &Cage, w: &mut Array2<f64>) {
 
 /// Which points lie outside the cage (winding number below 1/2); refuses where the rule or the input says so.
 fn classify_outside(cage: &Cage, pts: &[DVec3], rule: Outside, report: &mut Report) -> Result<Vec<bool>> {
-    let flags: Vec<bool> = pts.par_iter().map(|p| winding_number(cage, *p) < 0.5).collect();
+    let flags = outside_flags(cage, pts);
     let n_out = flags.iter().filter(|&&f| f).count();
     report.points_outside_cage = n_out;
     if n_out == pts.len() {

@@ -35,36 +35,51 @@ pub struct SamplePlan {
 impl SamplePlan {
     pub fn new(dom: &Domain, points: &[DVec3]) -> SamplePlan {
         let g = &dom.grid;
+        // In parallel: each corner's code, or its grid coordinates where it is neither interior nor in the
+        // exterior layer (rare: points outside the cage's grid box); those are numbered after, serially.
+        let mut corners: Vec<[(Corner, f64); 8]> = points
+            .par_iter()
+            .map(|p| {
+                let mut cs = [(Corner::Extra(u32::MAX), 0.0); 8];
+                for (c, (q, w)) in g.cell_corners(*p).into_iter().enumerate() {
+                    let code = g.box_index(q).map_or(NONE, |b| dom.code[b]);
+                    cs[c] = (
+                        if code == NONE {
+                            Corner::Extra(u32::MAX)
+                        } else if code & EXT != 0 {
+                            Corner::Exterior(code & !EXT)
+                        } else {
+                            Corner::Interior(code)
+                        },
+                        w,
+                    );
+                }
+                cs
+            })
+            .collect();
         let mut extra_map: HashMap<[i64; 3], u32> = HashMap::new();
         let mut extra = Vec::new();
-        let mut corners = Vec::with_capacity(points.len());
         let (mut all_int, mut none_int) = (0, 0);
-        for p in points {
-            let mut cs = [(Corner::Extra(0), 0.0); 8];
-            let mut n_int = 0;
-            for (c, (q, w)) in g.cell_corners(*p).into_iter().enumerate() {
-                let code = g.box_index(q).map_or(NONE, |b| dom.code[b]);
-                let corner = if code == NONE {
-                    let next = extra.len() as u32;
-                    let id = *extra_map.entry(q).or_insert_with(|| {
-                        extra.push(q);
-                        next
-                    });
-                    Corner::Extra(id)
-                } else if code & EXT != 0 {
-                    Corner::Exterior(code & !EXT)
-                } else {
-                    n_int += 1;
-                    Corner::Interior(code)
-                };
-                cs[c] = (corner, w);
+        for (p, cs) in points.iter().zip(corners.iter_mut()) {
+            let n_int = cs.iter().filter(|(c, _)| matches!(c, Corner::Interior(_))).count();
+            if cs.iter().any(|(c, _)| matches!(c, Corner::Extra(_))) {
+                let cell = g.cell_corners(*p);
+                for (c, (corner, _)) in cs.iter_mut().enumerate() {
+                    if let Corner::Extra(id) = corner {
+                        let q = cell[c].0;
+                        let next = extra.len() as u32;
+                        *id = *extra_map.entry(q).or_insert_with(|| {
+                            extra.push(q);
+                            next
+                        });
+                    }
+                }
             }
             if n_int == 8 {
                 all_int += 1;
             } else if n_int == 0 {
                 none_int += 1;
             }
-            corners.push(cs);
         }
         SamplePlan { corners, extra, all_interior: all_int, none_interior: none_int }
     }
@@ -80,44 +95,68 @@ impl SamplePlan {
         out
     }
 
-    /// Contribution of all non-interior corners: points x handles, row-major.
-    pub fn boundary_part(&self, bd: &BoundaryData, extra: &[f64]) -> Vec<f64> {
+    /// Every point's weights in one pass over the points (in parallel): each row is the trilinear sum over
+    /// its 8 corners of the solved values (interior corners, from every block) and the boundary values
+    /// (exterior and extra corners); then `finish_row(point, row)` runs on the finished row (the polish) and
+    /// its results are folded with `max` per component. Returns the points x handles matrix, row-major.
+    ///
+    /// One pass writes each row once, while it is in cache: building the boundary part first and adding each
+    /// block of lanes after it walked the (points x handles) matrix once per block, 4.6 s of a 1,000,000
+    /// point bind at 110 handles.
+    pub fn sample_rows<F>(&self, bd: &BoundaryData, extra: &[f64], blocks: &[&[Row]], finish_row: F) -> (Vec<f64>, [f64; 3])
+    where
+        F: Fn(usize, &mut [f64]) -> [f64; 3] + Sync,
+    {
         let h = bd.handles;
         let mut w = vec![0.0; self.corners.len() * h];
-        w.par_chunks_mut(h).zip(self.corners.par_iter()).for_each(|(row, cs)| {
-            for &(c, t) in cs {
-                match c {
-                    Corner::Exterior(e) => {
-                        let src = &bd.phi[e as usize * h..(e as usize + 1) * h];
-                        row.iter_mut().zip(src).for_each(|(r, s)| *r += t * s);
-                    }
-                    Corner::Extra(e) => {
-                        let src = &extra[e as usize * h..(e as usize + 1) * h];
-                        row.iter_mut().zip(src).for_each(|(r, s)| *r += t * s);
-                    }
-                    Corner::Interior(_) => {}
-                }
-            }
-        });
-        w
-    }
-
-    /// Interior contribution of one solved block: points x LANES.
-    pub fn interior_part(&self, phi: &[Row]) -> Vec<Row> {
-        self.corners
-            .iter()
-            .map(|cs| {
-                let mut acc = [0.0; LANES];
+        let stats = w
+            .par_chunks_mut(h.max(1))
+            .zip(self.corners.par_iter())
+            .enumerate()
+            .map(|(p, (row, cs))| {
+                let mut inner = [(0usize, 0.0); 8];
+                let mut k = 0;
                 for &(c, t) in cs {
                     if let Corner::Interior(i) = c {
-                        let v = &phi[i as usize];
+                        inner[k] = (i as usize, t);
+                        k += 1;
+                    }
+                }
+                // Block by block, the interior corners summed in registers and stored, not added: the
+                // blocks cover the row, and a fresh row must be written before it is read (a first read
+                // maps the shared zero page, and the write after it is a copy-on-write fault that
+                // flushes every core's TLB: a third of this stage's time at a million points).
+                for (b, phi) in blocks.iter().enumerate() {
+                    let mut acc = [0.0; LANES];
+                    for &(i, t) in &inner[..k] {
+                        let v = &phi[i];
                         for l in 0..LANES {
                             acc[l] += t * v[l];
                         }
                     }
+                    let dst = &mut row[b * LANES..h.min((b + 1) * LANES)];
+                    dst.copy_from_slice(&acc[..dst.len()]);
                 }
-                acc
+                if blocks.len() * LANES < h {
+                    row[blocks.len() * LANES..].fill(0.0);
+                }
+                for &(c, t) in cs {
+                    match c {
+                        Corner::Exterior(e) => axpy(row, t, &bd.phi[e as usize * h..(e as usize + 1) * h]),
+                        Corner::Extra(e) => axpy(row, t, &extra[e as usize * h..(e as usize + 1) * h]),
+                        Corner::Interior(_) => {}
+                    }
+                }
+                finish_row(p, row)
             })
-            .collect()
+            .reduce(|| [0.0; 3], |a, b| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]);
+        (w, stats)
+    }
+}
+
+#[inline]
+fn axpy(y: &mut [f64], t: f64, x: &[f64]) {
+    for (a, b) in y.iter_mut().zip(x) {
+        *a += t * b;
     }
 }

@@ -90,36 +90,60 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
 /// Σ w c = x, by the least-norm correction w ← w − Aᵀ (A Aᵀ)⁻¹ (A w − t) with A = [c − c̄; 1]ᵀ and
 /// t = [x − c̄; 1]. Near an edge seen edge-on the closed form loses up to ~1e-9 of the cage size; the
 /// slopes taken from it by finite differences would amplify that, so the identities are restored here.
-pub(crate) fn project_linear(cage: &Cage, x: DVec3, w: &mut [f64]) {
+pub(crate) fn project_linear(cage: &Cage, x: DVec3, w: &mut [f64]) -> f64 {
     let t = x - cage.centroid;
-    project_onto(cage, [t.x, t.y, t.z, 1.0], w);
+    project_onto(cage, [t.x, t.y, t.z, 1.0], w)
 }
 
 /// The least-norm correction of w onto Σ_l w_l (c_l − c̄) = t[0..3], Σ_l w_l = t[3]: the identities of
-/// coordinates (t = [x − c̄; 1]) or of their slopes along an axis (t = [e_a; 0]).
-pub(crate) fn project_onto(cage: &Cage, t: [f64; 4], w: &mut [f64]) {
-    let (ctr, ginv) = (&cage.centroid, &cage.gram_inverse);
+/// coordinates (t = [x − c̄; 1]) or of their slopes along an axis (t = [e_a; 0]). Returns the largest
+/// change of an entry.
+pub(crate) fn project_onto(cage: &Cage, t: [f64; 4], w: &mut [f64]) -> f64 {
+    let [dx, dy, dz] = &cage.centered;
     let mut r = [0.0; 4];
-    for (l, c) in cage.vertices.iter().enumerate() {
-        let d = *c - *ctr;
-        r[0] += w[l] * d.x;
-        r[1] += w[l] * d.y;
-        r[2] += w[l] * d.z;
-        r[3] += w[l];
+    for (l, &wl) in w.iter().enumerate() {
+        r[0] += wl * dx[l];
+        r[1] += wl * dy[l];
+        r[2] += wl * dz[l];
+        r[3] += wl;
     }
     for a in 0..4 {
         r[a] -= t[a];
     }
+    correct(cage, r, w)
+}
+
+/// w −= the least-norm correction for the residuals r of [Σ w (c − c̄); Σ w]; returns the largest change.
+pub(crate) fn correct(cage: &Cage, r: [f64; 4], w: &mut [f64]) -> f64 {
+    let ginv = &cage.gram_inverse;
     let mut y = [0.0; 4];
     for a in 0..4 {
         for b in 0..4 {
             y[a] += ginv[a][b] * r[b];
         }
     }
-    for (l, c) in cage.vertices.iter().enumerate() {
-        let d = *c - *ctr;
-        w[l] -= d.x * y[0] + d.y * y[1] + d.z * y[2] + y[3];
+    let [dx, dy, dz] = &cage.centered;
+    // Four running maxima with a select (not f64::max, whose NaN rule keeps the loop scalar), four
+    // entries at a time so the loop vectorises.
+    let mut m = [0.0f64; 4];
+    let mut step = |wl: &mut f64, d: f64, j: usize| {
+        *wl -= d;
+        let a = d.abs();
+        m[j] = if a > m[j] { a } else { m[j] };
+    };
+    let n4 = w.len() / 4 * 4;
+    let (head, tail) = w.split_at_mut(n4);
+    for (q, wc) in head.chunks_exact_mut(4).enumerate() {
+        let (x, yy, z) = (&dx[4 * q..4 * q + 4], &dy[4 * q..4 * q + 4], &dz[4 * q..4 * q + 4]);
+        for j in 0..4 {
+            step(&mut wc[j], x[j] * y[0] + yy[j] * y[1] + z[j] * y[2] + y[3], j);
+        }
     }
+    for (j, wl) in tail.iter_mut().enumerate() {
+        let l = n4 + j;
+        step(wl, dx[l] * y[0] + dy[l] * y[1] + dz[l] * y[2] + y[3], j);
+    }
+    m[0].max(m[1]).max(m[2]).max(m[3])
 }
 
 /// Mean value coordinates of one point.

@@ -27,6 +27,9 @@ pub struct Cage {
     /// coordinates exactly linearly precise in floating point.
     pub centroid: DVec3,
     pub gram_inverse: [[f64; 4]; 4],
+    /// The vertices minus the centroid, one array per axis: the per-point projections loop over these,
+    /// and the loops vectorise.
+    pub centered: [Vec<f64>; 3],
 }
 
 impl Cage {
@@ -176,7 +179,8 @@ pub fn validate_cage(vertices: &[[f64; 3]], faces: &[Vec<i64>]) -> Result<Cage> 
     }
     let gi = gram.inverse();
     let gram_inverse = std::array::from_fn(|r| std::array::from_fn(|c| gi.col(c)[r]));
-    let mut cage = Cage { vertices: verts, triangles, sym_triangles, warnings, weld_groups, centroid, gram_inverse };
+    let centered = std::array::from_fn(|a| verts.iter().map(|v| v[a] - centroid[a]).collect());
+    let mut cage = Cage { vertices: verts, triangles, sym_triangles, warnings, weld_groups, centroid, gram_inverse, centered };
     check_pieces(&cage, &polys)?;
     let vol = cage.signed_volume();
     if vol < 0.0 {
