@@ -8,6 +8,9 @@ Table 1 measure (RMS and max of |p - sum_l w_l c_l| over the bounding-box diagon
 (cage rotated 90 degrees and scaled 1.3x). Damped Jacobi runs at 24^3 on the armadillo (to the tolerance)
 and on a cube cage filling its box (capped; time to the tolerance extrapolated from its late rate). With --blender-python (a Python that has bpy),
 Blender's Mesh Deform is timed in the same run at precisions 4 to 6 (its grid: 2^p + 2 cells).
+A million-point bind (--million-points, jittered copies of the armadillo's vertices in mesh order, so
+neighbouring points are neighbours as in a dense mesh) times the per-point stages at resolution 64:
+validation (which points lie outside the cage) and sampling (trilinear weights and the polish).
 Prints a Markdown table and writes JSON (--json).
 Mesh Deform's memory is the growth of the process's resident set across the bind (it keeps its bind data).
 """
@@ -60,6 +63,7 @@ def main():
     ap.add_argument("--jacobi-cube-sweeps", type=int, default=4000)
     ap.add_argument("--blender-python", help="a Python with bpy, to time Mesh Deform in the same run")
     ap.add_argument("--md-precisions", type=int, nargs="+", default=[4, 5, 6])
+    ap.add_argument("--million-points", type=int, default=1_000_000, help="points of the many-point bind (0: skip)")
     ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_bind.json")
     a = ap.parse_args()
 
@@ -105,6 +109,23 @@ def main():
         print(f"jacobi {name} at {jr}: {row['sweeps']} sweeps -> residual {reached:.2e} in {solve:.1f} s; "
               f"to 1e-10: {extrap:.0f} s; multigrid {row['fast_solve_s']:.3f} s; speedup {row['speedup']:.0f}x", flush=True)
 
+    many = []
+    if a.million_points:
+        rng = np.random.default_rng(0)
+        reps = -(-a.million_points // len(mesh_v))
+        diag = np.linalg.norm(mesh_v.max(0) - mesh_v.min(0))
+        pts = np.repeat(mesh_v, reps, axis=0)[:a.million_points] + rng.normal(scale=2e-3 * diag, size=(a.million_points, 3))
+        for method in ("projected_harmonic", "stokes"):
+            t0 = time.perf_counter()
+            b = sc.bind(cage_v, cage_f, pts, method=method, resolution=64)
+            wall = time.perf_counter() - t0
+            st = {s["name"]: s["seconds"] for s in b.report["stages"]}
+            many.append({"method": method, "points": a.million_points, "wall_s": wall, "stages": st,
+                         "outside": b.report["points_outside_cage"], "peak_mb": b.report["peak_bytes"] / 2 ** 20})
+            print(f"{method} with {a.million_points:,} points at 64: {wall:.2f} s; validate {st['validate']:.2f} s, "
+                  f"sample {st['sample']:.2f} s", flush=True)
+            del b
+
     md = []
     if a.blender_python:
         out = subprocess.run([a.blender_python, str(ROOT / "scripts" / "bench_meshdeform.py"), str(a.data / "mesh.obj"),
@@ -125,6 +146,10 @@ def main():
     for m in md:
         print(f"| Blender Mesh Deform | hat | p{m['precision']} ({m['grid']} cells) | {m['bind_s']:.2f} | | | | "
               f"+{m['rss_after_mb'] - m['rss_before_mb']:.0f} (RSS growth) | | | | | | | {m['affine_max']:.2e} |")
+    for m in many:
+        st = m["stages"]
+        print(f"{m['points']:,} points, {m['method']}, resolution 64: bind {m['wall_s']:.2f} s (validate {st['validate']:.2f} s, "
+              f"voxelize {st['voxelize']:.2f} s, solve {st['solve']:.2f} s, sample {st['sample']:.2f} s), peak {m['peak_mb']:.0f} MB")
     print()
     for j in jacobi:
         print(f"Damped Jacobi (omega 0.8), {j['model']} at {j['resolution']} ({j['interior']:,} interior nodes): "
@@ -132,7 +157,7 @@ def main():
               + (f", {j['extrapolated_solve_s_to_1e-10']:.0f} s to 1e-10 extrapolated" if j['residual_reached'] > 1e-10 else "")
               + f"; multigrid {j['fast_solve_s']:.3f} s ({j['fast_iterations']} CG iterations): {j['speedup']:.0f}x faster")
     a.json.parent.mkdir(parents=True, exist_ok=True)
-    a.json.write_text(json.dumps({"rows": rows, "jacobi": jacobi, "mesh_deform": md}, indent=1))
+    a.json.write_text(json.dumps({"rows": rows, "jacobi": jacobi, "many_points": many, "mesh_deform": md}, indent=1))
     print(f"wrote {a.json}")
 
 
