@@ -114,43 +114,58 @@ impl SamplePlan {
             .zip(self.corners.par_iter())
             .enumerate()
             .map(|(p, (row, cs))| {
-                let mut inner = [(0usize, 0.0); 8];
-                let mut k = 0;
-                for &(c, t) in cs {
-                    if let Corner::Interior(i) = c {
-                        inner[k] = (i as usize, t);
-                        k += 1;
-                    }
-                }
-                // Block by block, the interior corners summed in registers and stored, not added: the
-                // blocks cover the row, and a fresh row must be written before it is read (a first read
-                // maps the shared zero page, and the write after it is a copy-on-write fault that
-                // flushes every core's TLB: a third of this stage's time at a million points).
-                for (b, phi) in blocks.iter().enumerate() {
-                    let mut acc = [0.0; LANES];
-                    for &(i, t) in &inner[..k] {
-                        let v = &phi[i];
-                        for l in 0..LANES {
-                            acc[l] += t * v[l];
-                        }
-                    }
-                    let dst = &mut row[b * LANES..h.min((b + 1) * LANES)];
-                    dst.copy_from_slice(&acc[..dst.len()]);
-                }
-                if blocks.len() * LANES < h {
-                    row[blocks.len() * LANES..].fill(0.0);
-                }
-                for &(c, t) in cs {
-                    match c {
-                        Corner::Exterior(e) => axpy(row, t, &bd.phi[e as usize * h..(e as usize + 1) * h]),
-                        Corner::Extra(e) => axpy(row, t, &extra[e as usize * h..(e as usize + 1) * h]),
-                        Corner::Interior(_) => {}
-                    }
-                }
+                sample_row(row, cs, bd, extra, blocks);
                 finish_row(p, row)
             })
             .reduce(|| [0.0; 3], |a, b| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]);
         (w, stats)
+    }
+}
+
+/// One point's row: the interior corners from every solved block, then the boundary corners.
+#[inline(never)]
+fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], bd: &BoundaryData, extra: &[f64], blocks: &[&[Row]]) {
+    let h = bd.handles;
+    let mut inner = [(0usize, 0.0); 8];
+    let mut k = 0;
+    for &(c, t) in cs {
+        if let Corner::Interior(i) = c {
+            inner[k] = (i as usize, t);
+            k += 1;
+        }
+    }
+    // Block by block, the interior corners summed in registers and stored, not added: the
+    // blocks cover the row, and a fresh row must be written before it is read (a first read
+    // maps the shared zero page, and the write after it is a copy-on-write fault that
+    // flushes every core's TLB: a third of this stage's time at a million points).
+    for (b, phi) in blocks.iter().enumerate() {
+        let mut acc = [0.0; LANES];
+        for &(i, t) in &inner[..k] {
+            let v = &phi[i];
+            for l in 0..LANES {
+                acc[l] += t * v[l];
+            }
+        }
+        if (b + 1) * LANES <= h {
+            // A full block: a fixed-size store the compiler keeps in registers (a slice of
+            // run-time length went through memmove, 7% of the stage).
+            let dst: &mut [f64; LANES] = (&mut row[b * LANES..(b + 1) * LANES]).try_into().expect("LANES entries");
+            *dst = acc;
+        } else {
+            let dst = &mut row[b * LANES..];
+            let n = dst.len();
+            dst.copy_from_slice(&acc[..n]);
+        }
+    }
+    if blocks.len() * LANES < h {
+        row[blocks.len() * LANES..].fill(0.0);
+    }
+    for &(c, t) in cs {
+        match c {
+            Corner::Exterior(e) => axpy(row, t, &bd.phi[e as usize * h..(e as usize + 1) * h]),
+            Corner::Extra(e) => axpy(row, t, &extra[e as usize * h..(e as usize + 1) * h]),
+            Corner::Interior(_) => {}
+        }
     }
 }
 
