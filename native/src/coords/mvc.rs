@@ -60,8 +60,11 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
         let mut cc = [0.0; 3];
         let mut ss = [0.0; 3];
         let mut skip = false;
+        // Each sine once: sin θ_i is read three times below (the same values, so the same result).
+        let sin_t = theta.map(f64::sin);
+        let sin_h = hh.sin();
         for i in 0..3 {
-            cc[i] = 2.0 * hh.sin() * (hh - theta[i]).sin() / (theta[(i + 1) % 3].sin() * theta[(i + 2) % 3].sin()) - 1.0;
+            cc[i] = 2.0 * sin_h * (hh - theta[i]).sin() / (sin_t[(i + 1) % 3] * sin_t[(i + 2) % 3]) - 1.0;
             ss[i] = sgn * (1.0 - cc[i] * cc[i]).max(0.0).sqrt();
             if ss[i].abs() <= SKIP_EPS {
                 skip = true; // x is in the triangle's plane, outside it: no contribution
@@ -72,7 +75,7 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
         }
         for i in 0..3 {
             let (ip, im) = ((i + 1) % 3, (i + 2) % 3);
-            let v = tw * (theta[i] - cc[ip] * theta[im] - cc[im] * theta[ip]) / (d[i] * theta[ip].sin() * ss[im]);
+            let v = tw * (theta[i] - cc[ip] * theta[im] - cc[im] * theta[ip]) / (d[i] * sin_t[ip] * ss[im]);
             w[idx[i]] += v;
             total += v;
         }

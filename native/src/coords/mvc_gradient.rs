@@ -80,8 +80,11 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
         let sgn = re(u[0]).dot(re(u[1]).cross(re(u[2]))).signum();
         let mut cc = [D::from(0.0); 3];
         let mut ss = [D::from(0.0); 3];
+        // Each sine once (dual sines are the stage's main cost): sin θ_i is read three times below.
+        let sin_t = theta.map(|t| t.sin());
+        let sin_h = hh.sin();
         for i in 0..3 {
-            cc[i] = hh.sin() * (hh - theta[i]).sin() * 2.0 / (theta[(i + 1) % 3].sin() * theta[(i + 2) % 3].sin()) - 1.0;
+            cc[i] = sin_h * (hh - theta[i]).sin() * 2.0 / (sin_t[(i + 1) % 3] * sin_t[(i + 2) % 3]) - 1.0;
             let one_minus = -(cc[i] * cc[i]) + 1.0;
             if one_minus.re <= PLANE_EPS * PLANE_EPS {
                 return false; // in the triangle's plane
@@ -90,7 +93,7 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
         }
         for i in 0..3 {
             let (ip, im) = ((i + 1) % 3, (i + 2) % 3);
-            let v = (theta[i] - cc[ip] * theta[im] - cc[im] * theta[ip]) * *tw / (d[i] * theta[ip].sin() * ss[im]);
+            let v = (theta[i] - cc[ip] * theta[im] - cc[im] * theta[ip]) * *tw / (d[i] * sin_t[ip] * ss[im]);
             acc[idx[i]] += v;
             total += v;
         }
