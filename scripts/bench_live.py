@@ -5,7 +5,8 @@ same mesh and cage, and the time to bake 100 frames to shape keys.
 
 Cases: the armadillo (15,002 x 110) and a 50k-vertex UV sphere in a 98-vertex box cage. Per case: the
 mean modifier `execution_time` over 20 cage edits for our deformer (dense weights) and for Mesh Deform
-(bound at precision 5). Prints a Markdown table and writes bench_out/bench_live.json.
+(bound at precision 5), each timed with the other hidden. Prints a Markdown table and writes
+bench_out/bench_live.json.
 """
 import argparse
 import json
@@ -62,9 +63,13 @@ def case(name, mv, mf, cv, cf, resolution, storage="DENSE"):
         bpy.ops.object.meshdeform_bind(modifier="md")
     bpy.context.view_layer.update()
     md_bind_s = time.perf_counter() - t
-    ours = exec_time(mesh, cage, cv)
-    theirs = exec_time(twin, cage, cv)
+    # Each timed alone: with both visible the depsgraph evaluates them in parallel on the 2 cores and the
+    # faster one looks slower.
     twin.hide_viewport = True
+    ours = exec_time(mesh, cage, cv)
+    twin.hide_viewport, mesh.hide_viewport = False, True
+    theirs = exec_time(twin, cage, cv)
+    twin.hide_viewport, mesh.hide_viewport = True, False
     # Bake 100 frames of an animated cage.
     scene = bpy.context.scene
     for f, s in ((1, 1.0), (100, 1.3)):
