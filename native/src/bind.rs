@@ -458,14 +458,10 @@ fn sample_stage(
     let polishing = !capped && (opts.method == Method::Stokes && kind == BoundaryKind::Mvc || opts.method == Method::ProjectedHarmonic);
     let blocks: Vec<&[Row]> = solved.blocks.iter().map(|(phi, _)| phi.as_slice()).collect();
     let diag = cage.diagonal();
-    // Per row, folded by max: the solved row's partition-of-unity error, then (when polishing) its linear
-    // precision defect and how far the projection moved it.
-    let (w, [pou, defect, change]) = plan.sample_rows(bd, extra, &blocks, |p, row| {
-        if polishing {
-            return polish_row(cage, pts[p], row, diag).map(|v| if v.is_nan() { f64::INFINITY } else { v });
-        }
-        let pou = (row.iter().sum::<f64>() - 1.0).abs();
-        [if pou.is_nan() { f64::INFINITY } else { pou }, 0.0, 0.0]
+    // Per row, folded by max (when polishing): the solved row's partition-of-unity error, its linear
+    // precision defect and how far the projection moved it. Unpolished rows are checked in `finish`.
+    let (w, stats) = plan.sample_rows(bd, extra, &blocks, |p, row| {
+        if polishing { polish_row(cage, pts[p], row, diag) } else { [0.0; 3] }
     });
     drop(blocks);
     drop(solved);
@@ -477,13 +473,7 @@ fn sample_stage(
             report.rel_residual_max, opts.tol
         ));
     } else if polishing {
-        report.partition_of_unity_error = pou;
-        if !pou.is_finite() || pou > POU_TOLERANCE {
-            return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
-        }
-        report.polish_max_change = change;
-        report.linear_precision_defect = defect;
-        report.polished = true;
+        record_polish(stats, report)?;
     }
     share_welded(cage, &mut weights);
     timer.stop("sample", report);
@@ -497,41 +487,47 @@ fn sample_stage(
 /// (the exact one lies in the set), so it is done, and the defect it removed is reported.
 fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) -> Result<()> {
     let diag = cage.diagonal();
-    let pou = w.rows().into_iter().map(|r| (r.sum() - 1.0).abs()).fold(0.0, f64::max);
-    report.partition_of_unity_error = pou;
-    if !pou.is_finite() || pou > POU_TOLERANCE {
-        return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
-    }
-    let [_, defect, change] = w
+    let stats = w
         .axis_iter_mut(ndarray::Axis(0))
         .into_par_iter()
         .zip(pts.par_iter())
         .map(|(mut row, p)| polish_row(cage, *p, row.as_slice_mut().expect("weights are row-major"), diag))
-        .reduce(|| [0.0; 3], |a, b| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]);
+        .reduce(|| [0.0; 3], max3);
+    record_polish(stats, report)
+}
+
+/// Projects one row onto Σ w = 1, Σ w c = p (`mvc::project_onto`, with the residuals it reads also giving
+/// the row's errors); returns [|Σ w − 1|, the defect |Σ w c − p| over the diagonal, the largest change of
+/// a weight], NaN as infinity so that folding by `max` keeps it.
+fn polish_row(cage: &Cage, p: DVec3, row: &mut [f64], diag: f64) -> [f64; 3] {
+    let m = mvc::moments(cage, row);
+    let t = p - cage.centroid;
+    let res = [m[0] - t.x, m[1] - t.y, m[2] - t.z, m[3] - 1.0];
+    // Σ w c − p = Σ w (c − c̄) − (p − c̄) + (Σ w − 1) c̄ = res[0..3] + res[3] c̄.
+    let defect = (DVec3::new(res[0], res[1], res[2]) + cage.centroid * res[3]).length() / diag;
+    let change = mvc::correct(cage, res, row);
+    [res[3].abs(), defect, change].map(nan_as_infinity)
+}
+
+fn nan_as_infinity(v: f64) -> f64 {
+    if v.is_nan() { f64::INFINITY } else { v }
+}
+
+fn max3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]
+}
+
+/// The polish's figures [partition-of-unity error of the solved rows, defect, largest change] into the
+/// report; solved rows that do not sum to one are a bug, so an error.
+fn record_polish([pou, defect, change]: [f64; 3], report: &mut Report) -> Result<()> {
+    report.partition_of_unity_error = pou;
+    if !pou.is_finite() || pou > POU_TOLERANCE {
+        return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
+    }
     report.polish_max_change = change;
     report.linear_precision_defect = defect;
     report.polished = true;
     Ok(())
-}
-
-/// Projects one row onto Σ w = 1, Σ w c = p (the least-norm correction of `mvc::project_onto`, with the
-/// residuals read in the same pass as the sum); returns [|Σ w − 1|, the defect |Σ w c − p| over the
-/// diagonal, the largest change of a weight].
-fn polish_row(cage: &Cage, p: DVec3, row: &mut [f64], diag: f64) -> [f64; 3] {
-    let [dx, dy, dz] = &cage.centered;
-    let mut r = [0.0; 4];
-    for (l, &w) in row.iter().enumerate() {
-        r[0] += w * dx[l];
-        r[1] += w * dy[l];
-        r[2] += w * dz[l];
-        r[3] += w;
-    }
-    let t = p - cage.centroid;
-    let res = [r[0] - t.x, r[1] - t.y, r[2] - t.z, r[3] - 1.0];
-    // Σ w c − p = Σ w (c − c̄) − (p − c̄) + (Σ w − 1) c̄ = res[0..3] + res[3] c̄.
-    let defect = (DVec3::new(res[0], res[1], res[2]) + cage.centroid * res[3]).length() / diag;
-    let change = mvc::correct(cage, res, row);
-    [res[3].abs(), defect, change]
 }
 
 /// Welded duplicates carry no faces, so their weight went to the vertex the faces use: share it equally,

@@ -117,7 +117,7 @@ impl SamplePlan {
                 sample_row(row, cs, bd, extra, blocks);
                 finish_row(p, row)
             })
-            .reduce(|| [0.0; 3], |a, b| [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]);
+            .reduce(|| [0.0; 3], |a, b| std::array::from_fn(|k| a[k].max(b[k])));
         (w, stats)
     }
 }

@@ -102,6 +102,12 @@ pub(crate) fn project_linear(cage: &Cage, x: DVec3, w: &mut [f64]) -> f64 {
 /// coordinates (t = [x − c̄; 1]) or of their slopes along an axis (t = [e_a; 0]). Returns the largest
 /// change of an entry.
 pub(crate) fn project_onto(cage: &Cage, t: [f64; 4], w: &mut [f64]) -> f64 {
+    let m = moments(cage, w);
+    correct(cage, std::array::from_fn(|a| m[a] - t[a]), w)
+}
+
+/// [Σ_l w_l (c_l − c̄); Σ_l w_l]: what the identities constrain, in one pass.
+pub(crate) fn moments(cage: &Cage, w: &[f64]) -> [f64; 4] {
     let [dx, dy, dz] = &cage.centered;
     let mut r = [0.0; 4];
     for (l, &wl) in w.iter().enumerate() {
@@ -110,10 +116,7 @@ pub(crate) fn project_onto(cage: &Cage, t: [f64; 4], w: &mut [f64]) -> f64 {
         r[2] += wl * dz[l];
         r[3] += wl;
     }
-    for a in 0..4 {
-        r[a] -= t[a];
-    }
-    correct(cage, r, w)
+    r
 }
 
 /// w −= the least-norm correction for the residuals r of [Σ w (c − c̄); Σ w]; returns the largest change.
