@@ -6,7 +6,7 @@ mod common;
 use glam::DVec3;
 use stokes_cage::boundary::{data_at_nodes, BoundaryData, BoundaryKind};
 use stokes_cage::mesh::validate_cage;
-use stokes_cage::solve::{direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur_pcg, SchurWorkspace};
+use stokes_cage::solve::{direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur, schur_pcg, SchurWorkspace};
 use stokes_cage::stencil::stokes::{apply_schur, coupled_rhs, coupled_triplets, LineScratch};
 use stokes_cage::stencil::{dot, zeros, Domain, Row, LANES};
 use stokes_cage::voxel::{inside_mask, Grid};
@@ -74,7 +74,7 @@ fn quartic_biharmonic_polynomial_is_reproduced_on_an_irregular_mask() {
     // Exact up to round-off amplified by cond(M) ~ 1e4 here.
     assert!(err < 1e-10, "quartic not reproduced: max error {err:.3e}");
     // The multigrid path reaches the same discrete solution.
-    let mg = Hierarchy::new(&dom);
+    let mg = schur::preconditioner(&dom);
     let mut ws = SchurWorkspace::new(&dom, &mg);
     let (phi_mg, st) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-13, 500, |_, _| Ok(())).unwrap();
     assert!(st.rel_residual[0] <= 1e-13);
@@ -90,6 +90,28 @@ fn smooth(p: DVec3) -> (f64, DVec3) {
 }
 
 #[test]
+fn the_clamped_shift_cuts_cg_iterations_and_keeps_the_solution() {
+    // The same system preconditioned by V-cycles of the plain Laplacian and of the shifted one: the same
+    // solution to the tolerance, in fewer iterations (the shift is there to make the preconditioner see the
+    // clamped rows next to the boundary; were it wrong, CG would need more, not fewer).
+    let dom = implicit_domain(0.05, blob);
+    let bd = analytic_data(&dom, &smooth);
+    let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
+    let solve = |mg: &Hierarchy| {
+        let mut ws = SchurWorkspace::new(&dom, mg);
+        schur_pcg(&dom, mg, &mut ws, &bphi, &bg, 1e-12, 1000, |_, _| Ok(())).unwrap()
+    };
+    let (plain, sp) = solve(&Hierarchy::new(&dom));
+    let (shifted, ss) = solve(&schur::preconditioner(&dom));
+    eprintln!("{} interior nodes: {} iterations plain, {} shifted", dom.n(), sp.iterations, ss.iterations);
+    assert!(ss.rel_residual[0] <= 1e-12 && sp.rel_residual[0] <= 1e-12);
+    assert!(ss.iterations < sp.iterations, "shifted {} vs plain {}", ss.iterations, sp.iterations);
+    let scale = plain.iter().map(|r| r[0].abs()).fold(0.0, f64::max);
+    let diff = plain.iter().zip(&shifted).map(|(a, b)| (a[0] - b[0]).abs()).fold(0.0, f64::max);
+    assert!(diff <= 1e-9 * scale, "solutions differ by {diff:.3e} (scale {scale:.3e})");
+}
+
+#[test]
 fn errors_fall_about_four_times_per_halving_of_h() {
     let ball = |p: DVec3| p.length() - 0.8;
     let mut errs = Vec::new();
@@ -97,7 +119,7 @@ fn errors_fall_about_four_times_per_halving_of_h() {
         let dom = implicit_domain(h, ball);
         let bd = analytic_data(&dom, &smooth);
         let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
-        let mg = Hierarchy::new(&dom);
+        let mg = schur::preconditioner(&dom);
         let mut ws = SchurWorkspace::new(&dom, &mg);
         let (phi, _) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-13, 1000, |_, _| Ok(())).unwrap();
         errs.push(max_error(&dom, &phi, &smooth));
@@ -156,7 +178,7 @@ fn damped_jacobi_multigrid_and_direct_reach_the_same_solution() {
     let bd = data_at_nodes(BoundaryKind::Mvc, &cage, &dom.grid, &dom.exterior, &dom.exterior_needs_gradient, &|_| true).unwrap();
     let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
     let (direct, _) = Direct::factor(&dom).unwrap().solve(&bphi, &bg);
-    let mg = Hierarchy::new(&dom);
+    let mg = schur::preconditioner(&dom);
     let mut ws = SchurWorkspace::new(&dom, &mg);
     let (fast, _) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-13, 500, |_, _| Ok(())).unwrap();
     let (jac, _, st) = jacobi(&dom, &bphi, &bg, 0.8, 1e-13, 200_000, |_, _| Ok(())).unwrap();

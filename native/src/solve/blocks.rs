@@ -94,7 +94,7 @@ pub fn solve_blocks(
             Ok(Solved { blocks, multigrid_levels: mg.levels.len() })
         }
         (Equation::Biharmonic, SolverKind::Multigrid) => {
-            let mg = Hierarchy::new(dom);
+            let mg = super::schur::preconditioner(dom);
             let max_iter = opts.max_iterations.unwrap_or(DEFAULT_CG_ITERATIONS);
             let blocks = (0..nblocks)
                 .into_par_iter()

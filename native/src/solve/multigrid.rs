@@ -23,11 +23,13 @@ const MAX_LEVELS: usize = 12;
 /// Coarsening must shrink a level to at most 9/10 of its nodes: on very thin domains every coarse node
 /// stays active and another level would only repeat the last one.
 const MIN_SHRINK: (usize, usize) = (9, 10);
-/// Gauss-Seidel sweeps before and after the coarse correction, and symmetric sweep pairs on the coarsest
-/// level: measured on the armadillo, more sweeps cost more than the CG iterations they save.
+/// Gauss-Seidel sweeps before and after the coarse correction on the finest level and on the Galerkin
+/// levels, and symmetric sweep pairs on the coarsest level: measured on the armadillo, more sweeps cost
+/// more than the CG iterations they save, and a second sweep on the 27-point levels saves none.
 const PRE_SWEEPS: usize = 2;
 const POST_SWEEPS: usize = 2;
-const COARSE_SWEEPS: usize = 16;
+const GALERKIN_SWEEPS: usize = 1;
+const COARSE_SWEEPS: usize = 4;
 
 /// The V-cycle runs in single precision: it is only a preconditioner inside a double-precision CG
 /// (flexible, so the rounding of the preconditioner cannot stall it), and half the bytes per lane make
@@ -40,10 +42,11 @@ fn pzeros(n: usize) -> Vec<PRow> {
 }
 
 enum Op {
-    /// 6u − Σ_F u with face neighbours (sentinel n) and red/black colour lists.
-    Seven { nbr: Vec<[u32; 6]>, colors: [Vec<u32>; 2] },
-    /// General stencil over the 27 offsets (dx,dy,dz) ∈ {-1,0,1}³, index 13 is the diagonal.
-    Full { nbr: Vec<[u32; 27]>, val: Vec<[P; 27]> },
+    /// d_i u_i − Σ_F u with face neighbours (sentinel n) and red/black colour lists.
+    Seven { nbr: Vec<[u32; 6]>, colors: [Vec<u32>; 2], diag: Vec<P>, inv_diag: Vec<P> },
+    /// General stencil over the 27 offsets (dx,dy,dz) ∈ {-1,0,1}³: off-diagonal weights (index 13, the
+    /// node itself, holds 0) and the diagonal apart, so the smoother's loop runs all 27 without a branch.
+    Full { nbr: Vec<[u32; 27]>, off: Vec<[P; 27]>, diag: Vec<P>, inv_diag: Vec<P> },
 }
 
 pub struct Level {
@@ -59,6 +62,8 @@ pub struct Hierarchy {
     pub levels: Vec<Level>,
     pub pre: usize,
     pub post: usize,
+    /// Sweeps before and after the coarse correction on the 27-point levels.
+    pub galerkin_sweeps: usize,
     pub coarse_sweeps: usize,
 }
 
@@ -75,12 +80,26 @@ fn off27(d: [i64; 3]) -> usize {
 }
 
 impl Hierarchy {
+    /// The hierarchy of the 7-point Laplacian itself (harmonic coordinates solve with it).
     pub fn new(dom: &Domain) -> Hierarchy {
+        Self::with_diagonal(dom, &vec![laplacian::CENTER; dom.n()])
+    }
+
+    /// The hierarchy of L + diag(d − 6): the 7-point Laplacian with the diagonal `diag` (one entry per
+    /// interior node, each at least 6 so the operator stays SPD). The biharmonic preconditioner stiffens
+    /// the rows next to the cage this way (see `solve::schur`).
+    pub fn with_diagonal(dom: &Domain, diag: &[f64]) -> Hierarchy {
+        assert_eq!(diag.len(), dom.n());
         let mut coords: Vec<[usize; 3]> = dom.interior.iter().map(|&b| dom.grid.coords(b as usize)).collect();
         let mut dims = dom.grid.dims;
         let mut levels = vec![Level {
             n: dom.n(),
-            op: Op::Seven { nbr: dom.faces.clone(), colors: colors(&coords) },
+            op: Op::Seven {
+                nbr: dom.faces.clone(),
+                colors: colors(&coords),
+                diag: diag.iter().map(|&d| d as P).collect(),
+                inv_diag: diag.iter().map(|&d| (1.0 / d) as P).collect(),
+            },
             parents: Vec::new(),
             weights: Vec::new(),
             counts: Vec::new(),
@@ -130,11 +149,14 @@ impl Hierarchy {
             // Galerkin product A_c = Pᵀ A P, accumulated row by row of the fine operator.
             let mut val = vec![[0.0f64; 27]; nc];
             for i in 0..fine.n {
+                // The coarse operators are assembled from the stored (f32) fine ones, so every level is the
+                // exact Galerkin product of the operator the level above smooths with.
                 let row: Vec<(usize, f64)> = match &fine.op {
-                    Op::Seven { nbr, .. } => laplacian::row(i, &nbr[i], fine.n).collect(),
-                    Op::Full { nbr, val } => (0..27)
-                        .filter(|&q| (nbr[i][q] as usize) < fine.n && val[i][q] != 0.0)
-                        .map(|q| (nbr[i][q] as usize, val[i][q] as f64))
+                    Op::Seven { nbr, diag, .. } => laplacian::row(i, &nbr[i], fine.n)
+                        .map(|(j, a)| (j, if j == i { diag[i] as f64 } else { a }))
+                        .collect(),
+                    Op::Full { nbr, off, diag, .. } => std::iter::once((i, diag[i] as f64))
+                        .chain((0..27).filter(|&q| (nbr[i][q] as usize) < fine.n && off[i][q] != 0.0).map(|q| (nbr[i][q] as usize, off[i][q] as f64)))
                         .collect(),
                 };
                 for q in 0..8 {
@@ -170,12 +192,15 @@ impl Hierarchy {
                     })
                 })
                 .collect();
-            let val = val.into_iter().map(|v| v.map(|x| x as P)).collect();
-            levels.push(Level { n: nc, op: Op::Full { nbr, val }, parents: Vec::new(), weights: Vec::new(), counts: Vec::new() });
+            let diag: Vec<P> = val.iter().map(|v| v[13] as P).collect();
+            let inv_diag = diag.iter().map(|&d| 1.0 / d).collect();
+            let off = val.into_iter().map(|v| std::array::from_fn(|q| if q == 13 { 0.0 } else { v[q] as P })).collect();
+            let op = Op::Full { nbr, off, diag, inv_diag };
+            levels.push(Level { n: nc, op, parents: Vec::new(), weights: Vec::new(), counts: Vec::new() });
             coords = ccoords;
             dims = cd;
         }
-        Hierarchy { levels, pre: PRE_SWEEPS, post: POST_SWEEPS, coarse_sweeps: COARSE_SWEEPS }
+        Hierarchy { levels, pre: PRE_SWEEPS, post: POST_SWEEPS, galerkin_sweeps: GALERKIN_SWEEPS, coarse_sweeps: COARSE_SWEEPS }
     }
 
     /// Active nodes per level, finest first.
@@ -191,7 +216,8 @@ impl Hierarchy {
         }
     }
 
-    /// Finest-level operator y = L x (the 7-point Laplacian), in double precision.
+    /// Finest-level operator y = L x (the 7-point Laplacian), in double precision. Only for the plain
+    /// hierarchy ([`Hierarchy::new`]), whose operator is the one harmonic coordinates solve.
     pub fn apply(&self, x: &[Row], y: &mut [Row]) {
         let Op::Seven { nbr, .. } = &self.levels[0].op else { unreachable!("level 0 is the 7-point operator") };
         laplacian::apply(nbr, x, y);
@@ -218,10 +244,11 @@ impl Hierarchy {
             }
             return;
         }
-        for _ in 0..self.pre {
+        let (pre, post) = if l == 0 { (self.pre, self.post) } else { (self.galerkin_sweeps, self.galerkin_sweeps) };
+        for _ in 0..pre {
             smooth(lev, &mut ws.u[l], &ws.f[l], true);
         }
-        residual(lev, &ws.u[l], Some(&ws.f[l]), &mut ws.r[l]);
+        residual(lev, &ws.u[l], &ws.f[l], &mut ws.r[l]);
         {
             let fine_r: &[PRow] = &ws.r[l];
             let coarse_f: &mut [PRow] = &mut ws.f[l + 1];
@@ -255,7 +282,7 @@ impl Hierarchy {
                 u[i] = acc;
             }
         }
-        for _ in 0..self.post {
+        for _ in 0..post {
             smooth(lev, &mut ws.u[l], &ws.f[l], false);
         }
     }
@@ -286,44 +313,24 @@ fn parent_coords(c: [usize; 3]) -> Vec<([usize; 3], f64)> {
     out
 }
 
-/// One Gauss-Seidel sweep; `forward` and its reverse are adjoint to each other.
+/// One Gauss-Seidel sweep; `forward` and its reverse are adjoint to each other. Neighbour rows are
+/// copied out whole so the lane loops vectorise (indexing inside them did not).
 fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
     match &lev.op {
-        Op::Seven { nbr, colors } => {
+        Op::Seven { nbr, colors, inv_diag, .. } => {
             let order = if forward { [0, 1] } else { [1, 0] };
             for c in order {
                 for &i in &colors[c] {
                     let i = i as usize;
-                    let nb = &nbr[i];
-                    let mut s = [0.0; LANES];
-                    for l in 0..LANES {
-                        s[l] = (f[i][l]
-                            + u[nb[0] as usize][l] + u[nb[1] as usize][l] + u[nb[2] as usize][l]
-                            + u[nb[3] as usize][l] + u[nb[4] as usize][l] + u[nb[5] as usize][l])
-                            * (1.0 / laplacian::CENTER as P);
-                    }
-                    u[i] = s;
+                    let s = add_rows(f[i], sum_faces(u, &nbr[i]));
+                    u[i] = scale_row(s, inv_diag[i]);
                 }
             }
         }
-        Op::Full { nbr, val } => {
+        Op::Full { nbr, off, inv_diag, .. } => {
             let mut step = |i: usize| {
-                let (nb, a) = (&nbr[i], &val[i]);
-                let mut s = f[i];
-                for q in 0..27 {
-                    if q == 13 {
-                        continue;
-                    }
-                    let x = &u[nb[q] as usize];
-                    for l in 0..LANES {
-                        s[l] -= a[q] * x[l];
-                    }
-                }
-                let inv = 1.0 / a[13];
-                for l in 0..LANES {
-                    s[l] *= inv;
-                }
-                u[i] = s;
+                let s = sub_rows(f[i], stencil27(u, &nbr[i], &off[i]));
+                u[i] = scale_row(s, inv_diag[i]);
             };
             if forward {
                 (0..lev.n).for_each(&mut step);
@@ -334,37 +341,75 @@ fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
     }
 }
 
-/// r = f − L u (or r = L u when f is None).
-fn residual(lev: &Level, u: &[PRow], f: Option<&[PRow]>, r: &mut [PRow]) {
+/// r = f − L u.
+fn residual(lev: &Level, u: &[PRow], f: &[PRow], r: &mut [PRow]) {
     let n = lev.n;
-    let (u, r) = (&u[..=n], &mut r[..=n]);
-    for i in 0..n {
-        let lu: PRow = match &lev.op {
-            Op::Seven { nbr, .. } => {
-                let nb = &nbr[i];
-                std::array::from_fn(|l| {
-                    laplacian::CENTER as P * u[i][l]
-                        - (u[nb[0] as usize][l] + u[nb[1] as usize][l] + u[nb[2] as usize][l]
-                            + u[nb[3] as usize][l] + u[nb[4] as usize][l] + u[nb[5] as usize][l])
-                })
+    match &lev.op {
+        Op::Seven { nbr, diag, .. } => {
+            for i in 0..n {
+                // f − (d u − Σ_F u) = (f + Σ_F u) − d u
+                r[i] = sub_rows(add_rows(f[i], sum_faces(u, &nbr[i])), scale_row(u[i], diag[i]));
             }
-            Op::Full { nbr, val } => {
-                let mut s = [0.0; LANES];
-                for q in 0..27 {
-                    let x = &u[nbr[i][q] as usize];
-                    for l in 0..LANES {
-                        s[l] += val[i][q] * x[l];
-                    }
-                }
-                s
+        }
+        Op::Full { nbr, off, diag, .. } => {
+            for i in 0..n {
+                r[i] = sub_rows(sub_rows(f[i], stencil27(u, &nbr[i], &off[i])), scale_row(u[i], diag[i]));
             }
-        };
-        for l in 0..LANES {
-            r[i][l] = match f {
-                Some(f) => f[i][l] - lu[l],
-                None => lu[l],
-            };
         }
     }
     r[n] = [0.0; LANES];
+}
+
+#[inline(always)]
+fn sum_faces(u: &[PRow], nb: &[u32; 6]) -> PRow {
+    let (a, b, c) = (&u[nb[0] as usize], &u[nb[1] as usize], &u[nb[2] as usize]);
+    let (d, e, g) = (&u[nb[3] as usize], &u[nb[4] as usize], &u[nb[5] as usize]);
+    let mut s = [0.0; LANES];
+    for l in 0..LANES {
+        s[l] = ((a[l] + b[l]) + (c[l] + d[l])) + (e[l] + g[l]);
+    }
+    s
+}
+
+/// Σ_q off_q u(nb_q) over the 27 offsets (off_13 = 0).
+#[inline(always)]
+fn stencil27(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
+    let mut acc = [[0.0 as P; LANES]; 3];
+    for q in 0..27 {
+        let x = u[nb[q] as usize];
+        let a = off[q];
+        let t = &mut acc[q % 3];
+        for l in 0..LANES {
+            t[l] += a * x[l];
+        }
+    }
+    let mut s = [0.0; LANES];
+    for l in 0..LANES {
+        s[l] = acc[0][l] + acc[1][l] + acc[2][l];
+    }
+    s
+}
+
+#[inline(always)]
+fn add_rows(mut a: PRow, b: PRow) -> PRow {
+    for l in 0..LANES {
+        a[l] += b[l];
+    }
+    a
+}
+
+#[inline(always)]
+fn sub_rows(mut a: PRow, b: PRow) -> PRow {
+    for l in 0..LANES {
+        a[l] -= b[l];
+    }
+    a
+}
+
+#[inline(always)]
+fn scale_row(mut a: PRow, s: P) -> PRow {
+    for v in &mut a {
+        *v *= s;
+    }
+    a
 }
