@@ -31,13 +31,20 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
         let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
         let (d, u): ([f64; 3], [DVec3; 3]) = (idx.map(|i| scratch[i].0), idx.map(|i| scratch[i].1));
         let mut theta = [0.0; 3];
+        // Sine and cosine of each half angle φ_i = θ_i/2: |a − b| and |a + b| are 2 sin φ and 2 cos φ for
+        // unit a, b, so no sine is ever evaluated (see `half_angle_trig`).
+        let mut half = [(0.0, 0.0); 3];
         for i in 0..3 {
             // 2 atan2(|a − b|, |a + b|) is the angle between unit vectors a and b, accurate all the way
             // to π (2 asin(|a − b|/2) loses half the digits there, next to an edge seen edge-on).
             let (a, b) = (u[(i + 1) % 3], u[(i + 2) % 3]);
-            theta[i] = 2.0 * (a - b).length().atan2((a + b).length());
+            let (lm, lp) = ((a - b).length(), (a + b).length());
+            theta[i] = 2.0 * lm.atan2(lp);
+            let n = (lm * lm + lp * lp).sqrt();
+            half[i] = (lm / n, lp / n);
         }
         let hh = 0.5 * (theta[0] + theta[1] + theta[2]);
+        let (sin_t, cos_t, sin_h, cos_h) = half_angle_trig(half);
         // (π − h) falls like the square of the distance to the triangle, so this only catches points
         // within ~1e-7 of its size; a looser test snapped points 1e-5 away onto it.
         if PI - hh < 1e-14 {
@@ -45,7 +52,7 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
             if on == 0.0 {
                 w.iter_mut().for_each(|v| *v = 0.0);
             }
-            let b: [f64; 3] = std::array::from_fn(|i| theta[i].sin() * d[(i + 2) % 3] * d[(i + 1) % 3]);
+            let b: [f64; 3] = std::array::from_fn(|i| sin_t[i] * d[(i + 2) % 3] * d[(i + 1) % 3]);
             let s = b[0] + b[1] + b[2];
             for i in 0..3 {
                 w[idx[i]] += tw * b[i] / s;
@@ -60,11 +67,10 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
         let mut cc = [0.0; 3];
         let mut ss = [0.0; 3];
         let mut skip = false;
-        // Each sine once: sin θ_i is read three times below (the same values, so the same result).
-        let sin_t = theta.map(f64::sin);
-        let sin_h = hh.sin();
         for i in 0..3 {
-            cc[i] = 2.0 * sin_h * (hh - theta[i]).sin() / (sin_t[(i + 1) % 3] * sin_t[(i + 2) % 3]) - 1.0;
+            // sin(h − θ_i) = sin h cos θ_i − cos h sin θ_i
+            let sin_h_minus = sin_h * cos_t[i] - cos_h * sin_t[i];
+            cc[i] = 2.0 * sin_h * sin_h_minus / (sin_t[(i + 1) % 3] * sin_t[(i + 2) % 3]) - 1.0;
             ss[i] = sgn * (1.0 - cc[i] * cc[i]).max(0.0).sqrt();
             if ss[i].abs() <= SKIP_EPS {
                 skip = true; // x is in the triangle's plane, outside it: no contribution
@@ -87,6 +93,24 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
     }
     w.iter_mut().for_each(|v| *v /= total);
     project_linear(cage, x, w);
+}
+
+/// From the sines and cosines (s_i, c_i) of a triangle's three half angles φ_i = θ_i/2, by the double-angle
+/// and angle-sum formulas: (sin θ_i, cos θ_i, sin h, cos h) with h = φ₀ + φ₁ + φ₂. The closed form needs
+/// these ten values per triangle; as products of ratios they cost no transcendental call (the sines were
+/// most of the boundary stage), and they agree with sin and cos of the angles to round-off. Generic so the
+/// dual-number gradient (`mvc_gradient`) takes the same path.
+#[inline(always)]
+pub(crate) fn half_angle_trig<T>(half: [(T, T); 3]) -> ([T; 3], [T; 3], T, T)
+where
+    T: Copy + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::Mul<Output = T>,
+{
+    let [(s0, c0), (s1, c1), (s2, c2)] = half;
+    // Written out: `map` over arrays of dual numbers was not inlined.
+    let sin_t = [s0 * c0 + s0 * c0, s1 * c1 + s1 * c1, s2 * c2 + s2 * c2];
+    let cos_t = [c0 * c0 - s0 * s0, c1 * c1 - s1 * s1, c2 * c2 - s2 * s2];
+    let (s01, c01) = (s0 * c1 + c0 * s1, c0 * c1 - s0 * s1);
+    (sin_t, cos_t, s01 * c2 + c01 * s2, c01 * c2 - s01 * s2)
 }
 
 /// Removes round-off from the two identities MVC satisfy exactly in exact arithmetic, Σ w = 1 and

@@ -11,7 +11,7 @@
 //! the triangle's term is 0/0); callers fall back to differences, which are exact there to O(δ²) because the
 //! coordinates are smooth across the plane of a triangle away from it.
 
-use super::mvc::project_onto;
+use super::mvc::{half_angle_trig, project_onto};
 use crate::mesh::Cage;
 use glam::DVec3;
 use nalgebra::SVector;
@@ -68,10 +68,15 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
         let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
         let d = idx.map(|i| scratch[i].0);
         let u = idx.map(|i| scratch[i].1);
-        let theta: [D; 3] = std::array::from_fn(|i| {
+        let mut theta = [D::from(0.0); 3];
+        let mut half = [(D::from(0.0), D::from(0.0)); 3];
+        for i in 0..3 {
             let (a, b) = (u[(i + 1) % 3], u[(i + 2) % 3]);
-            norm(sub(a, b)).atan2(norm(add(a, b))) * 2.0
-        });
+            let (lm, lp) = (norm(sub(a, b)), norm(add(a, b)));
+            theta[i] = lm.atan2(lp) * 2.0;
+            let n = (lm * lm + lp * lp).sqrt();
+            half[i] = (lm / n, lp / n);
+        }
         let hh = (theta[0] + theta[1] + theta[2]) * 0.5;
         if PI - hh.re < 1e-14 {
             return false; // on this triangle
@@ -80,11 +85,11 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
         let sgn = re(u[0]).dot(re(u[1]).cross(re(u[2]))).signum();
         let mut cc = [D::from(0.0); 3];
         let mut ss = [D::from(0.0); 3];
-        // Each sine once (dual sines are the stage's main cost): sin θ_i is read three times below.
-        let sin_t = theta.map(|t| t.sin());
-        let sin_h = hh.sin();
+        // The same sines as `mvc_into`, from the half angles (dual sines were the stage's main cost).
+        let (sin_t, cos_t, sin_h, cos_h) = half_angle_trig(half);
         for i in 0..3 {
-            cc[i] = sin_h * (hh - theta[i]).sin() * 2.0 / (sin_t[(i + 1) % 3] * sin_t[(i + 2) % 3]) - 1.0;
+            let sin_h_minus = sin_h * cos_t[i] - cos_h * sin_t[i];
+            cc[i] = sin_h * sin_h_minus * 2.0 / (sin_t[(i + 1) % 3] * sin_t[(i + 2) % 3]) - 1.0;
             let one_minus = -(cc[i] * cc[i]) + 1.0;
             if one_minus.re <= PLANE_EPS * PLANE_EPS {
                 return false; // in the triangle's plane
