@@ -374,20 +374,23 @@ fn sum_faces(u: &[PRow], nb: &[u32; 6]) -> PRow {
 /// Σ_q off_q u(nb_q) over the 27 offsets (off_13 = 0).
 #[inline(always)]
 fn stencil27(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
-    let mut acc = [[0.0 as P; LANES]; 3];
-    for q in 0..27 {
-        let x = u[nb[q] as usize];
-        let a = off[q];
-        let t = &mut acc[q % 3];
+    // Three named accumulators, one per x offset: independent chains, and no indexed accumulator array
+    // (which kept them in memory).
+    let (mut s0, mut s1, mut s2) = ([0.0 as P; LANES], [0.0 as P; LANES], [0.0 as P; LANES]);
+    for k in 0..9 {
+        let q = 3 * k;
+        let (x0, x1, x2) = (&u[nb[q] as usize], &u[nb[q + 1] as usize], &u[nb[q + 2] as usize]);
+        let (a0, a1, a2) = (off[q], off[q + 1], off[q + 2]);
         for l in 0..LANES {
-            t[l] += a * x[l];
+            s0[l] += a0 * x0[l];
+            s1[l] += a1 * x1[l];
+            s2[l] += a2 * x2[l];
         }
     }
-    let mut s = [0.0; LANES];
     for l in 0..LANES {
-        s[l] = acc[0][l] + acc[1][l] + acc[2][l];
+        s0[l] += s1[l] + s2[l];
     }
-    s
+    s0
 }
 
 #[inline(always)]
