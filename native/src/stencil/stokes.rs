@@ -34,15 +34,24 @@ pub fn apply_a(dom: &Domain, x: &[Row], y: &mut [Row]) {
     for i in 0..dom.n() {
         let f = &dom.faces[i];
         let e = &dom.edges[i];
+        // Whole rows, so the lane loops vectorise (indexing inside them did not).
+        let (mut sf, mut se) = ([0.0; LANES], [0.0; LANES]);
+        for &q in f {
+            let r = &x[q as usize];
+            for l in 0..LANES {
+                sf[l] += r[l];
+            }
+        }
+        for &q in e {
+            let r = &x[q as usize];
+            for l in 0..LANES {
+                se[l] += r[l];
+            }
+        }
+        let xi = &x[i];
         let mut acc = [0.0; LANES];
         for l in 0..LANES {
-            let sf = x[f[0] as usize][l] + x[f[1] as usize][l] + x[f[2] as usize][l]
-                + x[f[3] as usize][l] + x[f[4] as usize][l] + x[f[5] as usize][l];
-            let mut se = 0.0;
-            for &q in e {
-                se += x[q as usize][l];
-            }
-            acc[l] = CENTER * x[i][l] + FACE * sf + EDGE * se;
+            acc[l] = CENTER * xi[l] + FACE * sf[l] + EDGE * se[l];
         }
         y[i] = acc;
     }
