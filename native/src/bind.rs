@@ -482,7 +482,8 @@ fn sample_stage(
 
 /// The exact discrete solution with mean value data satisfies Σ_l w_l = 1 and Σ_l w_l c_l = p at every
 /// point (the scheme reproduces linear functions and the data are linear-exact). The iterative solution
-/// misses them by about tol x cond(S) (1e-6 of the diagonal at resolution 128 with tol 1e-10). Projecting
+/// misses them slightly (6e-10 of the diagonal at resolution 128 with tol 1e-10, 2e-5 before the
+/// preconditioner's clamped shift). Projecting
 /// each row orthogonally onto that affine set can only bring it closer to the exact discrete solution
 /// (the exact one lies in the set), so it is done, and the defect it removed is reported.
 fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) -> Result<()> {
