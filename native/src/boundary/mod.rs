@@ -14,7 +14,7 @@
 pub mod hat;
 
 use crate::coords::mvc::mvc_into;
-use crate::coords::mvc_gradient::mvc_gradient_into;
+use crate::coords::mvc_gradient::{mvc_gradient_into, GradientScratch};
 use crate::mesh::Cage;
 use crate::voxel::Grid;
 use glam::DVec3;
@@ -99,7 +99,7 @@ pub fn data_at_nodes(
         .zip(grad.par_chunks_mut(CHUNK * 3 * hcount))
         .zip(nodes.par_chunks(CHUNK).zip(needs_gradient.par_chunks(CHUNK)))
         .map_init(
-            || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount], vec![0.0; hcount], vec![0.0; 3 * hcount], Vec::new()),
+            || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount], vec![0.0; hcount], vec![0.0; 3 * hcount], GradientScratch::default()),
             |(s, wp, wm, gq, sd), ((pc, gc), (nc, ng))| {
                 if !tick(nc.len()) {
                     return false;

@@ -43,9 +43,17 @@ fn constant(p: DVec3) -> V {
     [D::from(p.x), D::from(p.y), D::from(p.z)]
 }
 
+/// Per-thread scratch of [`mvc_gradient_into`]: per cage vertex its distance and direction, per edge its
+/// angle θ and the sine and cosine of θ/2, all with their slopes.
+#[derive(Default)]
+pub struct GradientScratch {
+    vertices: Vec<(D, V)>,
+    edges: Vec<(D, (D, D))>,
+}
+
 /// Writes λ (length C) and h·∇λ (`grad[(a, l)]` at `grad[a * C + l]`, three rows of C) for the point x;
 /// false where x is on the cage, at a vertex or in the plane of a triangle (nothing written then).
-pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mut [f64], scratch: &mut Vec<(D, V)>) -> bool {
+pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mut [f64], scratch: &mut GradientScratch) -> bool {
     let c = cage.vertices.len();
     let eps = 1e-12 * cage.diagonal().max(1e-300);
     let xd: V = std::array::from_fn(|a| {
@@ -53,30 +61,34 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
         e[a] = 1.0;
         D::new(x[a], Derivative::some(e))
     });
-    scratch.clear();
+    let GradientScratch { vertices: vs, edges: es } = scratch;
+    vs.clear();
     for p in &cage.vertices {
         let d = sub(constant(*p), xd);
         let dl = norm(d);
         if dl.re < eps {
             return false;
         }
-        scratch.push((dl, [d[0] / dl, d[1] / dl, d[2] / dl]));
+        vs.push((dl, [d[0] / dl, d[1] / dl, d[2] / dl]));
+    }
+    // One angle per edge (as in `mvc_into`: 2 atan2(|a − b|, |a + b|), and the half angle's sine and
+    // cosine as |a ∓ b| over their norm), shared by the triangles on it: dual atan2 and sqrt are costly.
+    es.clear();
+    for &[a, b] in &cage.sym_edges {
+        let (ua, ub) = (vs[a as usize].1, vs[b as usize].1);
+        let (lm, lp) = (norm(sub(ua, ub)), norm(add(ua, ub)));
+        let n = (lm * lm + lp * lp).sqrt();
+        es.push((lm.atan2(lp) * 2.0, (lm / n, lp / n)));
     }
     let mut acc: Vec<D> = vec![D::from(0.0); c];
     let mut total = D::from(0.0);
-    for (t, tw) in &cage.sym_triangles {
+    for ((t, tw), te) in cage.sym_triangles.iter().zip(&cage.sym_triangle_edges) {
         let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
-        let d = idx.map(|i| scratch[i].0);
-        let u = idx.map(|i| scratch[i].1);
-        let mut theta = [D::from(0.0); 3];
-        let mut half = [(D::from(0.0), D::from(0.0)); 3];
-        for i in 0..3 {
-            let (a, b) = (u[(i + 1) % 3], u[(i + 2) % 3]);
-            let (lm, lp) = (norm(sub(a, b)), norm(add(a, b)));
-            theta[i] = lm.atan2(lp) * 2.0;
-            let n = (lm * lm + lp * lp).sqrt();
-            half[i] = (lm / n, lp / n);
-        }
+        let d = [vs[idx[0]].0, vs[idx[1]].0, vs[idx[2]].0];
+        let u = [vs[idx[0]].1, vs[idx[1]].1, vs[idx[2]].1];
+        let e = [es[te[0] as usize], es[te[1] as usize], es[te[2] as usize]];
+        let theta = [e[0].0, e[1].0, e[2].0];
+        let half = [e[0].1, e[1].1, e[2].1];
         let hh = (theta[0] + theta[1] + theta[2]) * 0.5;
         if PI - hh.re < 1e-14 {
             return false; // on this triangle
@@ -138,7 +150,7 @@ mod tests {
     fn matches_central_differences_inside_and_outside_and_keeps_the_identities() {
         let cage = bumpy_cage();
         let c = cage.vertices.len();
-        let (mut w, mut g, mut s) = (vec![0.0; c], vec![0.0; 3 * c], Vec::new());
+        let (mut w, mut g, mut s) = (vec![0.0; c], vec![0.0; 3 * c], GradientScratch::default());
         for x in [DVec3::new(0.1, 0.2, 0.05), DVec3::new(-0.3, 0.1, 0.2), DVec3::new(1.4, 0.7, -0.6), DVec3::new(0.2, -1.5, 1.1)] {
             assert!(mvc_gradient_into(&cage, x, 1.0, &mut w, &mut g, &mut s));
             let reference = mvc(&cage, x);
@@ -167,7 +179,7 @@ mod tests {
     fn declines_on_the_cage_at_a_vertex_and_in_a_face_plane() {
         let cage = bumpy_cage();
         let c = cage.vertices.len();
-        let (mut w, mut g, mut s) = (vec![0.0; c], vec![0.0; 3 * c], Vec::new());
+        let (mut w, mut g, mut s) = (vec![0.0; c], vec![0.0; 3 * c], GradientScratch::default());
         let [a, b, cc] = [0usize, 2, 4].map(|i| cage.vertices[i]);
         assert!(!mvc_gradient_into(&cage, (a + b + cc) / 3.0, 1.0, &mut w, &mut g, &mut s));
         assert!(!mvc_gradient_into(&cage, a, 1.0, &mut w, &mut g, &mut s));

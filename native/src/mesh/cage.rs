@@ -18,6 +18,11 @@ pub struct Cage {
     /// happened to get (a cube's centre gets exactly equal weights), and it is still a closed cycle, so
     /// partition of unity and linear precision are untouched.
     pub sym_triangles: Vec<([u32; 3], f64)>,
+    /// The edges of `sym_triangles` (vertex pairs, each once) and, per triangle, the edge opposite each of
+    /// its corners: the closed form of mean value coordinates needs one angle per edge, which its two (or,
+    /// with fans, more) triangles then share.
+    pub sym_edges: Vec<[u32; 2]>,
+    pub sym_triangle_edges: Vec<[u32; 3]>,
     /// Things that were repaired, for the report.
     pub warnings: Vec<String>,
     /// Groups of vertices welded together (first = the one the faces use). Their weights are shared
@@ -180,7 +185,18 @@ pub fn validate_cage(vertices: &[[f64; 3]], faces: &[Vec<i64>]) -> Result<Cage> 
     let gi = gram.inverse();
     let gram_inverse = std::array::from_fn(|r| std::array::from_fn(|c| gi.col(c)[r]));
     let centered = std::array::from_fn(|a| verts.iter().map(|v| v[a] - centroid[a]).collect());
-    let mut cage = Cage { vertices: verts, triangles, sym_triangles, warnings, weld_groups, centroid, gram_inverse, centered };
+    let mut cage = Cage {
+        vertices: verts,
+        triangles,
+        sym_triangles,
+        sym_edges: Vec::new(),
+        sym_triangle_edges: Vec::new(),
+        warnings,
+        weld_groups,
+        centroid,
+        gram_inverse,
+        centered,
+    };
     check_pieces(&cage, &polys)?;
     let vol = cage.signed_volume();
     if vol < 0.0 {
@@ -195,7 +211,28 @@ pub fn validate_cage(vertices: &[[f64; 3]], faces: &[Vec<i64>]) -> Result<Cage> 
                 .into(),
         );
     }
+    (cage.sym_edges, cage.sym_triangle_edges) = edges_of(&cage.sym_triangles);
     Ok(cage)
+}
+
+/// Each edge of the triangles once, and per triangle the edge opposite each corner.
+fn edges_of(tris: &[([u32; 3], f64)]) -> (Vec<[u32; 2]>, Vec<[u32; 3]>) {
+    let mut ids = std::collections::HashMap::new();
+    let mut edges = Vec::new();
+    let per_tri = tris
+        .iter()
+        .map(|(t, _)| {
+            std::array::from_fn(|i| {
+                let (a, b) = (t[(i + 1) % 3], t[(i + 2) % 3]);
+                let key = (a.min(b), a.max(b));
+                *ids.entry(key).or_insert_with(|| {
+                    edges.push([key.0, key.1]);
+                    edges.len() as u32 - 1
+                })
+            })
+        })
+        .collect();
+    (edges, per_tri)
 }
 
 /// Vertices closer than this fraction of the cage diagonal are welded.
