@@ -13,7 +13,7 @@ use crate::progress::Progress;
 use crate::solve::{solve_blocks, Equation, SolveOptions, SolverKind, Solved};
 use crate::stencil::{Domain, Row, LANES};
 use crate::voxel::{inside_mask, outside_flags, Grid};
-use crate::weights::SamplePlan;
+use crate::weights::{max3, SamplePlan};
 use crate::{memory, Error, Result};
 use glam::DVec3;
 use ndarray::Array2;
@@ -512,10 +512,6 @@ fn polish_row(cage: &Cage, p: DVec3, row: &mut [f64], diag: f64) -> [f64; 3] {
 
 fn nan_as_infinity(v: f64) -> f64 {
     if v.is_nan() { f64::INFINITY } else { v }
-}
-
-fn max3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]
 }
 
 /// The polish's figures [partition-of-unity error of the solved rows, defect, largest change] into the

@@ -117,13 +117,18 @@ impl SamplePlan {
                 sample_row(row, cs, bd, extra, blocks);
                 finish_row(p, row)
             })
-            .reduce(|| [0.0; 3], |a, b| std::array::from_fn(|k| a[k].max(b[k])));
+            .reduce(|| [0.0; 3], max3);
         (w, stats)
     }
 }
 
 /// One point's row: the interior corners from every solved block, then the boundary corners.
 #[inline(never)]
+/// Per-row figures folded by maximum (the sampling pass and the free stage's polish both reduce with it).
+pub(crate) fn max3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]
+}
+
 fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], bd: &BoundaryData, extra: &[f64], blocks: &[&[Row]]) {
     let h = bd.handles;
     let mut inner = [(0usize, 0.0); 8];
