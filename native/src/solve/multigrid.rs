@@ -12,6 +12,7 @@
 use crate::stencil::domain::Domain;
 use crate::stencil::laplacian;
 use crate::stencil::{Row, LANES};
+use multiversion::multiversion;
 
 /// Stop coarsening once a level has at most this many active nodes: a few symmetric Gauss-Seidel sweeps
 /// solve it well enough, and a further level costs more in bookkeeping than it saves.
@@ -228,63 +229,68 @@ impl Hierarchy {
         for (f, r) in ws.f[0].iter_mut().zip(r) {
             *f = r.map(|v| v as P);
         }
-        self.cycle(0, ws);
+        cycle(self, 0, ws);
         for (z, u) in z.iter_mut().zip(&ws.u[0]) {
             *z = u.map(|v| v as f64);
         }
     }
+}
 
-    fn cycle(&self, l: usize, ws: &mut Workspace) {
-        let lev = &self.levels[l];
-        ws.u[l].iter_mut().for_each(|v| *v = [0.0; LANES]);
-        if l + 1 == self.levels.len() {
-            for _ in 0..self.coarse_sweeps {
-                smooth(lev, &mut ws.u[l], &ws.f[l], true);
-                smooth(lev, &mut ws.u[l], &ws.f[l], false);
-            }
-            return;
-        }
-        let (pre, post) = if l == 0 { (self.pre, self.post) } else { (self.galerkin_sweeps, self.galerkin_sweeps) };
-        for _ in 0..pre {
+/// One V-cycle from level `l` down (ws.f[l] in, ws.u[l] out). Compiled twice, for plain x86-64 and for
+/// AVX2, and chosen at run time: the wheel targets plain x86-64, where an 8-lane row takes two SSE
+/// operations instead of one AVX one. Rust never contracts a·b + c into an FMA and the lanes are
+/// independent, so both copies give bitwise the same result.
+#[multiversion(targets("x86_64+avx+avx2"))]
+fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
+    let lev = &h.levels[l];
+    ws.u[l].iter_mut().for_each(|v| *v = [0.0; LANES]);
+    if l + 1 == h.levels.len() {
+        for _ in 0..h.coarse_sweeps {
             smooth(lev, &mut ws.u[l], &ws.f[l], true);
-        }
-        residual(lev, &ws.u[l], &ws.f[l], &mut ws.r[l]);
-        {
-            let fine_r: &[PRow] = &ws.r[l];
-            let coarse_f: &mut [PRow] = &mut ws.f[l + 1];
-            coarse_f.iter_mut().for_each(|v| *v = [0.0; LANES]);
-            for i in 0..lev.n {
-                let ri = fine_r[i];
-                let k = lev.counts[i] as usize;
-                for q in 0..k {
-                    let dst = &mut coarse_f[lev.parents[i][q] as usize];
-                    let w = lev.weights[i][q];
-                    for c in 0..LANES {
-                        dst[c] += w * ri[c];
-                    }
-                }
-            }
-        }
-        self.cycle(l + 1, ws);
-        {
-            let (head, tail) = ws.u.split_at_mut(l + 1);
-            let (u, uc): (&mut [PRow], &[PRow]) = (&mut head[l], &tail[0]);
-            for i in 0..lev.n {
-                let mut acc = u[i];
-                let k = lev.counts[i] as usize;
-                for q in 0..k {
-                    let src = &uc[lev.parents[i][q] as usize];
-                    let w = lev.weights[i][q];
-                    for c in 0..LANES {
-                        acc[c] += w * src[c];
-                    }
-                }
-                u[i] = acc;
-            }
-        }
-        for _ in 0..post {
             smooth(lev, &mut ws.u[l], &ws.f[l], false);
         }
+        return;
+    }
+    let (pre, post) = if l == 0 { (h.pre, h.post) } else { (h.galerkin_sweeps, h.galerkin_sweeps) };
+    for _ in 0..pre {
+        smooth(lev, &mut ws.u[l], &ws.f[l], true);
+    }
+    residual(lev, &ws.u[l], &ws.f[l], &mut ws.r[l]);
+    {
+        let fine_r: &[PRow] = &ws.r[l];
+        let coarse_f: &mut [PRow] = &mut ws.f[l + 1];
+        coarse_f.iter_mut().for_each(|v| *v = [0.0; LANES]);
+        for i in 0..lev.n {
+            let ri = fine_r[i];
+            let k = lev.counts[i] as usize;
+            for q in 0..k {
+                let dst = &mut coarse_f[lev.parents[i][q] as usize];
+                let w = lev.weights[i][q];
+                for c in 0..LANES {
+                    dst[c] += w * ri[c];
+                }
+            }
+        }
+    }
+    cycle(h, l + 1, ws);
+    {
+        let (head, tail) = ws.u.split_at_mut(l + 1);
+        let (u, uc): (&mut [PRow], &[PRow]) = (&mut head[l], &tail[0]);
+        for i in 0..lev.n {
+            let mut acc = u[i];
+            let k = lev.counts[i] as usize;
+            for q in 0..k {
+                let src = &uc[lev.parents[i][q] as usize];
+                let w = lev.weights[i][q];
+                for c in 0..LANES {
+                    acc[c] += w * src[c];
+                }
+            }
+            u[i] = acc;
+        }
+    }
+    for _ in 0..post {
+        smooth(lev, &mut ws.u[l], &ws.f[l], false);
     }
 }
 
@@ -315,6 +321,7 @@ fn parent_coords(c: [usize; 3]) -> Vec<([usize; 3], f64)> {
 
 /// One Gauss-Seidel sweep; `forward` and its reverse are adjoint to each other. Neighbour rows are
 /// copied out whole so the lane loops vectorise (indexing inside them did not).
+#[inline(always)]
 fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
     match &lev.op {
         Op::Seven { nbr, colors, inv_diag, .. } => {
@@ -328,20 +335,28 @@ fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
             }
         }
         Op::Full { nbr, off, inv_diag, .. } => {
-            let mut step = |i: usize| {
-                let s = sub_rows(f[i], stencil27(u, &nbr[i], &off[i]));
-                u[i] = scale_row(s, inv_diag[i]);
-            };
+            // Plain loops with an inlined step: a closure handed to `for_each` was compiled on its own,
+            // outside the AVX2 copy of the V-cycle.
+            #[inline(always)]
+            fn step(u: &mut [PRow], f: &[PRow], nb: &[u32; 27], off: &[P; 27], inv_diag: P, i: usize) {
+                let s = sub_rows(f[i], stencil27(u, nb, off));
+                u[i] = scale_row(s, inv_diag);
+            }
             if forward {
-                (0..lev.n).for_each(&mut step);
+                for i in 0..lev.n {
+                    step(u, f, &nbr[i], &off[i], inv_diag[i], i);
+                }
             } else {
-                (0..lev.n).rev().for_each(&mut step);
+                for i in (0..lev.n).rev() {
+                    step(u, f, &nbr[i], &off[i], inv_diag[i], i);
+                }
             }
         }
     }
 }
 
 /// r = f − L u.
+#[inline(always)]
 fn residual(lev: &Level, u: &[PRow], f: &[PRow], r: &mut [PRow]) {
     let n = lev.n;
     match &lev.op {

@@ -13,6 +13,7 @@
 
 use super::{zeros, Domain, Row, LANES};
 use crate::boundary::BoundaryData;
+use multiversion::multiversion;
 use crate::stencil::domain::{EDGES, EXT, FACES, NONE};
 
 /// φ row: weight of the node itself.
@@ -30,6 +31,7 @@ pub const PADE_CENTER: f64 = 4.0;
 pub const PADE_SIDE: f64 = 1.0;
 
 /// y = A x (19-point part).
+#[inline(always)]
 pub fn apply_a(dom: &Domain, x: &[Row], y: &mut [Row]) {
     for i in 0..dom.n() {
         let f = &dom.faces[i];
@@ -79,7 +81,7 @@ impl Thomas {
     }
 
     /// Solves tridiag(1,4,1) z = t in place.
-    #[inline]
+    #[inline(always)]
     pub fn solve(&self, t: &mut [Row]) {
         let m = t.len();
         if m == 0 {
@@ -117,6 +119,7 @@ impl LineScratch {
 }
 
 /// y += coef · D T⁻¹ Dᵀ x, summed over the three axes.
+#[inline(always)]
 pub fn add_dtd(dom: &Domain, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
     const Z: Row = [0.0; LANES];
     for lines in &dom.lines {
@@ -146,7 +149,10 @@ pub fn add_dtd(dom: &Domain, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineS
     }
 }
 
-/// y = S x = A x − 9 Σ_a D_a T_a⁻¹ D_aᵀ x.
+/// y = S x = A x − 9 Σ_a D_a T_a⁻¹ D_aᵀ x. Two copies chosen at run time, plain x86-64 and AVX2, as for
+/// the V-cycle (`solve::multigrid`): a row of 8 f64 lanes is four SSE operations or two AVX ones, and the
+/// result is bitwise the same.
+#[multiversion(targets("x86_64+avx+avx2"))]
 pub fn apply_schur(dom: &Domain, x: &[Row], y: &mut [Row], ws: &mut LineScratch) {
     apply_a(dom, x, y);
     add_dtd(dom, x, y, -COUPLING * COUPLING, ws);
