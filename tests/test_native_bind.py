@@ -43,7 +43,7 @@ def test_bind_shapes_dtypes_and_report(armadillo):
     json.dumps(r)  # JSON-serializable
     assert r["method"] == "stokes" and r["boundary"] == "mvc" and r["solver"] == "multigrid"
     assert r["unknowns"] == 4 * r["interior_nodes"] > 0
-    assert r["rel_residual_max"] <= 1e-10
+    assert r["tol"] == sc.DEFAULT_TOL == 1e-8 and r["rel_residual_max"] <= r["tol"]
     assert [s["name"] for s in r["stages"]] == ["validate", "voxelize", "boundary", "solve", "sample"]
     assert all(s["seconds"] >= 0 and s["peak_bytes"] > 0 for s in r["stages"])
     assert len(r["blocks"]) == -(-len(cv) // 8) and all(blk["iterations"] > 0 for blk in r["blocks"])   # blocks of 8 handles

@@ -66,7 +66,7 @@ pub struct Options {
     pub resolution: usize,
     pub boundary: BoundaryKind,
     pub solver: SolverKind,
-    /// Relative residual every handle's solve must reach.
+    /// Relative residual every handle's solve must reach ([`DEFAULT_TOL`] unless set).
     pub tol: f64,
     /// Iteration cap; `None` picks a default per solver.
     pub max_iterations: Option<usize>,
@@ -112,7 +112,7 @@ impl Default for Options {
             resolution: 64,
             boundary: BoundaryKind::Mvc,
             solver: SolverKind::Multigrid,
-            tol: 1e-10,
+            tol: DEFAULT_TOL,
             max_iterations: None,
             jacobi_omega: 0.8,
             outside: Outside::Deform,
@@ -121,9 +121,23 @@ impl Default for Options {
     }
 }
 
-/// Largest deviation from Σw = 1 a converged solve may show: above it something is wrong (a bug), since the
-/// scheme reproduces constants to round-off.
+/// The default relative residual of every handle's solve, matched to what the weights need: Blender stores
+/// them as float32 attributes (rounding 6e-8), and at 1e-8 every weight of the shipped models agrees with a
+/// tol = 1e-13 solve to 7e-8 at resolution 64 and 6e-8 on the armadillo at 128, where 1e-10 cost 20% to
+/// 25% more CG iterations (`scripts/bench_bind.py --tolerance-check`).
+pub const DEFAULT_TOL: f64 = 1e-8;
+
+/// Largest deviation from Σw = 1 a converged solve may show, at least 1e-6 and [`POU_PER_TOL`] × tol:
+/// above it something is wrong (a bug), since the exact discrete solution reproduces constants and each
+/// weight's solve is off by a few times tol at most. The deviation sums those errors over the handles:
+/// 3e-7 at tol 1e-8 on the shipped models (botijo at 64), against a limit of 1e-5.
 const POU_TOLERANCE: f64 = 1e-6;
+const POU_PER_TOL: f64 = 1e3;
+
+/// The partition-of-unity limit for solves to relative residual `tol` ([`POU_TOLERANCE`]).
+fn pou_limit(tol: f64) -> f64 {
+    POU_TOLERANCE.max(POU_PER_TOL * tol)
+}
 /// Largest linear-precision defect (over the cage diagonal) a free-boundary factorisation may leave before
 /// the polish: round-off of a well-posed one is far below it.
 const FREE_DEFECT_TOLERANCE: f64 = 1e-6;
@@ -282,7 +296,7 @@ fn check_options(opts: &Options) -> Result<()> {
         )));
     }
     if !(opts.tol > 0.0 && opts.tol < 1.0) {
-        return Err(Error::BadOption(format!("tol {} must be between 0 and 1 (1e-10 is the default)", opts.tol)));
+        return Err(Error::BadOption(format!("tol {} must be between 0 and 1 ({DEFAULT_TOL:e} is the default)", opts.tol)));
     }
     Ok(())
 }
@@ -518,7 +532,7 @@ fn nan_as_infinity(v: f64) -> f64 {
 /// report; solved rows that do not sum to one are a bug, so an error.
 fn record_polish([pou, defect, change]: [f64; 3], report: &mut Report) -> Result<()> {
     report.partition_of_unity_error = pou;
-    if !pou.is_finite() || pou > POU_TOLERANCE {
+    if !pou.is_finite() || pou > pou_limit(report.tol) {
         return Err(Error::Internal(format!("solved weights do not sum to one (max deviation {pou:.3e})")));
     }
     report.polish_max_change = change;
@@ -571,7 +585,7 @@ fn finish(
     }
     // A capped solve (max_iterations) stopped above the tolerance; the grid-free MVC path has no solve.
     let capped = report.rel_residual_max > report.tol;
-    if !err.is_finite() || (err > POU_TOLERANCE && !capped) {
+    if !err.is_finite() || (err > pou_limit(report.tol) && !capped) {
         return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
     }
     if rule == Outside::Fixed && report.points_outside_cage > 0 {

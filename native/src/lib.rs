@@ -29,7 +29,7 @@ pub mod weights;
 #[cfg(feature = "python")]
 mod python;
 
-pub use bind::{bind, Binding, Method, Options, Report};
+pub use bind::{bind, Binding, Method, Options, Report, DEFAULT_TOL};
 pub use error::{Error, Result};
 
 // The unit tests measure peaks like the Python module does; the library itself leaves the allocator alone.

@@ -299,5 +299,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Cancelled", m.py().get_type::<Cancelled>())?;
     m.add("MIN_RESOLUTION", crate::bind::MIN_RESOLUTION)?;
     m.add("MAX_RESOLUTION", crate::bind::MAX_RESOLUTION)?;
+    m.add("DEFAULT_TOL", crate::bind::DEFAULT_TOL)?;
     Ok(())
 }

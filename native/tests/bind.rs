@@ -7,7 +7,7 @@ use common::{cube, data_dir, linear_precision_error, load};
 use stokes_cage::boundary::BoundaryKind;
 use stokes_cage::progress::Progress;
 use stokes_cage::solve::SolverKind;
-use stokes_cage::{bind, Error, Method, Options};
+use stokes_cage::{bind, Error, Method, Options, DEFAULT_TOL};
 
 // The report's peaks need the counting allocator, which the library leaves to the program (here, the test).
 #[global_allocator]
@@ -51,8 +51,9 @@ fn partition_of_unity_and_linear_precision_on_the_sphere() {
     let b = bind(&cv, &cf, &mv, &opts(64), &Progress::none()).unwrap();
     let lp = linear_precision_error(&b.weights, &cv, &mv);
     assert!(lp < 1e-8, "linear precision {lp:.3e}");
-    assert!(b.report.linear_precision_defect < 1e-8, "solved defect {:.3e}", b.report.linear_precision_defect);
-    assert!(b.report.rel_residual_max <= 1e-10);
+    // As solved (before the polish) each weight is off by a few times the tolerance.
+    assert!(b.report.linear_precision_defect < 100.0 * DEFAULT_TOL, "solved defect {:.3e}", b.report.linear_precision_defect);
+    assert!(b.report.rel_residual_max <= DEFAULT_TOL);
     assert_eq!(b.weights.dim(), (mv.len(), cv.len()));
 }
 
@@ -78,12 +79,13 @@ fn armadillo_is_linearly_precise_with_mean_value_data() {
     assert!(lp < 1e-8, "linear precision {lp:.3e}");
     assert!(b.report.polished);
     assert!(b.report.linear_precision_defect < 1e-8, "solved defect {:.3e}", b.report.linear_precision_defect);
-    assert!(b.report.partition_of_unity_error < 1e-8);
+    // Before the polish, each handle's solve is off by a few times the tolerance, summed over 110 handles.
+    assert!(b.report.partition_of_unity_error < 100.0 * DEFAULT_TOL, "{:.3e}", b.report.partition_of_unity_error);
     let r = &b.report;
     assert_eq!((r.cage_vertices, r.points), (110, 15002));
     assert_eq!(r.unknowns, 4 * r.interior_nodes);
     assert_eq!(r.blocks.len(), 110usize.div_ceil(8));
-    assert!(r.blocks.iter().all(|b| b.rel_residual <= 1e-10 && b.iterations > 0));
+    assert!(r.blocks.iter().all(|b| b.rel_residual <= DEFAULT_TOL && b.iterations > 0));
     assert_eq!(r.points_outside_cage, 0);
     let names: Vec<_> = r.stages.iter().map(|s| s.name).collect();
     assert_eq!(names, ["validate", "voxelize", "boundary", "solve", "sample"]);
@@ -341,4 +343,28 @@ fn weights_move_continuously_with_the_cage() {
             }
         }
     }
+}
+
+/// The default tolerance is matched to what the weights need: every weight within 1e-6 (measured: 7e-8 at
+/// most) of a tol = 1e-13 solve, for every iterative method, on the cube and on the armadillo.
+#[test]
+fn the_default_tolerance_keeps_every_weight_within_1e6_of_a_tight_solve() {
+    let worst = |v: &[[f64; 3]], f: &[Vec<i64>], pts: &[[f64; 3]], o: Options| {
+        let loose = bind(v, f, pts, &o, &Progress::none()).unwrap();
+        let tight = bind(v, f, pts, &Options { tol: 1e-13, ..o }, &Progress::none()).unwrap();
+        assert!(loose.report.iterations_max < tight.report.iterations_max, "the default tolerance saved no iteration");
+        (&loose.weights - &tight.weights).mapv(f64::abs).fold(0.0, |a: f64, &b| a.max(b))
+    };
+    let (v, f) = cube();
+    let at = |k: usize| (k as f64 + 0.5) / 5.0;
+    let pts: Vec<[f64; 3]> = (0..125).map(|i| [at(i % 5), at(i / 5 % 5), at(i / 25)]).collect();
+    for method in [Method::Stokes, Method::ProjectedHarmonic, Method::Harmonic] {
+        let d = worst(&v, &f, &pts, Options { method, ..opts(32) });
+        assert!(d < 1e-6, "{method:?} on the cube: {d:.3e}");
+    }
+    let Some(dir) = data_dir() else { return };
+    let (cv, cf) = load(&dir.join("armadillo"), "cage.obj");
+    let (mv, _) = load(&dir.join("armadillo"), "mesh.obj");
+    let d = worst(&cv, &cf, &mv, opts(48));
+    assert!(d < 1e-6, "Stokes on the armadillo at 48: {d:.3e}");
 }

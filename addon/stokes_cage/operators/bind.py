@@ -37,7 +37,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     resolution: IntProperty(name="Resolution", description="Grid cells along the cage's longest axis",
                             default=64, min=16, max=256)
     tolerance: FloatProperty(name="Tolerance", description="Relative residual of every solve",
-                             default=1e-10, min=1e-14, max=1e-3, precision=12)
+                             default=1e-8, min=1e-14, max=1e-3, precision=12)  # stokes_cage.DEFAULT_TOL
     boundary: EnumProperty(name="Boundary Data", items=BOUNDARY, default="MVC")
     storage: EnumProperty(name="Storage", items=[("DENSE", "Dense", "Every weight (exact)"),
                                                  ("TOPK", "Top K", "The K largest weights per vertex, renormalised "

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _native
 from ._inputs import faces as _faces, points3 as _points
-from ._native import Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION
+from ._native import Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION, DEFAULT_TOL
 
 if TYPE_CHECKING:  # the option names as Literal types (native/python/stokes_cage/_native.pyi)
     from ._native import Boundary, Method, Outside, Solver
@@ -28,7 +28,7 @@ from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage,
 from .skinning import fit_skinning, skin  # noqa: E402
 
 __all__ = ["bind", "deform", "load_obj", "Binding", "StokesCageError", "Cancelled",
-           "MIN_RESOLUTION", "MAX_RESOLUTION", "generate_cage", "fit_cage_sequence", "SequenceFit",
+           "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "generate_cage", "fit_cage_sequence", "SequenceFit",
            "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume",
            "fit_skinning", "skin"]
 
@@ -44,7 +44,7 @@ class Binding:
 
 
 def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_harmonic", resolution: int = 64,
-         boundary: "Boundary" = "mvc", solver: "Solver" = "multigrid", tol: float = 1e-10,
+         boundary: "Boundary" = "mvc", solver: "Solver" = "multigrid", tol: float = DEFAULT_TOL,
          max_iterations: Optional[int] = None,
          progress: Optional[Callable[[float], Optional[bool]]] = None,
          outside: "Outside" = "deform", memory_budget: Optional[int] = None) -> Binding:
@@ -57,6 +57,8 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     boundary (Stokes only): "mvc" (mean value slopes: exactly linearly precise), "clamped" (zero slope) or
     "free" (only the cage vertices constrained, exact from the energy; one sparse factorisation).
     solver: "multigrid" (fast, default), "direct" (sparse Cholesky, small grids), "jacobi" (reference).
+    tol: relative residual of every handle's solve (DEFAULT_TOL, 1e-8: every weight within 1e-7 of a
+    tol=1e-13 solve on the shipped models, below the float32 rounding Blender stores them with).
     progress: called with a fraction in [0, 1] from a worker thread; return False to cancel
     (raises :class:`Cancelled`).
     outside: points outside the cage get weights extended from the boundary data ("deform"), zero rows

@@ -17,6 +17,7 @@ F64 = npt.NDArray[np.float64]
 
 MIN_RESOLUTION: int
 MAX_RESOLUTION: int
+DEFAULT_TOL: float
 
 
 class StokesCageError(ValueError):
