@@ -11,6 +11,9 @@ Blender's Mesh Deform is timed in the same run at precisions 4 to 6 (its grid: 2
 A million-point bind (--million-points, jittered copies of the armadillo's vertices in mesh order, so
 neighbouring points are neighbours as in a dense mesh) times the per-point stages at resolution 64:
 validation (which points lie outside the cage) and sampling (trilinear weights and the polish).
+--tolerance-check RES [RES ...] binds every model beside --data (../shared/data/*) with Stokes at each
+resolution at the default tolerance and at 1e-13, and prints the largest change of any weight and both
+iteration counts: the default must stay within 1e-6 of the tight solve.
 Prints a Markdown table and writes JSON (--json).
 Mesh Deform's memory is the growth of the process's resident set across the bind (it keeps its bind data).
 """
@@ -64,6 +67,8 @@ def main():
     ap.add_argument("--blender-python", help="a Python with bpy, to time Mesh Deform in the same run")
     ap.add_argument("--md-precisions", type=int, nargs="+", default=[4, 5, 6])
     ap.add_argument("--million-points", type=int, default=1_000_000, help="points of the many-point bind (0: skip)")
+    ap.add_argument("--tolerance-check", type=int, nargs="*", default=[], metavar="RES",
+                    help="resolutions at which every model's default-tolerance weights are compared with tol=1e-13")
     ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_bind.json")
     a = ap.parse_args()
 
@@ -82,6 +87,7 @@ def main():
     # limbs are a few voxels thick there, which suits Jacobi) and on a cube cage that fills its 24^3 box
     # (capped, time to the tolerance extrapolated from the rate over the second half of the run).
     jr = a.jacobi_resolution
+    tol = sc.DEFAULT_TOL
     cube_v = np.array([[(i & 1), (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], dtype=float)
     cube_f = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
     cube_p = np.random.default_rng(0).uniform(0.05, 0.95, (2000, 3))
@@ -93,21 +99,21 @@ def main():
         reached = jac["residual"]
         solve = jac["stages"]["solve"]
         extrap = solve
-        if reached > 1e-10:
+        if reached > tol:
             # Asymptotic rate from the second half of the run (rerun to half the cap), then the sweeps
             # still needed at that rate; optimistic for Jacobi, whose rate keeps slowing.
             half = run(cv_, cf_, mv_, resolution=jr, solver="jacobi", method="stokes", boundary="mvc",
                        max_iterations=cap // 2)
             rate = math.log(half["residual"] / reached) / (jac["iterations"] - half["iterations"])
-            more = math.log(reached / 1e-10) / rate
+            more = math.log(reached / tol) / rate
             extrap = solve * (jac["iterations"] + more) / jac["iterations"]
         row = {"model": name, "resolution": jr, "interior": jac["interior"], "sweeps": jac["iterations"],
-               "residual_reached": reached, "solve_s": solve, "extrapolated_solve_s_to_1e-10": extrap,
+               "residual_reached": reached, "solve_s": solve, "extrapolated_solve_s_to_tol": extrap, "tol": tol,
                "fast_solve_s": fast["stages"]["solve"], "fast_iterations": fast["iterations"],
                "speedup": extrap / fast["stages"]["solve"]}
         jacobi.append(row)
         print(f"jacobi {name} at {jr}: {row['sweeps']} sweeps -> residual {reached:.2e} in {solve:.1f} s; "
-              f"to 1e-10: {extrap:.0f} s; multigrid {row['fast_solve_s']:.3f} s; speedup {row['speedup']:.0f}x", flush=True)
+              f"to {tol:.0e}: {extrap:.0f} s; multigrid {row['fast_solve_s']:.3f} s; speedup {row['speedup']:.0f}x", flush=True)
 
     many = []
     if a.million_points:
@@ -125,6 +131,22 @@ def main():
             print(f"{method} with {a.million_points:,} points at 64: {wall:.2f} s; validate {st['validate']:.2f} s, "
                   f"sample {st['sample']:.2f} s", flush=True)
             del b
+
+    tolerance = []
+    for res in a.tolerance_check:
+        for model in sorted(p for p in a.data.parent.iterdir() if (p / "cage.obj").exists() and (p / "mesh.obj").exists()):
+            cv_, cf_ = sc.load_obj(model / "cage.obj")
+            mv_, _ = sc.load_obj(model / "mesh.obj")
+            loose = sc.bind(cv_, cf_, mv_, method="stokes", resolution=res)
+            tight = sc.bind(cv_, cf_, mv_, method="stokes", resolution=res, tol=1e-13)
+            row = {"model": model.name, "resolution": res, "handles": len(cv_), "tol": sc.DEFAULT_TOL,
+                   "iterations": loose.report["iterations_max"], "iterations_1e-13": tight.report["iterations_max"],
+                   "max_weight_change": float(np.abs(loose.weights - tight.weights).max()),
+                   "pou_before_polish": loose.report["partition_of_unity_error"]}
+            tolerance.append(row)
+            print(f"tolerance {model.name} at {res}: {row['iterations']} it against {row['iterations_1e-13']}, "
+                  f"max |dw| {row['max_weight_change']:.1e}", flush=True)
+            del loose, tight
 
     md = []
     if a.blender_python:
@@ -154,10 +176,17 @@ def main():
     for j in jacobi:
         print(f"Damped Jacobi (omega 0.8), {j['model']} at {j['resolution']} ({j['interior']:,} interior nodes): "
               f"{j['sweeps']} sweeps reached {j['residual_reached']:.2e} in {j['solve_s']:.1f} s"
-              + (f", {j['extrapolated_solve_s_to_1e-10']:.0f} s to 1e-10 extrapolated" if j['residual_reached'] > 1e-10 else "")
+              + (f", {j['extrapolated_solve_s_to_tol']:.0f} s to {j['tol']:.0e} extrapolated" if j['residual_reached'] > j['tol'] else "")
               + f"; multigrid {j['fast_solve_s']:.3f} s ({j['fast_iterations']} CG iterations): {j['speedup']:.0f}x faster")
+    if tolerance:
+        print()
+        print(f"| model | res | handles | CG it at {sc.DEFAULT_TOL:.0e} | at 1e-13 | max weight change | sum of weights before the polish |")
+        print("|---|---|---|---|---|---|---|")
+        for t in tolerance:
+            print(f"| {t['model']} | {t['resolution']} | {t['handles']} | {t['iterations']} | {t['iterations_1e-13']} | "
+                  f"{t['max_weight_change']:.1e} | {t['pou_before_polish']:.1e} |")
     a.json.parent.mkdir(parents=True, exist_ok=True)
-    a.json.write_text(json.dumps({"rows": rows, "jacobi": jacobi, "many_points": many, "mesh_deform": md}, indent=1))
+    a.json.write_text(json.dumps({"rows": rows, "jacobi": jacobi, "many_points": many, "tolerance": tolerance, "mesh_deform": md}, indent=1))
     print(f"wrote {a.json}")
 
 
