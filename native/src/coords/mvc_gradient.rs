@@ -53,6 +53,7 @@ pub struct GradientScratch {
 
 /// Writes λ (length C) and h·∇λ (`grad[(a, l)]` at `grad[a * C + l]`, three rows of C) for the point x;
 /// false where x is on the cage, at a vertex or in the plane of a triangle (nothing written then).
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mut [f64], scratch: &mut GradientScratch) -> bool {
     let c = cage.vertices.len();
     let eps = 1e-12 * cage.diagonal().max(1e-300);

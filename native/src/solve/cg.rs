@@ -3,6 +3,7 @@
 //! side) is frozen so its solution stops changing while the others finish.
 
 use crate::stencil::{dot, zeros, Row, LANES};
+use multiversion::multiversion;
 
 #[derive(Debug, Clone, Copy)]
 pub struct CgStats {
@@ -50,19 +51,7 @@ where
                 alpha[l] = rz[l] / pq[l];
             }
         }
-        // One pass: update x and r, and take ‖r‖² and r·z_old (for the flexible β) on the way.
-        let mut rr = [0.0; LANES];
-        let mut r_zold = [0.0; LANES];
-        for i in 0..n {
-            let (pi, qi, zi) = (&p[i], &q[i], &z[i]);
-            let (xi, ri) = (&mut x[i], &mut r[i]);
-            for l in 0..LANES {
-                xi[l] += alpha[l] * pi[l];
-                ri[l] -= alpha[l] * qi[l];
-                rr[l] += ri[l] * ri[l];
-                r_zold[l] += ri[l] * zi[l];
-            }
-        }
+        let (rr, r_zold) = step_x_r(&mut x[..n], &mut r[..n], &p[..n], &q[..n], &z[..n], &alpha);
         it += 1;
         let mut worst: f64 = 0.0;
         for l in 0..LANES {
@@ -92,11 +81,7 @@ where
             }
             rz[l] = rz_new[l];
         }
-        for i in 0..n {
-            for l in 0..LANES {
-                p[i][l] = keep[l] * (z[i][l] + beta[l] * p[i][l]);
-            }
-        }
+        step_p(&mut p[..n], &z[..n], &beta, &keep);
     }
     // Honest final residual: recompute it rather than trusting the recurrence.
     op(x, &mut q);
@@ -112,4 +97,31 @@ where
         rel[l] = if bnorm[l] > 0.0 { res[l].sqrt() / bnorm[l] } else { 0.0 };
     }
     Ok(CgStats { iterations: it, rel_residual: rel })
+}
+
+/// x += α p, r −= α q in one pass, returning ‖r‖² and r·z (z the previous preconditioned residual, for
+/// the flexible β). AVX2 copy chosen at run time, as for the V-cycle; the sums run in the same order.
+#[multiversion(targets("x86_64+avx+avx2"))]
+fn step_x_r(x: &mut [Row], r: &mut [Row], p: &[Row], q: &[Row], z: &[Row], alpha: &Row) -> (Row, Row) {
+    let mut rr = [0.0; LANES];
+    let mut r_zold = [0.0; LANES];
+    for ((((xi, ri), pi), qi), zi) in x.iter_mut().zip(r.iter_mut()).zip(p).zip(q).zip(z) {
+        for l in 0..LANES {
+            xi[l] += alpha[l] * pi[l];
+            ri[l] -= alpha[l] * qi[l];
+            rr[l] += ri[l] * ri[l];
+            r_zold[l] += ri[l] * zi[l];
+        }
+    }
+    (rr, r_zold)
+}
+
+/// p = keep · (z + β p), lane by lane (keep 0 freezes a converged lane).
+#[multiversion(targets("x86_64+avx+avx2"))]
+fn step_p(p: &mut [Row], z: &[Row], beta: &Row, keep: &Row) {
+    for (pi, zi) in p.iter_mut().zip(z) {
+        for l in 0..LANES {
+            pi[l] = keep[l] * (zi[l] + beta[l] * pi[l]);
+        }
+    }
 }

@@ -234,6 +234,21 @@ impl Hierarchy {
             *z = u.map(|v| v as f64);
         }
     }
+
+    /// z ≈ L⁻² r by two V-cycles, the second on the first's result in single precision: the same z as
+    /// two calls of [`Hierarchy::vcycle`] (f32 → f64 → f32 is exact), without the round trip through
+    /// a double-precision vector between them.
+    pub fn vcycle_twice(&self, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
+        for (f, r) in ws.f[0].iter_mut().zip(r) {
+            *f = r.map(|v| v as P);
+        }
+        cycle(self, 0, ws);
+        ws.f[0].copy_from_slice(&ws.u[0]);
+        cycle(self, 0, ws);
+        for (z, u) in z.iter_mut().zip(&ws.u[0]) {
+            *z = u.map(|v| v as f64);
+        }
+    }
 }
 
 /// One V-cycle from level `l` down (ws.f[l] in, ws.u[l] out). Compiled twice, for plain x86-64 and for

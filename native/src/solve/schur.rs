@@ -36,12 +36,11 @@ pub fn preconditioner(dom: &Domain) -> multigrid::Hierarchy {
 pub struct SchurWorkspace {
     mg: multigrid::Workspace,
     lines: LineScratch,
-    tmp: Vec<Row>,
 }
 
 impl SchurWorkspace {
     pub fn new(dom: &Domain, mg: &multigrid::Hierarchy) -> Self {
-        SchurWorkspace { mg: mg.workspace(), lines: LineScratch::new(dom), tmp: zeros(dom.n()) }
+        SchurWorkspace { mg: mg.workspace(), lines: LineScratch::new(dom) }
     }
 }
 
@@ -61,16 +60,13 @@ pub fn schur_pcg(
 ) -> crate::Result<(Vec<Row>, cg::CgStats)> {
     let rhs = stokes::schur_rhs(dom, bphi, bg, &mut ws.lines);
     let mut x = zeros(dom.n());
-    let SchurWorkspace { mg: mws, lines, tmp } = ws;
+    let SchurWorkspace { mg: mws, lines } = ws;
     let lines = std::cell::RefCell::new(lines);
     let st = cg::pcg(
         &rhs,
         &mut x,
         |p, q| stokes::apply_schur(dom, p, q, &mut lines.borrow_mut()),
-        |r, z| {
-            mg.vcycle(r, tmp, mws);
-            mg.vcycle(tmp, z, mws);
-        },
+        |r, z| mg.vcycle_twice(r, z, mws),
         tol,
         max_iter,
         on_iter,
