@@ -123,8 +123,8 @@ impl Default for Options {
 
 /// The default relative residual of every handle's solve, matched to what the weights need: Blender stores
 /// them as float32 attributes (rounding 6e-8), and at 1e-8 every weight of the shipped models agrees with a
-/// tol = 1e-13 solve to 7e-8 at resolution 64 and 6e-8 on the armadillo at 128, where 1e-10 cost 20% to
-/// 25% more CG iterations (`scripts/bench_bind.py --tolerance-check`).
+/// tol = 1e-13 solve to 7e-8 at resolution 64 and 1.5e-7 at 128, where 1e-10 cost 20% to 25% more CG
+/// iterations (`scripts/bench_bind.py --tolerance-check 64 128`).
 pub const DEFAULT_TOL: f64 = 1e-8;
 
 /// Largest deviation from Σw = 1 a converged solve may show, at least 1e-6 and [`POU_PER_TOL`] × tol:

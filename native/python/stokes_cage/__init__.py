@@ -57,8 +57,8 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     boundary (Stokes only): "mvc" (mean value slopes: exactly linearly precise), "clamped" (zero slope) or
     "free" (only the cage vertices constrained, exact from the energy; one sparse factorisation).
     solver: "multigrid" (fast, default), "direct" (sparse Cholesky, small grids), "jacobi" (reference).
-    tol: relative residual of every handle's solve (DEFAULT_TOL, 1e-8: every weight within 1e-7 of a
-    tol=1e-13 solve on the shipped models, below the float32 rounding Blender stores them with).
+    tol: relative residual of every handle's solve (DEFAULT_TOL, 1e-8: every weight within 1.5e-7 of a
+    tol=1e-13 solve on the shipped models at 64 and 128).
     progress: called with a fraction in [0, 1] from a worker thread; return False to cancel
     (raises :class:`Cancelled`).
     outside: points outside the cage get weights extended from the boundary data ("deform"), zero rows
