@@ -139,7 +139,7 @@ def main():
             mv_, _ = sc.load_obj(model / "mesh.obj")
             loose = sc.bind(cv_, cf_, mv_, method="stokes", resolution=res)
             tight = sc.bind(cv_, cf_, mv_, method="stokes", resolution=res, tol=1e-13)
-            row = {"model": model.name, "resolution": res, "handles": len(cv_), "tol": sc.DEFAULT_TOL,
+            row = {"model": model.name, "resolution": res, "handles": len(cv_), "tol": tol,
                    "iterations": loose.report["iterations_max"], "iterations_1e-13": tight.report["iterations_max"],
                    "max_weight_change": float(np.abs(loose.weights - tight.weights).max()),
                    "pou_before_polish": loose.report["partition_of_unity_error"]}
@@ -180,7 +180,7 @@ def main():
               + f"; multigrid {j['fast_solve_s']:.3f} s ({j['fast_iterations']} CG iterations): {j['speedup']:.0f}x faster")
     if tolerance:
         print()
-        print(f"| model | res | handles | CG it at {sc.DEFAULT_TOL:.0e} | at 1e-13 | max weight change | sum of weights before the polish |")
+        print(f"| model | res | handles | CG it at {tol:.0e} | at 1e-13 | max weight change | max abs(sum of weights - 1) before the polish |")
         print("|---|---|---|---|---|---|---|")
         for t in tolerance:
             print(f"| {t['model']} | {t['resolution']} | {t['handles']} | {t['iterations']} | {t['iterations_1e-13']} | "

@@ -138,6 +138,7 @@ const POU_PER_TOL: f64 = 1e3;
 fn pou_limit(tol: f64) -> f64 {
     POU_TOLERANCE.max(POU_PER_TOL * tol)
 }
+
 /// Largest linear-precision defect (over the cage diagonal) a free-boundary factorisation may leave before
 /// the polish: round-off of a well-posed one is far below it.
 const FREE_DEFECT_TOLERANCE: f64 = 1e-6;

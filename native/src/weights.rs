@@ -122,13 +122,13 @@ impl SamplePlan {
     }
 }
 
-/// One point's row: the interior corners from every solved block, then the boundary corners.
-#[inline(never)]
 /// Per-row figures folded by maximum (the sampling pass and the free stage's polish both reduce with it).
 pub(crate) fn max3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]
 }
 
+/// One point's row: the interior corners from every solved block, then the boundary corners.
+#[inline(never)]
 fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], bd: &BoundaryData, extra: &[f64], blocks: &[&[Row]]) {
     let h = bd.handles;
     let mut inner = [(0usize, 0.0); 8];

@@ -226,25 +226,27 @@ impl Hierarchy {
 
     /// z ≈ L⁻¹ r by one V-cycle (z is overwritten).
     pub fn vcycle(&self, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
-        for (f, r) in ws.f[0].iter_mut().zip(r) {
-            *f = r.map(|v| v as P);
-        }
-        cycle(self, 0, ws);
-        for (z, u) in z.iter_mut().zip(&ws.u[0]) {
-            *z = u.map(|v| v as f64);
-        }
+        self.vcycles(1, r, z, ws);
     }
 
     /// z ≈ L⁻² r by two V-cycles, the second on the first's result in single precision: the same z as
     /// two calls of [`Hierarchy::vcycle`] (f32 → f64 → f32 is exact), without the round trip through
     /// a double-precision vector between them.
     pub fn vcycle_twice(&self, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
+        self.vcycles(2, r, z, ws);
+    }
+
+    /// `times` V-cycles in a row, each on the last one's result, in single precision between r and z.
+    fn vcycles(&self, times: usize, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
         for (f, r) in ws.f[0].iter_mut().zip(r) {
             *f = r.map(|v| v as P);
         }
-        cycle(self, 0, ws);
-        ws.f[0].copy_from_slice(&ws.u[0]);
-        cycle(self, 0, ws);
+        for k in 0..times {
+            if k > 0 {
+                ws.f[0].copy_from_slice(&ws.u[0]);
+            }
+            cycle(self, 0, ws);
+        }
         for (z, u) in z.iter_mut().zip(&ws.u[0]) {
             *z = u.map(|v| v as f64);
         }

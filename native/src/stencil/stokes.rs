@@ -13,8 +13,8 @@
 
 use super::{zeros, Domain, Row, LANES};
 use crate::boundary::BoundaryData;
-use multiversion::multiversion;
 use crate::stencil::domain::{EDGES, EXT, FACES, NONE};
+use multiversion::multiversion;
 
 /// φ row: weight of the node itself.
 pub const CENTER: f64 = 48.0;
