@@ -260,33 +260,49 @@ impl Hierarchy {
 #[multiversion(targets("x86_64+avx+avx2"))]
 fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
     let lev = &h.levels[l];
-    ws.u[l].iter_mut().for_each(|v| *v = [0.0; LANES]);
+    // u starts at zero, so the first forward sweep reads only the nodes it has already updated and writes
+    // every node: no zeroing, and half the stencil (see `first_sweep`).
     if l + 1 == h.levels.len() {
-        for _ in 0..h.coarse_sweeps {
-            smooth(lev, &mut ws.u[l], &ws.f[l], true);
+        for k in 0..h.coarse_sweeps {
+            if k == 0 {
+                first_sweep(lev, &mut ws.u[l], &ws.f[l]);
+            } else {
+                smooth(lev, &mut ws.u[l], &ws.f[l], true);
+            }
             smooth(lev, &mut ws.u[l], &ws.f[l], false);
         }
         return;
     }
     let (pre, post) = if l == 0 { (h.pre, h.post) } else { (h.galerkin_sweeps, h.galerkin_sweeps) };
-    for _ in 0..pre {
+    first_sweep(lev, &mut ws.u[l], &ws.f[l]);
+    for _ in 1..pre {
         smooth(lev, &mut ws.u[l], &ws.f[l], true);
     }
-    residual(lev, &ws.u[l], &ws.f[l], &mut ws.r[l]);
-    {
-        let fine_r: &[PRow] = &ws.r[l];
-        let coarse_f: &mut [PRow] = &mut ws.f[l + 1];
-        coarse_f.iter_mut().for_each(|v| *v = [0.0; LANES]);
-        for i in 0..lev.n {
-            let ri = fine_r[i];
-            let k = lev.counts[i] as usize;
-            for q in 0..k {
-                let dst = &mut coarse_f[lev.parents[i][q] as usize];
-                let w = lev.weights[i][q];
-                for c in 0..LANES {
-                    dst[c] += w * ri[c];
-                }
+    // The residual and its restriction. Where a sweep has just solved a node's equation its residual is
+    // zero up to rounding, and is neither computed nor restricted.
+    ws.f[l + 1].iter_mut().for_each(|v| *v = [0.0; LANES]);
+    let (u, f, r) = (&ws.u[l], &ws.f[l], &mut ws.r[l]);
+    match &lev.op {
+        // After a red-black sweep, black nodes (updated last, from their red neighbours) have none: only
+        // the red half is computed and restricted.
+        Op::Seven { nbr, colors, diag, .. } => {
+            for &i in &colors[0] {
+                let i = i as usize;
+                r[i] = sub_rows(add_rows(f[i], sum_faces(u, &nbr[i])), scale_row(u[i], diag[i]));
             }
+            restrict(lev, r, &mut ws.f[l + 1], colors[0].iter().map(|&i| i as usize));
+        }
+        // After one lexicographic sweep from zero, r = f − A u is minus the upper half of the stencil:
+        // the diagonal and the lower half are what the sweep solved for.
+        Op::Full { nbr, off, .. } if pre == 1 => {
+            for i in 0..lev.n {
+                r[i] = neg_row(stencil27_upper(u, &nbr[i], &off[i]));
+            }
+            restrict(lev, r, &mut ws.f[l + 1], 0..lev.n);
+        }
+        Op::Full { .. } => {
+            residual(lev, u, f, r);
+            restrict(lev, r, &mut ws.f[l + 1], 0..lev.n);
         }
     }
     cycle(h, l + 1, ws);
@@ -372,6 +388,48 @@ fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
     }
 }
 
+/// coarse_f += Pᵀ r over the fine nodes given.
+#[inline(always)]
+fn restrict(lev: &Level, fine_r: &[PRow], coarse_f: &mut [PRow], nodes: impl Iterator<Item = usize>) {
+    for i in nodes {
+        let ri = fine_r[i];
+        let k = lev.counts[i] as usize;
+        for q in 0..k {
+            let dst = &mut coarse_f[lev.parents[i][q] as usize];
+            let w = lev.weights[i][q];
+            for c in 0..LANES {
+                dst[c] += w * ri[c];
+            }
+        }
+    }
+}
+
+/// The first forward Gauss-Seidel sweep from u = 0, without reading u first: on the 7-point level the red
+/// nodes have only black neighbours, still zero (u = f / d), and the black ones then read red nodes only;
+/// on the 27-point levels, nodes are numbered lexicographically, so the neighbours at offsets 0..13 come
+/// before the node (already updated) and those at 14..27 after it (still zero). Writes every node.
+#[inline(always)]
+fn first_sweep(lev: &Level, u: &mut [PRow], f: &[PRow]) {
+    match &lev.op {
+        Op::Seven { nbr, colors, inv_diag, .. } => {
+            for &i in &colors[0] {
+                let i = i as usize;
+                u[i] = scale_row(f[i], inv_diag[i]);
+            }
+            for &i in &colors[1] {
+                let i = i as usize;
+                u[i] = scale_row(add_rows(f[i], sum_faces(u, &nbr[i])), inv_diag[i]);
+            }
+        }
+        Op::Full { nbr, off, inv_diag, .. } => {
+            for i in 0..lev.n {
+                u[i] = scale_row(sub_rows(f[i], stencil27_lower(u, &nbr[i], &off[i])), inv_diag[i]);
+            }
+        }
+    }
+    u[lev.n] = [0.0; LANES];
+}
+
 /// r = f − L u.
 #[inline(always)]
 fn residual(lev: &Level, u: &[PRow], f: &[PRow], r: &mut [PRow]) {
@@ -423,6 +481,47 @@ fn stencil27(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
         s0[l] += s1[l] + s2[l];
     }
     s0
+}
+
+/// Σ_q off_q u(nb_q) over the offsets 0..13, the neighbours numbered before the node.
+#[inline(always)]
+fn stencil27_lower(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
+    stencil27_range(u, nb, off, 0)
+}
+
+/// Σ_q off_q u(nb_q) over the offsets 14..27, the neighbours numbered after the node.
+#[inline(always)]
+fn stencil27_upper(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
+    stencil27_range(u, nb, off, 14)
+}
+
+/// Σ_q off_q u(nb_q) over the 13 offsets from q0, as three chains as in [`stencil27`].
+#[inline(always)]
+fn stencil27_range(u: &[PRow], nb: &[u32; 27], off: &[P; 27], q0: usize) -> PRow {
+    let (mut s0, mut s1, mut s2) = ([0.0 as P; LANES], [0.0 as P; LANES], [0.0 as P; LANES]);
+    for k in 0..4 {
+        let q = q0 + 3 * k;
+        let (x0, x1, x2) = (&u[nb[q] as usize], &u[nb[q + 1] as usize], &u[nb[q + 2] as usize]);
+        let (a0, a1, a2) = (off[q], off[q + 1], off[q + 2]);
+        for l in 0..LANES {
+            s0[l] += a0 * x0[l];
+            s1[l] += a1 * x1[l];
+            s2[l] += a2 * x2[l];
+        }
+    }
+    let (x, a) = (&u[nb[q0 + 12] as usize], off[q0 + 12]);
+    for l in 0..LANES {
+        s0[l] += a * x[l] + (s1[l] + s2[l]);
+    }
+    s0
+}
+
+#[inline(always)]
+fn neg_row(mut a: PRow) -> PRow {
+    for v in &mut a {
+        *v = -*v;
+    }
+    a
 }
 
 #[inline(always)]
