@@ -1,6 +1,6 @@
 //! Mean value coordinates with their exact gradient: λ_l(x) and ∇λ_l(x) (C values and C x 3 slopes) at a
 //! point off the cage. The closed form of `mvc.rs` (Ju, Schaefer & Warren 2005) is evaluated in forward-mode
-//! dual numbers (num-dual), so the slope is the derivative of the same formula, smooth wherever the
+//! dual numbers (a value and its three slopes, [`D`]), so the slope is the derivative of the same formula, smooth wherever the
 //! coordinates are: everywhere off the cage surface. Finite differences of the coordinates, which the
 //! boundary data used before, straddle the surface next to it, where mean value coordinates are only C0,
 //! and so jumped when a node or the cage moved by a hair.
@@ -14,11 +14,92 @@
 use super::mvc::{half_angle_trig, project_onto};
 use crate::mesh::Cage;
 use glam::DVec3;
-use nalgebra::SVector;
-use num_dual::{Derivative, DualNum, DualSVec64};
 use std::f64::consts::PI;
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
-type D = DualSVec64<3>;
+/// A value with its slopes along x, y and z: forward-mode differentiation with the three slopes in a
+/// plain array. num-dual's vector duals (which this replaced) keep the slopes in an `Option`, so every
+/// operation branched on it and went through nalgebra: 68% of this stage's instructions were that.
+#[derive(Clone, Copy, Debug)]
+struct D {
+    re: f64,
+    d: [f64; 3],
+}
+
+impl D {
+    fn constant(re: f64) -> D {
+        D { re, d: [0.0; 3] }
+    }
+    fn scale(self, s: f64, re: f64) -> D {
+        D { re, d: self.d.map(|v| v * s) }
+    }
+    fn sqrt(self) -> D {
+        let r = self.re.sqrt();
+        self.scale(0.5 / r, r)
+    }
+    /// atan2(self, x): the angle of (x, self), d = (x dy − y dx) / (x² + y²).
+    fn atan2(self, x: D) -> D {
+        let n = 1.0 / (x.re * x.re + self.re * self.re);
+        D { re: self.re.atan2(x.re), d: std::array::from_fn(|a| (x.re * self.d[a] - self.re * x.d[a]) * n) }
+    }
+}
+
+impl Add for D {
+    type Output = D;
+    fn add(self, o: D) -> D {
+        D { re: self.re + o.re, d: std::array::from_fn(|a| self.d[a] + o.d[a]) }
+    }
+}
+impl Sub for D {
+    type Output = D;
+    fn sub(self, o: D) -> D {
+        D { re: self.re - o.re, d: std::array::from_fn(|a| self.d[a] - o.d[a]) }
+    }
+}
+impl Mul for D {
+    type Output = D;
+    fn mul(self, o: D) -> D {
+        D { re: self.re * o.re, d: std::array::from_fn(|a| self.d[a] * o.re + self.re * o.d[a]) }
+    }
+}
+impl Div for D {
+    type Output = D;
+    fn div(self, o: D) -> D {
+        let inv = 1.0 / o.re;
+        let q = self.re * inv;
+        D { re: q, d: std::array::from_fn(|a| (self.d[a] - q * o.d[a]) * inv) }
+    }
+}
+impl Add<f64> for D {
+    type Output = D;
+    fn add(self, o: f64) -> D {
+        D { re: self.re + o, d: self.d }
+    }
+}
+impl Sub<f64> for D {
+    type Output = D;
+    fn sub(self, o: f64) -> D {
+        D { re: self.re - o, d: self.d }
+    }
+}
+impl Mul<f64> for D {
+    type Output = D;
+    fn mul(self, o: f64) -> D {
+        self.scale(o, self.re * o)
+    }
+}
+impl Neg for D {
+    type Output = D;
+    fn neg(self) -> D {
+        self.scale(-1.0, -self.re)
+    }
+}
+impl AddAssign for D {
+    fn add_assign(&mut self, o: D) {
+        *self = *self + o;
+    }
+}
+
 type V = [D; 3];
 
 /// Below this |s| (the sine of the point's elevation over a triangle's plane, as seen along the triangle)
@@ -40,7 +121,7 @@ fn norm(a: V) -> D {
 }
 
 fn constant(p: DVec3) -> V {
-    [D::from(p.x), D::from(p.y), D::from(p.z)]
+    [D::constant(p.x), D::constant(p.y), D::constant(p.z)]
 }
 
 /// Per-thread scratch of [`mvc_gradient_into`]: per cage vertex its distance and direction, per edge its
@@ -58,9 +139,9 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
     let c = cage.vertices.len();
     let eps = 1e-12 * cage.diagonal().max(1e-300);
     let xd: V = std::array::from_fn(|a| {
-        let mut e = SVector::<f64, 3>::zeros();
-        e[a] = 1.0;
-        D::new(x[a], Derivative::some(e))
+        let mut d = [0.0; 3];
+        d[a] = 1.0;
+        D { re: x[a], d }
     });
     let GradientScratch { vertices: vs, edges: es } = scratch;
     vs.clear();
@@ -81,8 +162,8 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
         let n = (lm * lm + lp * lp).sqrt();
         es.push((lm.atan2(lp) * 2.0, (lm / n, lp / n)));
     }
-    let mut acc: Vec<D> = vec![D::from(0.0); c];
-    let mut total = D::from(0.0);
+    let mut acc: Vec<D> = vec![D::constant(0.0); c];
+    let mut total = D::constant(0.0);
     for ((t, tw), te) in cage.sym_triangles.iter().zip(&cage.sym_triangle_edges) {
         let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
         let d = [vs[idx[0]].0, vs[idx[1]].0, vs[idx[2]].0];
@@ -96,8 +177,8 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
         }
         let re = |v: V| DVec3::new(v[0].re, v[1].re, v[2].re);
         let sgn = re(u[0]).dot(re(u[1]).cross(re(u[2]))).signum();
-        let mut cc = [D::from(0.0); 3];
-        let mut ss = [D::from(0.0); 3];
+        let mut cc = [D::constant(0.0); 3];
+        let mut ss = [D::constant(0.0); 3];
         // The same sines as `mvc_into`, from the half angles (dual sines were the stage's main cost).
         let (sin_t, cos_t, sin_h, cos_h) = half_angle_trig(half);
         for i in 0..3 {
@@ -119,9 +200,8 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
     for (l, a) in acc.iter().enumerate() {
         let lam = *a / total;
         w[l] = lam.re;
-        let g = lam.eps.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<1>);
         for ax in 0..3 {
-            grad[ax * c + l] = h * g[ax];
+            grad[ax * c + l] = h * lam.d[ax];
         }
     }
     let t = x - cage.centroid;
