@@ -11,9 +11,9 @@ use crate::coords::stokes_free::stokes_free_weights;
 use crate::mesh::{validate_cage, Cage};
 use crate::progress::Progress;
 use crate::solve::{solve_blocks, Equation, SolveOptions, SolverKind, Solved};
-use crate::stencil::{Domain, Row, LANES};
+use crate::stencil::{Domain, LANES};
 use crate::voxel::{inside_mask, outside_flags, Grid};
-use crate::weights::{max3, SamplePlan};
+use crate::weights::{max3, nan_as_infinity, SamplePlan};
 use crate::{memory, Error, Result};
 use glam::DVec3;
 use ndarray::Array2;
@@ -464,22 +464,18 @@ fn sample_stage(
 ) -> Result<Array2<f64>> {
     let timer = Timer::start();
     let hcount = cage.vertices.len();
-    for (_, rep) in &solved.blocks {
+    for rep in &solved.reports {
         report.iterations_max = report.iterations_max.max(rep.iterations);
         report.rel_residual_max = report.rel_residual_max.max(rep.rel_residual);
         report.blocks.push(rep.clone());
     }
     let capped = report.rel_residual_max > opts.tol;
     let polishing = !capped && (opts.method == Method::Stokes && kind == BoundaryKind::Mvc || opts.method == Method::ProjectedHarmonic);
-    let blocks: Vec<&[Row]> = solved.blocks.iter().map(|(phi, _)| phi.as_slice()).collect();
-    let diag = cage.diagonal();
+    let interior = solved.phi;
     // Per row, folded by max (when polishing): the solved row's partition-of-unity error, its linear
     // precision defect and how far the projection moved it. Unpolished rows are checked in `finish`.
-    let (w, stats) = plan.sample_rows(bd, extra, &blocks, |p, row| {
-        if polishing { polish_row(cage, pts[p], row, diag) } else { [0.0; 3] }
-    });
-    drop(blocks);
-    drop(solved);
+    let (w, stats) = plan.sample_rows(bd, extra, &interior, polishing.then_some((cage, pts)));
+    drop(interior);
     let mut weights = Array2::from_shape_vec((pts.len(), hcount), w).map_err(|e| Error::Internal(e.to_string()))?;
     if capped {
         // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
@@ -523,10 +519,6 @@ fn polish_row(cage: &Cage, p: DVec3, row: &mut [f64], diag: f64) -> [f64; 3] {
     let defect = (DVec3::new(res[0], res[1], res[2]) + cage.centroid * res[3]).length() / diag;
     let change = mvc::correct(cage, res, row);
     [res[3].abs(), defect, change].map(nan_as_infinity)
-}
-
-fn nan_as_infinity(v: f64) -> f64 {
-    if v.is_nan() { f64::INFINITY } else { v }
 }
 
 /// The polish's figures [partition-of-unity error of the solved rows, defect, largest change] into the
@@ -580,7 +572,13 @@ fn finish(
 ) -> Result<Binding> {
     // Partition of unity holds to round-off because the scheme reproduces constants; a violation means a
     // bug, so it is an error, never silently rescaled away.
-    let err = weights.rows().into_iter().map(|r| (r.sum() - 1.0).abs()).fold(0.0, f64::max);
+    // In parallel (a serial pass over a million points' weights took 0.15 s), NaN as infinity so that
+    // folding by `max` keeps it.
+    let err = weights
+        .axis_iter(ndarray::Axis(0))
+        .into_par_iter()
+        .map(|r| nan_as_infinity((r.sum() - 1.0).abs()))
+        .reduce(|| 0.0, f64::max);
     if !report.polished {
         report.partition_of_unity_error = err;
     }

@@ -26,6 +26,17 @@ unsafe impl GlobalAlloc for Counting {
         }
         p
     }
+    // Forwarded, not left to the default (alloc, then memset): the system's calloc maps fresh zero pages
+    // for a large block without touching them, so `vec![0.0; n]` of a million points' weights costs no
+    // serial memset, and the parallel pass that writes it first is the one that faults its pages in.
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc_zeroed(layout) };
+        if !p.is_null() {
+            let now = CURRENT.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
+            PEAK.fetch_max(now, Ordering::Relaxed);
+        }
+        p
+    }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) };
         CURRENT.fetch_sub(layout.size(), Ordering::Relaxed);
@@ -115,4 +126,23 @@ pub fn default_budget() -> usize {
             .map(|kb| kb * 1024)
     });
     total.unwrap_or(16 << 30) / 2
+}
+
+/// A zeroed vector of `len` values whose pages the kernel may back with 2 MiB huge pages (Linux:
+/// `madvise(MADV_HUGEPAGE)`, honoured where transparent huge pages are `madvise` or `always`). For the
+/// weights matrix of a million points (880 MB at 110 handles): its first write is what maps it, and with
+/// 4 KiB pages that was 215,000 page faults.
+pub fn huge_zeroed(len: usize) -> Vec<f64> {
+    let v = vec![0.0f64; len];
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let (start, end) = (v.as_ptr() as usize, v.as_ptr() as usize + len * 8);
+        let (lo, hi) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
+        if hi > lo {
+            // A hint: if the kernel declines, the memory is the same, only mapped in smaller pages.
+            unsafe { libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_HUGEPAGE) };
+        }
+    }
+    v
 }

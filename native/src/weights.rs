@@ -8,10 +8,9 @@
 //! never dropped and renormalised away: that would break linear precision.
 
 use crate::boundary::{values_into, BoundaryData, BoundaryKind};
+use crate::coords::mvc;
 use crate::mesh::Cage;
 use crate::stencil::domain::{Domain, EXT, NONE};
-use crate::stencil::Row;
-use crate::stencil::LANES;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -96,30 +95,104 @@ impl SamplePlan {
     }
 
     /// Every point's weights in one pass over the points (in parallel): each row is the trilinear sum over
-    /// its 8 corners of the solved values (interior corners, from every block) and the boundary values
-    /// (exterior and extra corners); then `finish_row(point, row)` runs on the finished row (the polish) and
-    /// its results are folded with `max` per component. Returns the points x handles matrix, row-major.
+    /// its 8 corners of the solved values (interior corners: `interior`, node-major, as `solve::Solved::phi`)
+    /// and the boundary values (exterior and extra corners). With `polish` (the cage and the points), each
+    /// row is also projected onto Σ w = 1, Σ w c = p as it is written, and the per-row figures [|Σ w − 1|
+    /// before it, the linear precision defect |Σ w c − p| over the cage diagonal before it, the largest
+    /// change of a weight] come back folded by `max` (NaN as infinity). Returns the points x handles
+    /// matrix, row-major.
     ///
-    /// One pass writes each row once, while it is in cache: building the boundary part first and adding each
-    /// block of lanes after it walked the (points x handles) matrix once per block, 4.6 s of a 1,000,000
-    /// point bind at 110 handles.
-    pub fn sample_rows<F>(&self, bd: &BoundaryData, extra: &[f64], blocks: &[&[Row]], finish_row: F) -> (Vec<f64>, [f64; 3])
-    where
-        F: Fn(usize, &mut [f64]) -> [f64; 3] + Sync,
-    {
+    /// Each row is written once, from 8 contiguous corner rows, and never read back: building the
+    /// boundary part first and adding each block of lanes after it walked the (points x handles) matrix
+    /// once per block (4.6 s of a 1,000,000 point bind at 110 handles), and adding the boundary corners
+    /// to a stored row, or polishing it after, read it back (two thirds of the stage). The projection
+    /// needs the row's moments [Σ w (c − c̄); Σ w]; they are linear in the row, so they are the trilinear
+    /// sum of its corners' moments, computed once per node.
+    pub fn sample_rows(&self, bd: &BoundaryData, extra: &[f64], interior: &[f64], polish: Option<(&Cage, &[DVec3])>) -> (Vec<f64>, [f64; 3]) {
         let h = bd.handles;
-        let mut w = vec![0.0; self.corners.len() * h];
+        let sources = Sources { interior, exterior: &bd.phi, extra, h };
+        let moments = polish.map(|(cage, _)| CornerMoments::new(cage, &sources));
+        let mut w = crate::memory::huge_zeroed(self.corners.len() * h);
         let stats = w
             .par_chunks_mut(h.max(1))
             .zip(self.corners.par_iter())
             .enumerate()
-            .map(|(p, (row, cs))| {
-                sample_row(row, cs, bd, extra, blocks);
-                finish_row(p, row)
+            .map(|(p, (row, cs))| match (polish, &moments) {
+                (Some((cage, points)), Some(m)) => {
+                    let (y, figures) = m.correction(cage, cs, points[p]);
+                    let change = sample_row(row, cs, &sources, &cage.centered, y);
+                    [figures[0], figures[1], change].map(nan_as_infinity)
+                }
+                _ => {
+                    sample_row(row, cs, &sources, &[Vec::new(), Vec::new(), Vec::new()], [0.0; 4]);
+                    [0.0; 3]
+                }
             })
             .reduce(|| [0.0; 3], max3);
         (w, stats)
     }
+}
+
+/// Where each kind of corner finds its row of `h` values.
+struct Sources<'a> {
+    interior: &'a [f64],
+    exterior: &'a [f64],
+    extra: &'a [f64],
+    h: usize,
+}
+
+impl Sources<'_> {
+    #[inline]
+    fn row(&self, c: Corner) -> &[f64] {
+        let (values, i) = match c {
+            Corner::Interior(i) => (self.interior, i),
+            Corner::Exterior(e) => (self.exterior, e),
+            Corner::Extra(e) => (self.extra, e),
+        };
+        &values[i as usize * self.h..(i as usize + 1) * self.h]
+    }
+}
+
+/// Per node, [Σ_l φ_l (c_l − c̄); Σ_l φ_l] of the row a corner there contributes.
+struct CornerMoments {
+    interior: Vec<[f64; 4]>,
+    exterior: Vec<[f64; 4]>,
+    extra: Vec<[f64; 4]>,
+}
+
+impl CornerMoments {
+    fn new(cage: &Cage, s: &Sources) -> Self {
+        let rows = |values: &[f64]| -> Vec<[f64; 4]> { values.par_chunks(s.h.max(1)).map(|r| mvc::moments(cage, r)).collect() };
+        CornerMoments { interior: rows(s.interior), exterior: rows(s.exterior), extra: rows(s.extra) }
+    }
+
+    /// The polish of one point's row from its corners' moments: y of the least-norm correction
+    /// w_l −= (c_l − c̄)·y[0..3] + y[3] (`mvc::correct`), and the row's [|Σ w − 1|, defect over the diagonal]
+    /// before it.
+    fn correction(&self, cage: &Cage, cs: &[(Corner, f64); 8], p: DVec3) -> ([f64; 4], [f64; 2]) {
+        let mut m = [0.0; 4];
+        for &(c, t) in cs {
+            let mc = match c {
+                Corner::Interior(i) => &self.interior[i as usize],
+                Corner::Exterior(e) => &self.exterior[e as usize],
+                Corner::Extra(e) => &self.extra[e as usize],
+            };
+            for a in 0..4 {
+                m[a] += t * mc[a];
+            }
+        }
+        let t = p - cage.centroid;
+        let res = [m[0] - t.x, m[1] - t.y, m[2] - t.z, m[3] - 1.0];
+        // Σ w c − p = Σ w (c − c̄) − (p − c̄) + (Σ w − 1) c̄ = res[0..3] + res[3] c̄.
+        let defect = (DVec3::new(res[0], res[1], res[2]) + cage.centroid * res[3]).length() / cage.diagonal();
+        let g = &cage.gram_inverse;
+        let y = std::array::from_fn(|a| (0..4).map(|b| g[a][b] * res[b]).sum());
+        (y, [res[3].abs(), defect])
+    }
+}
+
+pub(crate) fn nan_as_infinity(v: f64) -> f64 {
+    if v.is_nan() { f64::INFINITY } else { v }
 }
 
 /// Per-row figures folded by maximum (the sampling pass and the free stage's polish both reduce with it).
@@ -127,56 +200,58 @@ pub(crate) fn max3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]
 }
 
-/// One point's row: the interior corners from every solved block, then the boundary corners.
+/// One point's row: w_l = Σ_k t_k r_k,l over its 8 corner rows, less the polish's correction
+/// (c_l − c̄)·y[0..3] + y[3] where `centered` holds the cage (empty: no polish). Returns the largest
+/// change the correction made.
 #[inline(never)]
-fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], bd: &BoundaryData, extra: &[f64], blocks: &[&[Row]]) {
-    let h = bd.handles;
-    let mut inner = [(0usize, 0.0); 8];
-    let mut k = 0;
-    for &(c, t) in cs {
-        if let Corner::Interior(i) = c {
-            inner[k] = (i as usize, t);
-            k += 1;
-        }
-    }
-    // Block by block, the interior corners summed in registers and stored, not added: the
-    // blocks cover the row, and a fresh row must be written before it is read (a first read
-    // maps the shared zero page, and the write after it is a copy-on-write fault that
-    // flushes every core's TLB: a third of this stage's time at a million points).
-    for (b, phi) in blocks.iter().enumerate() {
-        let mut acc = [0.0; LANES];
-        for &(i, t) in &inner[..k] {
-            let v = &phi[i];
-            for l in 0..LANES {
-                acc[l] += t * v[l];
-            }
-        }
-        if (b + 1) * LANES <= h {
-            // A full block: a fixed-size store the compiler keeps in registers (a slice of
-            // run-time length went through memmove, 7% of the stage).
-            let dst: &mut [f64; LANES] = (&mut row[b * LANES..(b + 1) * LANES]).try_into().expect("LANES entries");
-            *dst = acc;
-        } else {
-            let dst = &mut row[b * LANES..];
-            let n = dst.len();
-            dst.copy_from_slice(&acc[..n]);
-        }
-    }
-    if blocks.len() * LANES < h {
-        row[blocks.len() * LANES..].fill(0.0);
-    }
-    for &(c, t) in cs {
-        match c {
-            Corner::Exterior(e) => axpy(row, t, &bd.phi[e as usize * h..(e as usize + 1) * h]),
-            Corner::Extra(e) => axpy(row, t, &extra[e as usize * h..(e as usize + 1) * h]),
-            Corner::Interior(_) => {}
-        }
+fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], s: &Sources, centered: &[Vec<f64>; 3], y: [f64; 4]) -> f64 {
+    let r: [&[f64]; 8] = std::array::from_fn(|k| s.row(cs[k].0));
+    let t: [f64; 8] = std::array::from_fn(|k| cs[k].1);
+    if centered[0].is_empty() {
+        sum_corners(row, r, t);
+        0.0
+    } else {
+        sum_corners_polished(row, r, t, [&centered[0], &centered[1], &centered[2]], y)
     }
 }
 
-#[inline]
-fn axpy(y: &mut [f64], t: f64, x: &[f64]) {
-    for (a, b) in y.iter_mut().zip(x) {
-        *a += t * b;
+/// row = Σ_k t_k r_k, entry by entry (the AVX2 copy where the CPU has it).
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn sum_corners(row: &mut [f64], r: [&[f64]; 8], t: [f64; 8]) {
+    let h = row.len();
+    let r = r.map(|x| &x[..h]);
+    for l in 0..h {
+        let mut v = 0.0;
+        for k in 0..8 {
+            v += t[k] * r[k][l];
+        }
+        row[l] = v;
     }
+}
+
+/// row = Σ_k t_k r_k − d with d_l = (c_l − c̄)·y[0..3] + y[3]; returns max |d_l|.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn sum_corners_polished(row: &mut [f64], r: [&[f64]; 8], t: [f64; 8], c: [&[f64]; 3], y: [f64; 4]) -> f64 {
+    let h = row.len();
+    let r = r.map(|x| &x[..h]);
+    let [dx, dy, dz] = c.map(|x| &x[..h]);
+    // Four running maxima with a select, not f64::max, whose NaN rule keeps the loop scalar (a NaN row
+    // shows in the moments, so the caller's figures catch it), four entries at a time so it vectorises.
+    let mut m = [0.0f64; 4];
+    let n4 = h / 4 * 4;
+    for q in (0..h).step_by(4) {
+        for j in 0..4.min(h - q) {
+            let l = q + j;
+            let mut v = 0.0;
+            for k in 0..8 {
+                v += t[k] * r[k][l];
+            }
+            let d = dx[l] * y[0] + dy[l] * y[1] + dz[l] * y[2] + y[3];
+            row[l] = v - d;
+            let a = d.abs();
+            m[j] = if a > m[j] { a } else { m[j] };
+        }
+    }
+    let _ = n4;
+    m[0].max(m[1]).max(m[2]).max(m[3])
 }

@@ -17,6 +17,7 @@ use crate::stencil::stokes::{self, coupled_residual};
 use crate::stencil::{zeros, Domain, Row, LANES};
 use crate::Result;
 use rayon::prelude::*;
+use std::sync::Mutex;
 use serde::Serialize;
 
 /// CG iteration cap when the options give none (multigrid-preconditioned CG needs 20 to 200).
@@ -55,8 +56,12 @@ pub struct BlockReport {
 }
 
 pub struct Solved {
-    /// Per block: φ at the interior nodes and its report.
-    pub blocks: Vec<(Vec<Row>, BlockReport)>,
+    /// φ at the interior nodes, node-major (interior nodes x handles, row-major): each block is copied in
+    /// as soon as it is solved, so only the blocks in flight are held twice, and sampling reads a
+    /// corner's values as one contiguous row.
+    pub phi: Vec<f64>,
+    /// Per block, its report.
+    pub reports: Vec<BlockReport>,
     /// Levels of the multigrid hierarchy (0 where none was built).
     pub multigrid_levels: usize,
 }
@@ -75,11 +80,21 @@ pub fn solve_blocks(
     let tol = opts.tol;
     let report = |b: usize, iterations: usize, rel: &Row| block_report(b, hcount, iterations, rel);
     let on_cg = |b: usize| move |_: usize, rel: f64| tick(b, progress_of(rel, tol));
+    // Node-major φ, filled block by block as they finish (`store`).
+    let out = Mutex::new(vec![0.0; dom.n() * hcount]);
+    let store = |out: &Mutex<Vec<f64>>, b: usize, phi: Vec<Row>, rep: BlockReport| -> BlockReport {
+        let lanes = rep.handles;
+        let mut m = out.lock().expect("no panic while storing");
+        for (row, v) in m.chunks_exact_mut(hcount).zip(&phi) {
+            row[b * LANES..b * LANES + lanes].copy_from_slice(&v[..lanes]);
+        }
+        rep
+    };
     match (equation, opts.solver) {
         (Equation::Laplace, _) => {
             let mg = Hierarchy::new(dom);
             let max_iter = opts.max_iterations.unwrap_or(DEFAULT_CG_ITERATIONS);
-            let blocks = (0..nblocks)
+            let reports = (0..nblocks)
                 .into_par_iter()
                 .map_init(
                     || mg.workspace(),
@@ -87,56 +102,56 @@ pub fn solve_blocks(
                         let rhs = harmonic::laplace_rhs(dom, bd, b * LANES);
                         let mut x = zeros(dom.n());
                         let st = pcg(&rhs, &mut x, |p, q| mg.apply(p, q), |r, z| mg.vcycle(r, z, ws), tol, max_iter, on_cg(b))?;
-                        Ok((x, report(b, st.iterations, &st.rel_residual)))
+                        Ok(store(&out, b, x, report(b, st.iterations, &st.rel_residual)))
                     },
                 )
                 .collect::<Result<_>>()?;
-            Ok(Solved { blocks, multigrid_levels: mg.levels.len() })
+            Ok(Solved { phi: out.into_inner().expect("no panic while storing"), reports, multigrid_levels: mg.levels.len() })
         }
         (Equation::Biharmonic, SolverKind::Multigrid) => {
             let mg = super::schur::preconditioner(dom);
             let max_iter = opts.max_iterations.unwrap_or(DEFAULT_CG_ITERATIONS);
-            let blocks = (0..nblocks)
+            let reports = (0..nblocks)
                 .into_par_iter()
                 .map_init(
                     || SchurWorkspace::new(dom, &mg),
                     |ws, b| {
                         let (bphi, bg) = stokes::coupled_rhs(dom, bd, b * LANES);
                         let (x, st) = schur_pcg(dom, &mg, ws, &bphi, &bg, tol, max_iter, on_cg(b))?;
-                        Ok((x, report(b, st.iterations, &st.rel_residual)))
+                        Ok(store(&out, b, x, report(b, st.iterations, &st.rel_residual)))
                     },
                 )
                 .collect::<Result<_>>()?;
-            Ok(Solved { blocks, multigrid_levels: mg.levels.len() })
+            Ok(Solved { phi: out.into_inner().expect("no panic while storing"), reports, multigrid_levels: mg.levels.len() })
         }
         (Equation::Biharmonic, SolverKind::Jacobi) => {
             let max_iter = opts.max_iterations.unwrap_or(DEFAULT_JACOBI_SWEEPS);
-            let blocks = (0..nblocks)
+            let reports = (0..nblocks)
                 .into_par_iter()
                 .map(|b| {
                     let (bphi, bg) = stokes::coupled_rhs(dom, bd, b * LANES);
                     let (phi, _, st) = jacobi(dom, &bphi, &bg, opts.jacobi_omega, tol, max_iter, |it, rel| {
                         if it % JACOBI_REPORT_EVERY == 0 { tick(b, progress_of(rel, tol)) } else { progress.check() }
                     })?;
-                    Ok((phi, report(b, st.iterations, &st.rel_residual)))
+                    Ok(store(&out, b, phi, report(b, st.iterations, &st.rel_residual)))
                 })
                 .collect::<Result<_>>()?;
-            Ok(Solved { blocks, multigrid_levels: 0 })
+            Ok(Solved { phi: out.into_inner().expect("no panic while storing"), reports, multigrid_levels: 0 })
         }
         (Equation::Biharmonic, SolverKind::Direct) => {
             let direct = Direct::factor(dom)?;
             progress.check()?;
-            let blocks = (0..nblocks)
+            let reports = (0..nblocks)
                 .into_par_iter()
                 .map(|b| {
                     let (bphi, bg) = stokes::coupled_rhs(dom, bd, b * LANES);
                     let (phi, g) = direct.solve(&bphi, &bg);
                     let rel = coupled_residual(dom, &phi, &g, &bphi, &bg);
                     tick(b, 1.0)?;
-                    Ok((phi, report(b, 1, &rel)))
+                    Ok(store(&out, b, phi, report(b, 1, &rel)))
                 })
                 .collect::<Result<_>>()?;
-            Ok(Solved { blocks, multigrid_levels: 0 })
+            Ok(Solved { phi: out.into_inner().expect("no panic while storing"), reports, multigrid_levels: 0 })
         }
     }
 }
