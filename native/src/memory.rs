@@ -128,21 +128,3 @@ pub fn default_budget() -> usize {
     total.unwrap_or(16 << 30) / 2
 }
 
-/// A zeroed vector of `len` values whose pages the kernel may back with 2 MiB huge pages (Linux:
-/// `madvise(MADV_HUGEPAGE)`, honoured where transparent huge pages are `madvise` or `always`). For the
-/// weights matrix of a million points (880 MB at 110 handles): its first write is what maps it, and with
-/// 4 KiB pages that was 215,000 page faults.
-pub fn huge_zeroed(len: usize) -> Vec<f64> {
-    let v = vec![0.0f64; len];
-    #[cfg(target_os = "linux")]
-    {
-        const HUGE: usize = 2 << 20;
-        let (start, end) = (v.as_ptr() as usize, v.as_ptr() as usize + len * 8);
-        let (lo, hi) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
-        if hi > lo {
-            // A hint: if the kernel declines, the memory is the same, only mapped in smaller pages.
-            unsafe { libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_HUGEPAGE) };
-        }
-    }
-    v
-}

@@ -112,7 +112,7 @@ impl SamplePlan {
         let h = bd.handles;
         let sources = Sources { interior, exterior: &bd.phi, extra, h };
         let moments = polish.map(|(cage, _)| CornerMoments::new(cage, &sources));
-        let mut w = crate::memory::huge_zeroed(self.corners.len() * h);
+        let mut w = vec![0.0; self.corners.len() * h];
         let stats = w
             .par_chunks_mut(h.max(1))
             .zip(self.corners.par_iter())

@@ -9,7 +9,8 @@ use super::cg::pcg;
 use super::direct::Direct;
 use super::jacobi::jacobi;
 use super::multigrid::Hierarchy;
-use super::{schur_pcg, SchurWorkspace, SolverKind};
+use super::schur::schur_pcg_rhs;
+use super::{SchurWorkspace, SolverKind};
 use crate::boundary::BoundaryData;
 use crate::coords::harmonic;
 use crate::progress::Progress;
@@ -117,7 +118,9 @@ pub fn solve_blocks(
                     || SchurWorkspace::new(dom, &mg),
                     |ws, b| {
                         let (bphi, bg) = stokes::coupled_rhs(dom, bd, b * LANES);
-                        let (x, st) = schur_pcg(dom, &mg, ws, &bphi, &bg, tol, max_iter, on_cg(b))?;
+                        let rhs = stokes::schur_rhs(dom, &bphi, &bg, ws.lines());
+                        drop((bphi, bg));
+                        let (x, st) = schur_pcg_rhs(dom, &mg, ws, &rhs, tol, max_iter, on_cg(b))?;
                         Ok(store(&out, b, x, report(b, st.iterations, &st.rel_residual)))
                     },
                 )

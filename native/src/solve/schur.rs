@@ -42,6 +42,11 @@ impl SchurWorkspace {
     pub fn new(dom: &Domain, mg: &multigrid::Hierarchy) -> Self {
         SchurWorkspace { mg: mg.workspace(), lines: LineScratch::new(dom) }
     }
+
+    /// The line-solve scratch, for `stokes::schur_rhs`.
+    pub fn lines(&mut self) -> &mut LineScratch {
+        &mut self.lines
+    }
 }
 
 /// The default solver for one block of handles: eliminate the gradients (Schur complement S, SPD), run CG
@@ -59,11 +64,26 @@ pub fn schur_pcg(
     on_iter: impl FnMut(usize, f64) -> crate::Result<()>,
 ) -> crate::Result<(Vec<Row>, cg::CgStats)> {
     let rhs = stokes::schur_rhs(dom, bphi, bg, &mut ws.lines);
+    schur_pcg_rhs(dom, mg, ws, &rhs, tol, max_iter, on_iter)
+}
+
+/// [`schur_pcg`] from the Schur right-hand side (`stokes::schur_rhs`), so that a caller can drop the
+/// coupled right-hand sides, four vectors, before the iteration (128 MB at resolution 128 on two threads).
+#[allow(clippy::too_many_arguments)]
+pub fn schur_pcg_rhs(
+    dom: &Domain,
+    mg: &multigrid::Hierarchy,
+    ws: &mut SchurWorkspace,
+    rhs: &[Row],
+    tol: f64,
+    max_iter: usize,
+    on_iter: impl FnMut(usize, f64) -> crate::Result<()>,
+) -> crate::Result<(Vec<Row>, cg::CgStats)> {
     let mut x = zeros(dom.n());
     let SchurWorkspace { mg: mws, lines } = ws;
     let lines = std::cell::RefCell::new(lines);
     let st = cg::pcg(
-        &rhs,
+        rhs,
         &mut x,
         |p, q| stokes::apply_schur(dom, p, q, &mut lines.borrow_mut()),
         |r, z| mg.vcycle_twice(r, z, mws),
