@@ -27,8 +27,8 @@ unsafe impl GlobalAlloc for Counting {
         p
     }
     // Forwarded, not left to the default (alloc, then memset): the system's calloc maps fresh zero pages
-    // for a large block without touching them, so `vec![0.0; n]` of a million points' weights costs no
-    // serial memset, and the parallel pass that writes it first is the one that faults its pages in.
+    // for a large block without touching them, so `vec![0.0; n]` costs no serial memset of memory that
+    // is about to be written anyway (a million points' weights: see `populated_zeros`).
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         let p = unsafe { System.alloc_zeroed(layout) };
         if !p.is_null() {
@@ -128,3 +128,29 @@ pub fn default_budget() -> usize {
     total.unwrap_or(16 << 30) / 2
 }
 
+
+/// A zeroed vector of `len` values, its pages mapped up front where that is cheaper than faulting them
+/// in one by one: Linux ≥ 5.14 `madvise(MADV_POPULATE_WRITE)`, in parallel chunks (elsewhere, or where
+/// the kernel declines, the pages are mapped on first write as usual).
+pub fn populated_zeros(len: usize) -> Vec<f64> {
+    use rayon::prelude::*;
+    let mut v = vec![0.0f64; len];
+    #[cfg(target_os = "linux")]
+    if len * 8 >= POPULATE_MIN_BYTES {
+        const PAGE: usize = 4096;
+        v.par_chunks_mut(POPULATE_CHUNK / 8).for_each(|c| {
+            let (start, end) = (c.as_mut_ptr() as usize, c.as_mut_ptr() as usize + c.len() * 8);
+            let (lo, hi) = (start.next_multiple_of(PAGE), end / PAGE * PAGE);
+            if hi > lo {
+                // A hint: if the kernel declines (EINVAL before 5.14), the first writes map the pages.
+                unsafe { libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_POPULATE_WRITE) };
+            }
+        });
+    }
+    v
+}
+
+/// Below this, populating up front is not worth a system call.
+const POPULATE_MIN_BYTES: usize = 64 << 20;
+/// Populated in chunks of this size, in parallel.
+const POPULATE_CHUNK: usize = 32 << 20;

@@ -105,14 +105,14 @@ impl SamplePlan {
     /// Each row is written once, from 8 contiguous corner rows, and never read back: building the
     /// boundary part first and adding each block of lanes after it walked the (points x handles) matrix
     /// once per block (4.6 s of a 1,000,000 point bind at 110 handles), and adding the boundary corners
-    /// to a stored row, or polishing it after, read it back (two thirds of the stage). The projection
+    /// to a stored row and polishing it after read every row back twice more. The projection
     /// needs the row's moments [Σ w (c − c̄); Σ w]; they are linear in the row, so they are the trilinear
     /// sum of its corners' moments, computed once per node.
     pub fn sample_rows(&self, bd: &BoundaryData, extra: &[f64], interior: &[f64], polish: Option<(&Cage, &[DVec3])>) -> (Vec<f64>, [f64; 3]) {
         let h = bd.handles;
         let sources = Sources { interior, exterior: &bd.phi, extra, h };
         let moments = polish.map(|(cage, _)| CornerMoments::new(cage, &sources));
-        let mut w = vec![0.0; self.corners.len() * h];
+        let mut w = crate::memory::populated_zeros(self.corners.len() * h);
         let stats = w
             .par_chunks_mut(h.max(1))
             .zip(self.corners.par_iter())
@@ -120,11 +120,11 @@ impl SamplePlan {
             .map(|(p, (row, cs))| match (polish, &moments) {
                 (Some((cage, points)), Some(m)) => {
                     let (y, figures) = m.correction(cage, cs, points[p]);
-                    let change = sample_row(row, cs, &sources, &cage.centered, y);
+                    let change = sample_row(row, cs, &sources, Some((&cage.centered, y)));
                     [figures[0], figures[1], change].map(nan_as_infinity)
                 }
                 _ => {
-                    sample_row(row, cs, &sources, &[Vec::new(), Vec::new(), Vec::new()], [0.0; 4]);
+                    sample_row(row, cs, &sources, None);
                     [0.0; 3]
                 }
             })
@@ -201,57 +201,62 @@ pub(crate) fn max3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 }
 
 /// One point's row: w_l = Σ_k t_k r_k,l over its 8 corner rows, less the polish's correction
-/// (c_l − c̄)·y[0..3] + y[3] where `centered` holds the cage (empty: no polish). Returns the largest
+/// (c_l − c̄)·y[0..3] + y[3] where `polish` gives the cage's centred vertices and y. Returns the largest
 /// change the correction made.
 #[inline(never)]
-fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], s: &Sources, centered: &[Vec<f64>; 3], y: [f64; 4]) -> f64 {
+fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], s: &Sources, polish: Option<(&[Vec<f64>; 3], [f64; 4])>) -> f64 {
     let r: [&[f64]; 8] = std::array::from_fn(|k| s.row(cs[k].0));
     let t: [f64; 8] = std::array::from_fn(|k| cs[k].1);
-    if centered[0].is_empty() {
-        sum_corners(row, r, t);
-        0.0
-    } else {
-        sum_corners_polished(row, r, t, [&centered[0], &centered[1], &centered[2]], y)
+    match polish {
+        Some(([dx, dy, dz], y)) => sum_corners_polished(row, r, t, [dx, dy, dz], y),
+        None => {
+            sum_corners(row, r, t);
+            0.0
+        }
     }
 }
 
-/// row = Σ_k t_k r_k, entry by entry (the AVX2 copy where the CPU has it).
+/// row = Σ_k t_k r_k (the AVX2 copy where the CPU has it): one pass per corner, each a plain loop that
+/// vectorises, the row staying in L1 between them (880 bytes at 110 handles); a sum over the 8 corners
+/// inside one loop over the entries stayed scalar.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn sum_corners(row: &mut [f64], r: [&[f64]; 8], t: [f64; 8]) {
     let h = row.len();
     let r = r.map(|x| &x[..h]);
-    for l in 0..h {
-        let mut v = 0.0;
-        for k in 0..8 {
-            v += t[k] * r[k][l];
+    for (w, &a) in row.iter_mut().zip(r[0]) {
+        *w = t[0] * a;
+    }
+    for k in 1..8 {
+        let tk = t[k];
+        for (w, &a) in row.iter_mut().zip(r[k]) {
+            *w += tk * a;
         }
-        row[l] = v;
     }
 }
 
 /// row = Σ_k t_k r_k − d with d_l = (c_l − c̄)·y[0..3] + y[3]; returns max |d_l|.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 fn sum_corners_polished(row: &mut [f64], r: [&[f64]; 8], t: [f64; 8], c: [&[f64]; 3], y: [f64; 4]) -> f64 {
+    sum_corners(row, r, t);
     let h = row.len();
-    let r = r.map(|x| &x[..h]);
     let [dx, dy, dz] = c.map(|x| &x[..h]);
     // Four running maxima with a select, not f64::max, whose NaN rule keeps the loop scalar (a NaN row
     // shows in the moments, so the caller's figures catch it), four entries at a time so it vectorises.
     let mut m = [0.0f64; 4];
     let n4 = h / 4 * 4;
-    for q in (0..h).step_by(4) {
-        for j in 0..4.min(h - q) {
-            let l = q + j;
-            let mut v = 0.0;
-            for k in 0..8 {
-                v += t[k] * r[k][l];
-            }
-            let d = dx[l] * y[0] + dy[l] * y[1] + dz[l] * y[2] + y[3];
-            row[l] = v - d;
+    let quads = row[..n4].chunks_exact_mut(4).zip(dx.chunks_exact(4)).zip(dy.chunks_exact(4)).zip(dz.chunks_exact(4));
+    for (((w, x), yy), z) in quads {
+        for j in 0..4 {
+            let d = x[j] * y[0] + yy[j] * y[1] + z[j] * y[2] + y[3];
+            w[j] -= d;
             let a = d.abs();
             m[j] = if a > m[j] { a } else { m[j] };
         }
     }
-    let _ = n4;
+    for l in n4..h {
+        let d = dx[l] * y[0] + dy[l] * y[1] + dz[l] * y[2] + y[3];
+        row[l] -= d;
+        m[0] = m[0].max(d.abs());
+    }
     m[0].max(m[1]).max(m[2]).max(m[3])
 }
