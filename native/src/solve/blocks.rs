@@ -18,8 +18,8 @@ use crate::stencil::stokes::{self, coupled_residual};
 use crate::stencil::{zeros, Domain, Row, LANES};
 use crate::Result;
 use rayon::prelude::*;
-use std::sync::Mutex;
 use serde::Serialize;
+use std::sync::Mutex;
 
 /// CG iteration cap when the options give none (multigrid-preconditioned CG needs 20 to 200).
 const DEFAULT_CG_ITERATIONS: usize = 2000;
