@@ -13,7 +13,7 @@ use crate::progress::Progress;
 use crate::solve::{solve_blocks, Equation, SolveOptions, SolverKind, Solved};
 use crate::stencil::{Domain, LANES};
 use crate::voxel::{inside_mask, outside_flags, Grid};
-use crate::weights::{max3, nan_as_infinity, SamplePlan};
+use crate::weights::{max3, nan_as_infinity, polish_residuals, SamplePlan};
 use crate::{memory, Error, Result};
 use glam::DVec3;
 use ndarray::Array2;
@@ -512,13 +512,9 @@ fn polish(cage: &Cage, pts: &[DVec3], w: &mut Array2<f64>, report: &mut Report) 
 /// the row's errors); returns [|Σ w − 1|, the defect |Σ w c − p| over the diagonal, the largest change of
 /// a weight], NaN as infinity so that folding by `max` keeps it.
 fn polish_row(cage: &Cage, p: DVec3, row: &mut [f64], diag: f64) -> [f64; 3] {
-    let m = mvc::moments(cage, row);
-    let t = p - cage.centroid;
-    let res = [m[0] - t.x, m[1] - t.y, m[2] - t.z, m[3] - 1.0];
-    // Σ w c − p = Σ w (c − c̄) − (p − c̄) + (Σ w − 1) c̄ = res[0..3] + res[3] c̄.
-    let defect = (DVec3::new(res[0], res[1], res[2]) + cage.centroid * res[3]).length() / diag;
+    let (res, [pou, defect]) = polish_residuals(cage, mvc::moments(cage, row), p, diag);
     let change = mvc::correct(cage, res, row);
-    [res[3].abs(), defect, change].map(nan_as_infinity)
+    [pou, defect, change].map(nan_as_infinity)
 }
 
 /// The polish's figures [partition-of-unity error of the solved rows, defect, largest change] into the

@@ -112,6 +112,7 @@ impl SamplePlan {
         let h = bd.handles;
         let sources = Sources { interior, exterior: &bd.phi, extra, h };
         let moments = polish.map(|(cage, _)| CornerMoments::new(cage, &sources));
+        let diag = polish.map_or(1.0, |(cage, _)| cage.diagonal());
         let mut w = crate::memory::populated_zeros(self.corners.len() * h);
         let stats = w
             .par_chunks_mut(h.max(1))
@@ -119,8 +120,8 @@ impl SamplePlan {
             .enumerate()
             .map(|(p, (row, cs))| match (polish, &moments) {
                 (Some((cage, points)), Some(m)) => {
-                    let (y, figures) = m.correction(cage, cs, points[p]);
-                    let change = sample_row(row, cs, &sources, Some((&cage.centered, y)));
+                    let (res, figures) = m.residuals(cage, cs, points[p], diag);
+                    let change = sample_row(row, cs, &sources, Some((cage, res)));
                     [figures[0], figures[1], change].map(nan_as_infinity)
                 }
                 _ => {
@@ -166,10 +167,9 @@ impl CornerMoments {
         CornerMoments { interior: rows(s.interior), exterior: rows(s.exterior), extra: rows(s.extra) }
     }
 
-    /// The polish of one point's row from its corners' moments: y of the least-norm correction
-    /// w_l −= (c_l − c̄)·y[0..3] + y[3] (`mvc::correct`), and the row's [|Σ w − 1|, defect over the diagonal]
-    /// before it.
-    fn correction(&self, cage: &Cage, cs: &[(Corner, f64); 8], p: DVec3) -> ([f64; 4], [f64; 2]) {
+    /// The polish's residuals of one point's row from its corners' moments ([`polish_residuals`]),
+    /// before the row exists.
+    fn residuals(&self, cage: &Cage, cs: &[(Corner, f64); 8], p: DVec3, diag: f64) -> ([f64; 4], [f64; 2]) {
         let mut m = [0.0; 4];
         for &(c, t) in cs {
             let mc = match c {
@@ -181,14 +181,19 @@ impl CornerMoments {
                 m[a] += t * mc[a];
             }
         }
-        let t = p - cage.centroid;
-        let res = [m[0] - t.x, m[1] - t.y, m[2] - t.z, m[3] - 1.0];
-        // Σ w c − p = Σ w (c − c̄) − (p − c̄) + (Σ w − 1) c̄ = res[0..3] + res[3] c̄.
-        let defect = (DVec3::new(res[0], res[1], res[2]) + cage.centroid * res[3]).length() / cage.diagonal();
-        let g = &cage.gram_inverse;
-        let y = std::array::from_fn(|a| (0..4).map(|b| g[a][b] * res[b]).sum());
-        (y, [res[3].abs(), defect])
+        polish_residuals(cage, m, p, diag)
     }
+}
+
+/// From a row's moments m = [Σ w (c − c̄); Σ w] at the point p: the residuals of the identities Σ w c = p,
+/// Σ w = 1 that `mvc::correct` removes, and the row's [|Σ w − 1|, linear precision defect |Σ w c − p| over
+/// the cage diagonal `diag`, passed in: it is a pass over the cage]. Shared by the polish folded into sampling and the one over finished rows.
+pub(crate) fn polish_residuals(cage: &Cage, m: [f64; 4], p: DVec3, diag: f64) -> ([f64; 4], [f64; 2]) {
+    let t = p - cage.centroid;
+    let res = [m[0] - t.x, m[1] - t.y, m[2] - t.z, m[3] - 1.0];
+    // Σ w c − p = Σ w (c − c̄) − (p − c̄) + (Σ w − 1) c̄ = res[0..3] + res[3] c̄.
+    let defect = (DVec3::new(res[0], res[1], res[2]) + cage.centroid * res[3]).length() / diag;
+    (res, [res[3].abs(), defect])
 }
 
 pub(crate) fn nan_as_infinity(v: f64) -> f64 {
@@ -200,20 +205,15 @@ pub(crate) fn max3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])]
 }
 
-/// One point's row: w_l = Σ_k t_k r_k,l over its 8 corner rows, less the polish's correction
-/// (c_l − c̄)·y[0..3] + y[3] where `polish` gives the cage's centred vertices and y. Returns the largest
+/// One point's row: w_l = Σ_k t_k r_k,l over its 8 corner rows, then, where `polish` gives the cage and
+/// the row's residuals, the least-norm correction `mvc::correct` removes them with. Returns the largest
 /// change the correction made.
 #[inline(never)]
-fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], s: &Sources, polish: Option<(&[Vec<f64>; 3], [f64; 4])>) -> f64 {
+fn sample_row(row: &mut [f64], cs: &[(Corner, f64); 8], s: &Sources, polish: Option<(&Cage, [f64; 4])>) -> f64 {
     let r: [&[f64]; 8] = std::array::from_fn(|k| s.row(cs[k].0));
     let t: [f64; 8] = std::array::from_fn(|k| cs[k].1);
-    match polish {
-        Some(([dx, dy, dz], y)) => sum_corners_polished(row, r, t, [dx, dy, dz], y),
-        None => {
-            sum_corners(row, r, t);
-            0.0
-        }
-    }
+    sum_corners(row, r, t);
+    polish.map_or(0.0, |(cage, res)| mvc::correct(cage, res, row))
 }
 
 /// row = Σ_k t_k r_k (the AVX2 copy where the CPU has it): one pass per corner, each a plain loop that
@@ -232,31 +232,4 @@ fn sum_corners(row: &mut [f64], r: [&[f64]; 8], t: [f64; 8]) {
             *w += tk * a;
         }
     }
-}
-
-/// row = Σ_k t_k r_k − d with d_l = (c_l − c̄)·y[0..3] + y[3]; returns max |d_l|.
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn sum_corners_polished(row: &mut [f64], r: [&[f64]; 8], t: [f64; 8], c: [&[f64]; 3], y: [f64; 4]) -> f64 {
-    sum_corners(row, r, t);
-    let h = row.len();
-    let [dx, dy, dz] = c.map(|x| &x[..h]);
-    // Four running maxima with a select, not f64::max, whose NaN rule keeps the loop scalar (a NaN row
-    // shows in the moments, so the caller's figures catch it), four entries at a time so it vectorises.
-    let mut m = [0.0f64; 4];
-    let n4 = h / 4 * 4;
-    let quads = row[..n4].chunks_exact_mut(4).zip(dx.chunks_exact(4)).zip(dy.chunks_exact(4)).zip(dz.chunks_exact(4));
-    for (((w, x), yy), z) in quads {
-        for j in 0..4 {
-            let d = x[j] * y[0] + yy[j] * y[1] + z[j] * y[2] + y[3];
-            w[j] -= d;
-            let a = d.abs();
-            m[j] = if a > m[j] { a } else { m[j] };
-        }
-    }
-    for l in n4..h {
-        let d = dx[l] * y[0] + dy[l] * y[1] + dz[l] * y[2] + y[3];
-        row[l] -= d;
-        m[0] = m[0].max(d.abs());
-    }
-    m[0].max(m[1]).max(m[2]).max(m[3])
 }

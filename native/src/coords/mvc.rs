@@ -144,6 +144,8 @@ pub(crate) fn moments(cage: &Cage, w: &[f64]) -> [f64; 4] {
 }
 
 /// w −= the least-norm correction for the residuals r of [Σ w (c − c̄); Σ w]; returns the largest change.
+/// AVX2 copy chosen at run time: it runs once per weight of every sampled row.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
 pub(crate) fn correct(cage: &Cage, r: [f64; 4], w: &mut [f64]) -> f64 {
     let ginv = &cage.gram_inverse;
     let mut y = [0.0; 4];

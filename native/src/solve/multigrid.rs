@@ -288,7 +288,7 @@ fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
         Op::Seven { nbr, colors, diag, .. } => {
             for &i in &colors[0] {
                 let i = i as usize;
-                r[i] = sub_rows(add_rows(f[i], sum_faces(u, &nbr[i])), scale_row(u[i], diag[i]));
+                r[i] = residual7(u, f, &nbr[i], diag[i], i);
             }
             restrict(lev, r, &mut ws.f[l + 1], colors[0].iter().map(|&i| i as usize));
         }
@@ -437,8 +437,7 @@ fn residual(lev: &Level, u: &[PRow], f: &[PRow], r: &mut [PRow]) {
     match &lev.op {
         Op::Seven { nbr, diag, .. } => {
             for i in 0..n {
-                // f − (d u − Σ_F u) = (f + Σ_F u) − d u
-                r[i] = sub_rows(add_rows(f[i], sum_faces(u, &nbr[i])), scale_row(u[i], diag[i]));
+                r[i] = residual7(u, f, &nbr[i], diag[i], i);
             }
         }
         Op::Full { nbr, off, diag, .. } => {
@@ -448,6 +447,12 @@ fn residual(lev: &Level, u: &[PRow], f: &[PRow], r: &mut [PRow]) {
         }
     }
     r[n] = [0.0; LANES];
+}
+
+/// One node's 7-point residual: f − (d u − Σ_F u) = (f + Σ_F u) − d u.
+#[inline(always)]
+fn residual7(u: &[PRow], f: &[PRow], nb: &[u32; 6], d: P, i: usize) -> PRow {
+    sub_rows(add_rows(f[i], sum_faces(u, nb)), scale_row(u[i], d))
 }
 
 #[inline(always)]
@@ -464,19 +469,7 @@ fn sum_faces(u: &[PRow], nb: &[u32; 6]) -> PRow {
 /// Σ_q off_q u(nb_q) over the 27 offsets (off_13 = 0).
 #[inline(always)]
 fn stencil27(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
-    // Three named accumulators, one per x offset: independent chains, and no indexed accumulator array
-    // (which kept them in memory).
-    let (mut s0, mut s1, mut s2) = ([0.0 as P; LANES], [0.0 as P; LANES], [0.0 as P; LANES]);
-    for k in 0..9 {
-        let q = 3 * k;
-        let (x0, x1, x2) = (&u[nb[q] as usize], &u[nb[q + 1] as usize], &u[nb[q + 2] as usize]);
-        let (a0, a1, a2) = (off[q], off[q + 1], off[q + 2]);
-        for l in 0..LANES {
-            s0[l] += a0 * x0[l];
-            s1[l] += a1 * x1[l];
-            s2[l] += a2 * x2[l];
-        }
-    }
+    let (mut s0, s1, s2) = stencil_triples(u, nb, off, 0, 9);
     for l in 0..LANES {
         s0[l] += s1[l] + s2[l];
     }
@@ -486,20 +479,32 @@ fn stencil27(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
 /// Σ_q off_q u(nb_q) over the offsets 0..13, the neighbours numbered before the node.
 #[inline(always)]
 fn stencil27_lower(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
-    stencil27_range(u, nb, off, 0)
+    stencil27_half(u, nb, off, 0)
 }
 
 /// Σ_q off_q u(nb_q) over the offsets 14..27, the neighbours numbered after the node.
 #[inline(always)]
 fn stencil27_upper(u: &[PRow], nb: &[u32; 27], off: &[P; 27]) -> PRow {
-    stencil27_range(u, nb, off, 14)
+    stencil27_half(u, nb, off, 14)
 }
 
-/// Σ_q off_q u(nb_q) over the 13 offsets from q0, as three chains as in [`stencil27`].
+/// Σ_q off_q u(nb_q) over the 13 offsets from q0: four triples and one more.
 #[inline(always)]
-fn stencil27_range(u: &[PRow], nb: &[u32; 27], off: &[P; 27], q0: usize) -> PRow {
+fn stencil27_half(u: &[PRow], nb: &[u32; 27], off: &[P; 27], q0: usize) -> PRow {
+    let (mut s0, s1, s2) = stencil_triples(u, nb, off, q0, 4);
+    let (x, a) = (&u[nb[q0 + 12] as usize], off[q0 + 12]);
+    for l in 0..LANES {
+        s0[l] += a * x[l] + (s1[l] + s2[l]);
+    }
+    s0
+}
+
+/// The offsets q0 .. q0 + 3·triples in three sums, one per x offset: independent chains, and no indexed
+/// accumulator array (which kept them in memory).
+#[inline(always)]
+fn stencil_triples(u: &[PRow], nb: &[u32; 27], off: &[P; 27], q0: usize, triples: usize) -> (PRow, PRow, PRow) {
     let (mut s0, mut s1, mut s2) = ([0.0 as P; LANES], [0.0 as P; LANES], [0.0 as P; LANES]);
-    for k in 0..4 {
+    for k in 0..triples {
         let q = q0 + 3 * k;
         let (x0, x1, x2) = (&u[nb[q] as usize], &u[nb[q + 1] as usize], &u[nb[q + 2] as usize]);
         let (a0, a1, a2) = (off[q], off[q + 1], off[q + 2]);
@@ -509,11 +514,7 @@ fn stencil27_range(u: &[PRow], nb: &[u32; 27], off: &[P; 27], q0: usize) -> PRow
             s2[l] += a2 * x2[l];
         }
     }
-    let (x, a) = (&u[nb[q0 + 12] as usize], off[q0 + 12]);
-    for l in 0..LANES {
-        s0[l] += a * x[l] + (s1[l] + s2[l]);
-    }
-    s0
+    (s0, s1, s2)
 }
 
 #[inline(always)]
