@@ -72,10 +72,10 @@ pub fn reset_peak() {
 /// Calibration of [`estimate_bytes`] against the report's measured peaks (849 MB measured for 1.2x less
 /// estimated at resolution 128 on the armadillo).
 const SAFETY: f64 = 1.2;
-/// Per interior node: the domain and the multigrid hierarchy.
-const NODE_BYTES: usize = 200;
-/// Per interior node and solving thread: a block of CG and V-cycle vectors.
-const NODE_THREAD_BYTES: usize = 880;
+/// Per interior node: the domain (with its line positions) and the multigrid hierarchy.
+const NODE_BYTES: usize = 206;
+/// Per interior node and solving thread: a block of CG and V-cycle vectors, and the line sweeps' one.
+const NODE_THREAD_BYTES: usize = 944;
 /// Per exterior node and handle: boundary value and gradient (4 f64).
 const EXTERIOR_HANDLE_BYTES: usize = 32;
 /// Per point and handle: the weight and its sampling (3 f64); per point: the sample plan.

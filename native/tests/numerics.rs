@@ -163,6 +163,30 @@ fn coupled_matrix_and_schur_complement_are_symmetric() {
     }
 }
 
+/// S is the Schur complement of M: if M (φ, g) = (b, 0) (sparse Cholesky), then S φ = b. Checks the
+/// matrix-free S x, whose line solves along y and z run as sweeps in node order, against the assembled
+/// coupled matrix, on an irregular domain whose runs start and end everywhere.
+#[test]
+fn schur_product_matches_the_eliminated_coupled_system() {
+    let dom = implicit_domain(0.12, blob);
+    let n = dom.n();
+    let mut b = zeros(n);
+    let mut s = 7u64;
+    for row in b.iter_mut().take(n) {
+        for x in row.iter_mut() {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            *x = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        }
+    }
+    let (phi, _) = Direct::factor(&dom).unwrap().solve(&b, &[zeros(n), zeros(n), zeros(n)]);
+    let mut sphi = zeros(n);
+    apply_schur(&dom, &phi, &mut sphi, &mut LineScratch::new(&dom));
+    let worst = sphi.iter().zip(&b).flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| (x - y).abs())).fold(0.0, f64::max);
+    // b is O(1) and M's condition number at this size is about 1e4: round-off stays far below 1e-9.
+    assert!(worst < 1e-9, "S φ differs from b by {worst:.3e} at {n} nodes");
+    assert_eq!(sphi[n], [0.0; LANES], "the sentinel row of S x must stay zero");
+}
+
 fn cube_domain(res: usize) -> (stokes_cage::mesh::Cage, Domain) {
     let (v, f) = common::cube();
     let cage = validate_cage(&v, &f).unwrap();

@@ -29,6 +29,9 @@ pub struct Lines {
     /// Segment s is order[starts[s]..starts[s+1]].
     pub starts: Vec<u32>,
     pub max_len: usize,
+    /// Position of each interior node within its segment (entry n, the sentinel, is 0): the Thomas
+    /// coefficients of a node depend on it alone, which lets a line solve run as sweeps in node order.
+    pub pos: Vec<u16>,
 }
 
 #[derive(Debug, Clone)]
@@ -116,6 +119,7 @@ impl Domain {
             let mut order = Vec::with_capacity(interior.len());
             let mut starts = vec![0u32];
             let mut max_len = 0;
+            let mut pos = vec![0u16; interior.len() + 1];
             for id in 0..interior.len() {
                 if faces[id][2 * a] != n {
                     continue; // not the first node of its run
@@ -123,13 +127,15 @@ impl Domain {
                 let mut cur = id as u32;
                 let begin = order.len();
                 while cur != n {
+                    // Grid axes are far below 65,536 nodes (the resolution is capped long before).
+                    pos[cur as usize] = u16::try_from(order.len() - begin).expect("grid line longer than 65,535 nodes");
                     order.push(cur);
                     cur = faces[cur as usize][2 * a + 1];
                 }
                 max_len = max_len.max(order.len() - begin);
                 starts.push(order.len() as u32);
             }
-            Lines { order, starts, max_len }
+            Lines { order, starts, max_len, pos }
         });
         Domain { grid, interior, exterior, exterior_needs_gradient, code, faces, edges, lines }
     }

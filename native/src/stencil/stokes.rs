@@ -105,48 +105,96 @@ impl Thomas {
     }
 }
 
-/// Workspace for line passes.
+/// Workspace for line passes: one line's values for the gather form, one value per node for the sweeps.
 pub struct LineScratch {
     pub thomas: Thomas,
     buf: Vec<Row>,
+    t: Vec<Row>,
 }
 
 impl LineScratch {
     pub fn new(dom: &Domain) -> LineScratch {
         let max_len = dom.lines.iter().map(|l| l.max_len).max().unwrap_or(0);
-        LineScratch { thomas: Thomas::new(max_len), buf: vec![[0.0; LANES]; max_len] }
+        LineScratch { thomas: Thomas::new(max_len), buf: vec![[0.0; LANES]; max_len], t: zeros(dom.n()) }
     }
 }
 
-/// y += coef · D T⁻¹ Dᵀ x, summed over the three axes.
+/// y += coef · D_a T_a⁻¹ D_aᵀ x along axis `a`, line by line: gather a run into a buffer, solve, scatter.
+/// Used for x, whose runs are consecutive node ids, so the gathers are sequential.
 #[inline(always)]
-pub fn add_dtd(dom: &Domain, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
+fn add_dtd_lines(dom: &Domain, a: usize, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
     const Z: Row = [0.0; LANES];
-    for lines in &dom.lines {
-        for s in 0..lines.starts.len() - 1 {
-            let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
-            let m = seg.len();
-            let t = &mut ws.buf[..m];
-            // (Dᵀx)(k) = x(k−1) − x(k+1); neighbours beyond the run are exterior and vanish.
-            for k in 0..m {
-                let lo = if k > 0 { &x[seg[k - 1] as usize] } else { &Z };
-                let hi = if k + 1 < m { &x[seg[k + 1] as usize] } else { &Z };
-                let tk = &mut t[k];
-                for l in 0..LANES {
-                    tk[l] = lo[l] - hi[l];
-                }
+    let lines = &dom.lines[a];
+    for s in 0..lines.starts.len() - 1 {
+        let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
+        let m = seg.len();
+        let t = &mut ws.buf[..m];
+        // (Dᵀx)(k) = x(k−1) − x(k+1); neighbours beyond the run are exterior and vanish.
+        for k in 0..m {
+            let lo = if k > 0 { &x[seg[k - 1] as usize] } else { &Z };
+            let hi = if k + 1 < m { &x[seg[k + 1] as usize] } else { &Z };
+            let tk = &mut t[k];
+            for l in 0..LANES {
+                tk[l] = lo[l] - hi[l];
             }
-            ws.thomas.solve(t);
-            for k in 0..m {
-                let lo = if k > 0 { t[k - 1] } else { Z };
-                let hi = if k + 1 < m { t[k + 1] } else { Z };
-                let yk = &mut y[seg[k] as usize];
-                for l in 0..LANES {
-                    yk[l] += coef * (hi[l] - lo[l]);
-                }
+        }
+        ws.thomas.solve(t);
+        for k in 0..m {
+            let lo = if k > 0 { t[k - 1] } else { Z };
+            let hi = if k + 1 < m { t[k + 1] } else { Z };
+            let yk = &mut y[seg[k] as usize];
+            for l in 0..LANES {
+                yk[l] += coef * (hi[l] - lo[l]);
             }
         }
     }
+}
+
+/// y += coef · D_a T_a⁻¹ D_aᵀ x along axis `a` as two sweeps in node order: the forward elimination in
+/// increasing id (a node's predecessor along the line has a smaller id), the back substitution in
+/// decreasing id, each finished value scattered to its two line neighbours (D_a). Along y and z a run's
+/// nodes lie a grid row or plane apart, so gathering a run missed the cache at every node (at 128 a z run
+/// took twice as long as the whole 19-point pass); the sweeps touch memory in order, at the price of one
+/// value per node (`LineScratch::t`). Same operations per node as [`Thomas::solve`].
+#[inline(always)]
+fn add_dtd_sweep(dom: &Domain, a: usize, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
+    let n = dom.n();
+    let pos = &dom.lines[a].pos;
+    let th = &ws.thomas;
+    let t = &mut ws.t;
+    t[n] = [0.0; LANES];
+    for i in 0..n {
+        let f = &dom.faces[i];
+        let (xl, xh, tl) = (&x[f[2 * a] as usize], &x[f[2 * a + 1] as usize], t[f[2 * a] as usize]);
+        let inv_m = th.inv_m[pos[i] as usize];
+        let mut r = [0.0; LANES];
+        for l in 0..LANES {
+            // Dᵀx at node i, then tridiag(1,4,1)'s forward elimination (the sentinel's t and x are zero).
+            r[l] = (xl[l] - xh[l] - tl[l]) * inv_m;
+        }
+        t[i] = r;
+    }
+    for i in (0..n).rev() {
+        let f = &dom.faces[i];
+        let (lo, hi) = (f[2 * a] as usize, f[2 * a + 1] as usize);
+        let cp = th.cp[pos[i] as usize];
+        let next = t[hi];
+        let mut r = t[i];
+        for l in 0..LANES {
+            r[l] -= cp * next[l];
+        }
+        t[i] = r;
+        let yl = &mut y[lo];
+        for l in 0..LANES {
+            yl[l] += coef * r[l];
+        }
+        let yh = &mut y[hi];
+        for l in 0..LANES {
+            yh[l] -= coef * r[l];
+        }
+    }
+    // The scatters from the ends of runs landed on the sentinel row.
+    y[n] = [0.0; LANES];
 }
 
 /// y = S x = A x − 9 Σ_a D_a T_a⁻¹ D_aᵀ x. Two copies chosen at run time, plain x86-64 and AVX2, as for
@@ -155,7 +203,10 @@ pub fn add_dtd(dom: &Domain, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineS
 #[multiversion(targets("x86_64+avx+avx2"))]
 pub fn apply_schur(dom: &Domain, x: &[Row], y: &mut [Row], ws: &mut LineScratch) {
     apply_a(dom, x, y);
-    add_dtd(dom, x, y, -COUPLING * COUPLING, ws);
+    let coef = -COUPLING * COUPLING;
+    add_dtd_lines(dom, 0, x, y, coef, ws);
+    add_dtd_sweep(dom, 1, x, y, coef, ws);
+    add_dtd_sweep(dom, 2, x, y, coef, ws);
 }
 
 /// Right-hand sides of the coupled system for handles `h0 .. h0+LANES` (lanes past the last handle are 0):
