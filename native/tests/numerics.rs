@@ -90,7 +90,7 @@ fn smooth(p: DVec3) -> (f64, DVec3) {
 }
 
 #[test]
-fn the_clamped_shift_cuts_cg_iterations_and_keeps_the_solution() {
+fn the_clamped_shift_and_scale_cut_cg_iterations_and_keep_the_solution() {
     // The same system preconditioned by V-cycles of the plain Laplacian and of the shifted one: the same
     // solution to the tolerance, in fewer iterations (the shift is there to make the preconditioner see the
     // clamped rows next to the boundary; were it wrong, CG would need more, not fewer).
@@ -103,7 +103,12 @@ fn the_clamped_shift_cuts_cg_iterations_and_keeps_the_solution() {
     };
     let (plain, sp) = solve(&Hierarchy::new(&dom));
     let (shifted, ss) = solve(&schur::preconditioner(&dom));
-    eprintln!("{} interior nodes: {} iterations plain, {} shifted", dom.n(), sp.iterations, ss.iterations);
+    // The shift alone, at the value that is best without the scale between the V-cycles.
+    let n = dom.n() as u32;
+    let diag: Vec<f64> = dom.faces.iter().map(|f| 6.0 + 0.8 * f.iter().filter(|&&j| j == n).count() as f64).collect();
+    let (_, so) = solve(&Hierarchy::with_diagonal(&dom, &diag));
+    eprintln!("{} interior nodes: {} iterations plain, {} shift alone, {} shifted and scaled", dom.n(), sp.iterations, so.iterations, ss.iterations);
+    assert!(ss.iterations <= so.iterations, "the scale between the V-cycles cost iterations: {} vs {}", ss.iterations, so.iterations);
     assert!(ss.rel_residual[0] <= 1e-12 && sp.rel_residual[0] <= 1e-12);
     assert!(ss.iterations < sp.iterations, "shifted {} vs plain {}", ss.iterations, sp.iterations);
     let scale = plain.iter().map(|r| r[0].abs()).fold(0.0, f64::max);

@@ -66,6 +66,9 @@ pub struct Hierarchy {
     /// Sweeps before and after the coarse correction on the 27-point levels.
     pub galerkin_sweeps: usize,
     pub coarse_sweeps: usize,
+    /// Scale applied between the two V-cycles of [`Hierarchy::vcycle_twice`] (one entry per finest node,
+    /// plus the sentinel); empty for none.
+    between: Vec<P>,
 }
 
 /// Per-thread scratch, one set of vectors per level.
@@ -201,7 +204,15 @@ impl Hierarchy {
             coords = ccoords;
             dims = cd;
         }
-        Hierarchy { levels, pre: PRE_SWEEPS, post: POST_SWEEPS, galerkin_sweeps: GALERKIN_SWEEPS, coarse_sweeps: COARSE_SWEEPS }
+        Hierarchy { levels, pre: PRE_SWEEPS, post: POST_SWEEPS, galerkin_sweeps: GALERKIN_SWEEPS, coarse_sweeps: COARSE_SWEEPS, between: Vec::new() }
+    }
+
+    /// Scale each finest node's value by `w[i]` between the two V-cycles of [`Hierarchy::vcycle_twice`],
+    /// which then applies L⁻¹ diag(w) L⁻¹.
+    pub fn with_scale_between(mut self, w: &[f64]) -> Hierarchy {
+        assert_eq!(w.len(), self.levels[0].n);
+        self.between = w.iter().map(|&v| v as P).chain(std::iter::once(0.0)).collect();
+        self
     }
 
     /// Active nodes per level, finest first.
@@ -229,9 +240,10 @@ impl Hierarchy {
         self.vcycles(1, r, z, ws);
     }
 
-    /// z ≈ L⁻² r by two V-cycles, the second on the first's result in single precision: the same z as
-    /// two calls of [`Hierarchy::vcycle`] (f32 → f64 → f32 is exact), without the round trip through
-    /// a double-precision vector between them.
+    /// z ≈ L⁻¹ W L⁻¹ r by two V-cycles, the second on the first's result in single precision, W the
+    /// scale of [`Hierarchy::with_scale_between`] (the identity without one): without it, the same z as
+    /// two calls of [`Hierarchy::vcycle`] (f32 → f64 → f32 is exact), minus the round trip through a
+    /// double-precision vector between them.
     pub fn vcycle_twice(&self, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
         self.vcycles(2, r, z, ws);
     }
@@ -243,7 +255,13 @@ impl Hierarchy {
         }
         for k in 0..times {
             if k > 0 {
-                ws.f[0].copy_from_slice(&ws.u[0]);
+                if self.between.is_empty() {
+                    ws.f[0].copy_from_slice(&ws.u[0]);
+                } else {
+                    for ((f, u), &w) in ws.f[0].iter_mut().zip(&ws.u[0]).zip(&self.between) {
+                        *f = u.map(|v| v * w);
+                    }
+                }
             }
             cycle(self, 0, ws);
         }
