@@ -14,6 +14,7 @@ use super::{SchurWorkspace, SolverKind};
 use crate::boundary::BoundaryData;
 use crate::coords::harmonic;
 use crate::progress::Progress;
+use crate::stencil::laplacian;
 use crate::stencil::stokes::{self, coupled_residual};
 use crate::stencil::{zeros, Domain, Row, LANES};
 use crate::Result;
@@ -102,7 +103,7 @@ pub fn solve_blocks(
                     |ws, b| {
                         let rhs = harmonic::laplace_rhs(dom, bd, b * LANES);
                         let mut x = zeros(dom.n());
-                        let st = pcg(&rhs, &mut x, |p, q| mg.apply(p, q), |r, z| mg.vcycle(r, z, ws), tol, max_iter, on_cg(b))?;
+                        let st = pcg(&rhs, &mut x, |p, q| laplacian::apply(&dom.faces, p, q), |r, z| mg.vcycle(r, z, ws), tol, max_iter, on_cg(b))?;
                         Ok(store(&out, b, x, report(b, st.iterations, &st.rel_residual)))
                     },
                 )

@@ -43,8 +43,9 @@ fn pzeros(n: usize) -> Vec<PRow> {
 }
 
 enum Op {
-    /// d_i u_i − Σ_F u with face neighbours (sentinel n) and red/black colour lists.
-    Seven { nbr: Vec<[u32; 6]>, colors: [Vec<u32>; 2], diag: Vec<P>, inv_diag: Vec<P> },
+    /// d_i u_i − Σ_F u with face neighbours (sentinel n). Numbered red nodes first (0..red), then black
+    /// (see [`Hierarchy::order`]).
+    Seven { nbr: Vec<[u32; 6]>, red: usize, diag: Vec<P>, inv_diag: Vec<P> },
     /// General stencil over the 27 offsets (dx,dy,dz) ∈ {-1,0,1}³: off-diagonal weights (index 13, the
     /// node itself, holds 0) and the diagonal apart, so the smoother's loop runs all 27 without a branch.
     Full { nbr: Vec<[u32; 27]>, off: Vec<[P; 27]>, diag: Vec<P>, inv_diag: Vec<P> },
@@ -66,6 +67,12 @@ pub struct Hierarchy {
     /// Sweeps before and after the coarse correction on the 27-point levels.
     pub galerkin_sweeps: usize,
     pub coarse_sweeps: usize,
+    /// The finest level numbers its nodes red first, then black, each colour in the domain's order:
+    /// `order[k]` is the domain node at position k. A half sweep then streams its own colour's rows and
+    /// reads the other colour's as a second stream, where with the domain's numbering both half sweeps
+    /// read every cache line of u, f and the neighbour table (the colours interleave). Red-black
+    /// Gauss-Seidel updates a colour's nodes independently of each other, so the result is bitwise the same.
+    order: Vec<u32>,
     /// Scale applied between the two V-cycles of [`Hierarchy::vcycle_twice`] (one entry per finest node,
     /// plus the sentinel); empty for none.
     between: Vec<P>,
@@ -100,7 +107,7 @@ impl Hierarchy {
             n: dom.n(),
             op: Op::Seven {
                 nbr: dom.faces.clone(),
-                colors: colors(&coords),
+                red: 0,
                 diag: diag.iter().map(|&d| d as P).collect(),
                 inv_diag: diag.iter().map(|&d| (1.0 / d) as P).collect(),
             },
@@ -204,14 +211,15 @@ impl Hierarchy {
             coords = ccoords;
             dims = cd;
         }
-        Hierarchy { levels, pre: PRE_SWEEPS, post: POST_SWEEPS, galerkin_sweeps: GALERKIN_SWEEPS, coarse_sweeps: COARSE_SWEEPS, between: Vec::new() }
+        let order = colour_order(&mut levels[0], &dom.interior.iter().map(|&b| dom.grid.coords(b as usize)).collect::<Vec<_>>());
+        Hierarchy { levels, pre: PRE_SWEEPS, post: POST_SWEEPS, galerkin_sweeps: GALERKIN_SWEEPS, coarse_sweeps: COARSE_SWEEPS, order, between: Vec::new() }
     }
 
     /// Scale each finest node's value by `w[i]` between the two V-cycles of [`Hierarchy::vcycle_twice`],
     /// which then applies L⁻¹ diag(w) L⁻¹.
     pub fn with_scale_between(mut self, w: &[f64]) -> Hierarchy {
         assert_eq!(w.len(), self.levels[0].n);
-        self.between = w.iter().map(|&v| v as P).chain(std::iter::once(0.0)).collect();
+        self.between = self.order.iter().map(|&i| w[i as usize] as P).chain(std::iter::once(0.0)).collect();
         self
     }
 
@@ -226,13 +234,6 @@ impl Hierarchy {
             f: self.levels.iter().map(|l| pzeros(l.n)).collect(),
             r: self.levels.iter().map(|l| pzeros(l.n)).collect(),
         }
-    }
-
-    /// Finest-level operator y = L x (the 7-point Laplacian), in double precision. Only for the plain
-    /// hierarchy ([`Hierarchy::new`]), whose operator is the one harmonic coordinates solve.
-    pub fn apply(&self, x: &[Row], y: &mut [Row]) {
-        let Op::Seven { nbr, .. } = &self.levels[0].op else { unreachable!("level 0 is the 7-point operator") };
-        laplacian::apply(nbr, x, y);
     }
 
     /// z ≈ L⁻¹ r by one V-cycle (z is overwritten).
@@ -250,8 +251,8 @@ impl Hierarchy {
 
     /// `times` V-cycles in a row, each on the last one's result, in single precision between r and z.
     fn vcycles(&self, times: usize, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
-        for (f, r) in ws.f[0].iter_mut().zip(r) {
-            *f = r.map(|v| v as P);
+        for (f, &i) in ws.f[0].iter_mut().zip(&self.order) {
+            *f = r[i as usize].map(|v| v as P);
         }
         for k in 0..times {
             if k > 0 {
@@ -265,9 +266,10 @@ impl Hierarchy {
             }
             cycle(self, 0, ws);
         }
-        for (z, u) in z.iter_mut().zip(&ws.u[0]) {
-            *z = u.map(|v| v as f64);
+        for (u, &i) in ws.u[0].iter().zip(&self.order) {
+            z[i as usize] = u.map(|v| v as f64);
         }
+        z[self.levels[0].n] = [0.0; LANES];
     }
 }
 
@@ -303,12 +305,11 @@ fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
     match &lev.op {
         // After a red-black sweep, black nodes (updated last, from their red neighbours) have none: only
         // the red half is computed and restricted.
-        Op::Seven { nbr, colors, diag, .. } => {
-            for &i in &colors[0] {
-                let i = i as usize;
+        Op::Seven { nbr, red, diag, .. } => {
+            for i in 0..*red {
                 r[i] = residual7(u, f, &nbr[i], diag[i], i);
             }
-            restrict(lev, r, &mut ws.f[l + 1], colors[0].iter().map(|&i| i as usize));
+            restrict(lev, r, &mut ws.f[l + 1], 0..*red);
         }
         // After one lexicographic sweep from zero, r = f − A u is minus the upper half of the stencil:
         // the diagonal and the lower half are what the sweep solved for.
@@ -345,12 +346,26 @@ fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
     }
 }
 
-fn colors(coords: &[[usize; 3]]) -> [Vec<u32>; 2] {
-    let mut c = [Vec::new(), Vec::new()];
-    for (i, x) in coords.iter().enumerate() {
-        c[(x[0] + x[1] + x[2]) % 2].push(i as u32);
+/// Renumbers the finest level red first, then black (see [`Hierarchy::order`]); returns the order.
+fn colour_order(lev: &mut Level, coords: &[[usize; 3]]) -> Vec<u32> {
+    let n = lev.n;
+    let is_red = |i: usize| (coords[i][0] + coords[i][1] + coords[i][2]) % 2 == 0;
+    let order: Vec<u32> = (0..n).filter(|&i| is_red(i)).chain((0..n).filter(|&i| !is_red(i))).map(|i| i as u32).collect();
+    let mut rank = vec![n as u32; n + 1];
+    for (k, &i) in order.iter().enumerate() {
+        rank[i as usize] = k as u32;
     }
-    c
+    let Op::Seven { nbr, red, diag, inv_diag } = &mut lev.op else { unreachable!("the finest level is 7-point") };
+    *nbr = order.iter().map(|&i| nbr[i as usize].map(|j| rank[j as usize])).collect();
+    *diag = order.iter().map(|&i| diag[i as usize]).collect();
+    *inv_diag = order.iter().map(|&i| inv_diag[i as usize]).collect();
+    *red = (0..n).filter(|&i| is_red(i)).count();
+    if !lev.parents.is_empty() {
+        lev.parents = order.iter().map(|&i| lev.parents[i as usize]).collect();
+        lev.weights = order.iter().map(|&i| lev.weights[i as usize]).collect();
+        lev.counts = order.iter().map(|&i| lev.counts[i as usize]).collect();
+    }
+    order
 }
 
 /// Coarse parents of fine node c with trilinear weights (1 per even axis, 1/2 + 1/2 per odd axis).
@@ -375,11 +390,10 @@ fn parent_coords(c: [usize; 3]) -> Vec<([usize; 3], f64)> {
 #[inline(always)]
 fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
     match &lev.op {
-        Op::Seven { nbr, colors, inv_diag, .. } => {
-            let order = if forward { [0, 1] } else { [1, 0] };
-            for c in order {
-                for &i in &colors[c] {
-                    let i = i as usize;
+        Op::Seven { nbr, red, inv_diag, .. } => {
+            let (reds, blacks) = (0..*red, *red..lev.n);
+            for range in if forward { [reds, blacks] } else { [blacks, reds] } {
+                for i in range {
                     let s = add_rows(f[i], sum_faces(u, &nbr[i]));
                     u[i] = scale_row(s, inv_diag[i]);
                 }
@@ -429,13 +443,11 @@ fn restrict(lev: &Level, fine_r: &[PRow], coarse_f: &mut [PRow], nodes: impl Ite
 #[inline(always)]
 fn first_sweep(lev: &Level, u: &mut [PRow], f: &[PRow]) {
     match &lev.op {
-        Op::Seven { nbr, colors, inv_diag, .. } => {
-            for &i in &colors[0] {
-                let i = i as usize;
+        Op::Seven { nbr, red, inv_diag, .. } => {
+            for i in 0..*red {
                 u[i] = scale_row(f[i], inv_diag[i]);
             }
-            for &i in &colors[1] {
-                let i = i as usize;
+            for i in *red..lev.n {
                 u[i] = scale_row(add_rows(f[i], sum_faces(u, &nbr[i])), inv_diag[i]);
             }
         }
