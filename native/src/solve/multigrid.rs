@@ -54,9 +54,11 @@ enum Op {
 pub struct Level {
     n: usize,
     op: Op,
-    /// Prolongation from level+1 into this level: up to 8 parents per active node (sentinel-padded).
+    /// Prolongation from level+1 into this level: up to 8 parents per active node (sentinel-padded), and
+    /// their number, 2^k for a node with k odd coordinates. Every parent weighs 1/2^k (trilinear: 1/2 per
+    /// odd axis), so the weight is [`parent_weight`] of the count and not stored (32 bytes per node less
+    /// to read in every restriction and prolongation).
     parents: Vec<[u32; 8]>,
-    weights: Vec<[P; 8]>,
     counts: Vec<u8>,
 }
 
@@ -112,7 +114,6 @@ impl Hierarchy {
                 inv_diag: diag.iter().map(|&d| (1.0 / d) as P).collect(),
             },
             parents: Vec::new(),
-            weights: Vec::new(),
             counts: Vec::new(),
         }];
         loop {
@@ -147,14 +148,12 @@ impl Hierarchy {
             let fine = levels.last_mut().unwrap();
             for c in &coords {
                 let mut p = [nc as u32; 8];
-                let mut w = [0.0; 8];
                 let pcs = parent_coords(*c);
                 for (q, (pc, pw)) in pcs.iter().enumerate() {
                     p[q] = map[cidx(*pc)];
-                    w[q] = *pw as P;
+                    debug_assert_eq!(*pw as P, parent_weight(pcs.len() as u8));
                 }
                 fine.parents.push(p);
-                fine.weights.push(w);
                 fine.counts.push(pcs.len() as u8);
             }
             // Galerkin product A_c = Pᵀ A P, accumulated row by row of the fine operator.
@@ -171,17 +170,17 @@ impl Hierarchy {
                         .collect(),
                 };
                 for q in 0..8 {
-                    let (pi, wi) = (fine.parents[i][q] as usize, fine.weights[i][q] as f64);
-                    if wi == 0.0 {
-                        continue;
+                    if q >= fine.counts[i] as usize {
+                        break;
                     }
+                    let (pi, wi) = (fine.parents[i][q] as usize, parent_weight(fine.counts[i]) as f64);
                     let ci = ccoords[pi];
                     for &(j, a) in &row {
                         for r in 0..8 {
-                            let (pj, wj) = (fine.parents[j][r] as usize, fine.weights[j][r] as f64);
-                            if wj == 0.0 {
-                                continue;
+                            if r >= fine.counts[j] as usize {
+                                break;
                             }
+                            let (pj, wj) = (fine.parents[j][r] as usize, parent_weight(fine.counts[j]) as f64);
                             let cj = ccoords[pj];
                             let d = [0, 1, 2].map(|x| cj[x] as i64 - ci[x] as i64);
                             val[pi][off27(d)] += wi * a * wj;
@@ -207,7 +206,7 @@ impl Hierarchy {
             let inv_diag = diag.iter().map(|&d| 1.0 / d).collect();
             let off = val.into_iter().map(|v| std::array::from_fn(|q| if q == 13 { 0.0 } else { v[q] as P })).collect();
             let op = Op::Full { nbr, off, diag, inv_diag };
-            levels.push(Level { n: nc, op, parents: Vec::new(), weights: Vec::new(), counts: Vec::new() });
+            levels.push(Level { n: nc, op, parents: Vec::new(), counts: Vec::new() });
             coords = ccoords;
             dims = cd;
         }
@@ -331,9 +330,9 @@ fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
         for i in 0..lev.n {
             let mut acc = u[i];
             let k = lev.counts[i] as usize;
+            let w = parent_weight(lev.counts[i]);
             for q in 0..k {
                 let src = &uc[lev.parents[i][q] as usize];
-                let w = lev.weights[i][q];
                 for c in 0..LANES {
                     acc[c] += w * src[c];
                 }
@@ -362,10 +361,16 @@ fn colour_order(lev: &mut Level, coords: &[[usize; 3]]) -> Vec<u32> {
     *red = (0..n).filter(|&i| is_red(i)).count();
     if !lev.parents.is_empty() {
         lev.parents = order.iter().map(|&i| lev.parents[i as usize]).collect();
-        lev.weights = order.iter().map(|&i| lev.weights[i as usize]).collect();
         lev.counts = order.iter().map(|&i| lev.counts[i as usize]).collect();
     }
     order
+}
+
+/// The trilinear weight of each of a fine node's `count` parents: 1/count (count = 2^k, k its odd
+/// coordinates; exact in f32).
+#[inline(always)]
+fn parent_weight(count: u8) -> P {
+    1.0 / count as P
 }
 
 /// Coarse parents of fine node c with trilinear weights (1 per even axis, 1/2 + 1/2 per odd axis).
@@ -424,13 +429,12 @@ fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
 #[inline(always)]
 fn restrict(lev: &Level, fine_r: &[PRow], coarse_f: &mut [PRow], nodes: impl Iterator<Item = usize>) {
     for i in nodes {
-        let ri = fine_r[i];
         let k = lev.counts[i] as usize;
+        let wr = scale_row(fine_r[i], parent_weight(lev.counts[i]));
         for q in 0..k {
             let dst = &mut coarse_f[lev.parents[i][q] as usize];
-            let w = lev.weights[i][q];
             for c in 0..LANES {
-                dst[c] += w * ri[c];
+                dst[c] += wr[c];
             }
         }
     }
