@@ -34,6 +34,13 @@ pub struct Lines {
     pub pos: Vec<u16>,
 }
 
+impl Lines {
+    /// The segments (maximal runs of interior nodes along the axis), each as its interior ids in order.
+    pub fn runs(&self) -> impl Iterator<Item = &[u32]> {
+        self.starts.windows(2).map(|w| &self.order[w[0] as usize..w[1] as usize])
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Domain {
     pub grid: Grid,

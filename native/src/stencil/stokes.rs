@@ -119,14 +119,29 @@ impl LineScratch {
     }
 }
 
+/// Solves tridiag(1,4,1) in place on the values `t` of one grid run `seg`, then y += coef · D of the
+/// result along the run (neighbours beyond the run are exterior and vanish).
+#[inline(always)]
+fn solve_run_add_d(thomas: &Thomas, seg: &[u32], t: &mut [Row], y: &mut [Row], coef: f64) {
+    const Z: Row = [0.0; LANES];
+    thomas.solve(t);
+    let m = seg.len();
+    for k in 0..m {
+        let lo = if k > 0 { t[k - 1] } else { Z };
+        let hi = if k + 1 < m { t[k + 1] } else { Z };
+        let yk = &mut y[seg[k] as usize];
+        for l in 0..LANES {
+            yk[l] += coef * (hi[l] - lo[l]);
+        }
+    }
+}
+
 /// y += coef · D_a T_a⁻¹ D_aᵀ x along axis `a`, line by line: gather a run into a buffer, solve, scatter.
 /// Used for x, whose runs are consecutive node ids, so the gathers are sequential.
 #[inline(always)]
 fn add_dtd_lines(dom: &Domain, a: usize, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
     const Z: Row = [0.0; LANES];
-    let lines = &dom.lines[a];
-    for s in 0..lines.starts.len() - 1 {
-        let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
+    for seg in dom.lines[a].runs() {
         let m = seg.len();
         let t = &mut ws.buf[..m];
         // (Dᵀx)(k) = x(k−1) − x(k+1); neighbours beyond the run are exterior and vanish.
@@ -138,15 +153,7 @@ fn add_dtd_lines(dom: &Domain, a: usize, x: &[Row], y: &mut [Row], coef: f64, ws
                 tk[l] = lo[l] - hi[l];
             }
         }
-        ws.thomas.solve(t);
-        for k in 0..m {
-            let lo = if k > 0 { t[k - 1] } else { Z };
-            let hi = if k + 1 < m { t[k + 1] } else { Z };
-            let yk = &mut y[seg[k] as usize];
-            for l in 0..LANES {
-                yk[l] += coef * (hi[l] - lo[l]);
-            }
-        }
+        solve_run_add_d(&ws.thomas, seg, t, y, coef);
     }
 }
 
@@ -248,23 +255,12 @@ pub fn coupled_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> (Vec<Row>, [Ve
 
 /// y += coef · D_a T_a⁻¹ v (one axis).
 fn add_d_tinv(dom: &Domain, a: usize, v: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
-    let lines = &dom.lines[a];
-    for s in 0..lines.starts.len() - 1 {
-        let seg = &lines.order[lines.starts[s] as usize..lines.starts[s + 1] as usize];
-        let m = seg.len();
-        let t = &mut ws.buf[..m];
-        for k in 0..m {
-            t[k] = v[seg[k] as usize];
+    for seg in dom.lines[a].runs() {
+        let t = &mut ws.buf[..seg.len()];
+        for (tk, &i) in t.iter_mut().zip(seg) {
+            *tk = v[i as usize];
         }
-        ws.thomas.solve(t);
-        for k in 0..m {
-            let yk = &mut y[seg[k] as usize];
-            for l in 0..LANES {
-                let lo = if k > 0 { t[k - 1][l] } else { 0.0 };
-                let hi = if k + 1 < m { t[k + 1][l] } else { 0.0 };
-                yk[l] += coef * (hi - lo);
-            }
-        }
+        solve_run_add_d(&ws.thomas, seg, t, y, coef);
     }
 }
 
