@@ -3,12 +3,12 @@
 //!
 //!     cargo run --release --example solve_kernels -- ../../shared/data/armadillo/cage.obj 64
 //!
-//! Prints the multigrid level sizes, the cost of one V-cycle, one Schur product S x, and one block's CG
-//! solve (its iterations).
+//! Prints the multigrid level sizes, the cost of one V-cycle, one Schur product S x, and one block's solve
+//! (its iterations) by block CG, the default, and by plain CG, side by side.
 use std::time::Instant;
 use stokes_cage::boundary::{data_at_nodes, BoundaryKind};
 use stokes_cage::mesh::{obj::read_obj, validate_cage};
-use stokes_cage::solve::{schur, schur_pcg, SchurWorkspace};
+use stokes_cage::solve::{cg, schur, schur_pcg, SchurWorkspace};
 use stokes_cage::stencil::stokes::{apply_schur, coupled_rhs, schur_rhs, LineScratch};
 use stokes_cage::stencil::{zeros, Domain};
 use stokes_cage::voxel::{inside_mask, Grid};
@@ -55,5 +55,14 @@ fn main() {
         let (_, st) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-10, 1000, |_, _| Ok(())).unwrap();
         its = st.iterations;
     });
-    println!("V-cycle {:.2} ms, S x {:.2} ms, block solve {:.1} ms ({its} iterations, {:.2} ms each)", t_v * 1e3, t_s * 1e3, t_cg * 1e3, t_cg * 1e3 / its as f64);
+    let mut plain_its = 0;
+    let t_plain = best(3, || {
+        let mut x = zeros(dom.n());
+        let ls = std::cell::RefCell::new(&mut ls);
+        let st = cg::pcg(&r, &mut x, |p, q| apply_schur(&dom, p, q, &mut ls.borrow_mut()), |a, b| mg.vcycle_twice(a, b, &mut mws), 1e-10, 1000, |_, _| Ok(())).unwrap();
+        plain_its = st.iterations;
+    });
+    println!("V-cycle {:.2} ms, S x {:.2} ms", t_v * 1e3, t_s * 1e3);
+    println!("block CG solve {:.1} ms ({its} iterations, {:.2} ms each)", t_cg * 1e3, t_cg * 1e3 / its as f64);
+    println!("plain CG solve {:.1} ms ({plain_its} iterations, {:.2} ms each)", t_plain * 1e3, t_plain * 1e3 / plain_its as f64);
 }

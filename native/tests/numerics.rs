@@ -233,3 +233,59 @@ fn undamped_jacobi_diverges_as_the_paper_prints_it() {
     let (_, _, damped) = jacobi(&dom, &bphi, &bg, 0.8, 0.0, 200, |_, _| Ok(())).unwrap();
     assert!(damped.rel_residual[0] < early.rel_residual[0]);
 }
+
+#[test]
+fn block_cg_reaches_the_direct_solution_of_every_lane_in_no_more_iterations_than_plain_cg() {
+    // Eight lanes of distinct biharmonic data on an irregular mask, one of them a combination of two others
+    // (its search directions are dependent from the start) and one zero (the unused lanes of a last
+    // block): block CG must still reach the sparse-Cholesky solution of each.
+    let dom = implicit_domain(0.05, blob);
+    let permuted = |p: DVec3| {
+        let (v, g) = smooth(DVec3::new(p.y, p.z, p.x));
+        (v, DVec3::new(g.z, g.x, g.y))
+    };
+    let fields: [&dyn Fn(DVec3) -> (f64, DVec3); LANES] = [
+        &smooth,
+        &quartic,
+        &|p| {
+            let ((a, ga), (b, gb)) = (smooth(p), quartic(p));
+            (2.0 * a - b, 2.0 * ga - gb)
+        },
+        &|_| (1.0, DVec3::ZERO),
+        &|p| (p.x, DVec3::X),
+        &permuted,
+        &|_| (0.0, DVec3::ZERO),
+        &|p| (p.length_squared(), 2.0 * p),
+    ];
+    let mut phi = Vec::new();
+    let mut grad = Vec::new();
+    for &b in &dom.exterior {
+        let vals: Vec<(f64, DVec3)> = fields.iter().map(|f| f(node_pos(&dom, b))).collect();
+        phi.extend(vals.iter().map(|v| v.0));
+        for a in 0..3 {
+            grad.extend(vals.iter().map(|v| v.1[a] * dom.grid.h));
+        }
+    }
+    let bd = BoundaryData { handles: LANES, phi, grad };
+    let (bphi, bg) = coupled_rhs(&dom, &bd, 0);
+    let (exact, _) = Direct::factor(&dom).unwrap().solve(&bphi, &bg);
+    let mg = schur::preconditioner(&dom);
+    let mut ws = SchurWorkspace::new(&dom, &mg);
+    let (block, sb) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-12, 1000, |_, _| Ok(())).unwrap();
+    let mut ls = LineScratch::new(&dom);
+    let rhs = stokes_cage::stencil::stokes::schur_rhs(&dom, &bphi, &bg, &mut ls);
+    let mut plain = zeros(dom.n());
+    let mut mws = mg.workspace();
+    let ls = std::cell::RefCell::new(ls);
+    let sp = stokes_cage::solve::cg::pcg(&rhs, &mut plain, |p, q| apply_schur(&dom, p, q, &mut ls.borrow_mut()), |r, z| mg.vcycle_twice(r, z, &mut mws), 1e-12, 1000, |_, _| Ok(())).unwrap();
+    eprintln!("{} interior nodes: block CG {} iterations, plain CG {}", dom.n(), sb.iterations, sp.iterations);
+    assert!(sb.iterations <= sp.iterations, "block CG {} vs plain {}", sb.iterations, sp.iterations);
+    for l in 0..LANES {
+        let scale = exact.iter().map(|r| r[l].abs()).fold(0.0, f64::max).max(1.0);
+        let diff = exact.iter().zip(&block).map(|(a, b)| (a[l] - b[l]).abs()).fold(0.0, f64::max);
+        // cond(S) ~ 1e5 here: a 1e-12 residual leaves at most about 1e-7 relative error, far less in practice.
+        assert!(diff <= 1e-9 * scale, "lane {l}: block CG differs from the direct solve by {diff:.3e}");
+        assert!(sb.rel_residual[l] <= 1e-12, "lane {l}: residual {:e}", sb.rel_residual[l]);
+    }
+    assert!(block.iter().all(|r| r[6] == 0.0), "the zero lane moved");
+}

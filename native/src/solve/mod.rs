@@ -5,6 +5,7 @@
 //! - `direct`: sparse Cholesky of the coupled matrix M (faer), exact; small grids, the reference.
 //!
 //! [`solve_blocks`] (in `blocks.rs`) picks among them for a bind and runs every block of handles.
+pub mod block_cg;
 pub mod blocks;
 pub mod cg;
 pub mod direct;

@@ -1,5 +1,6 @@
 //! The default biharmonic solve for one block of handles: eliminate the gradients (Schur complement S of
-//! the coupled system, SPD), then CG on S preconditioned by two Poisson V-cycles (Braess-Peisker: S ≈ L²/2).
+//! the coupled system, SPD), then block CG on S preconditioned by two Poisson V-cycles (Braess-Peisker:
+//! S ≈ L²/2).
 //!
 //! The Laplacian of those V-cycles is stiffened next to the cage: L_c = L + β·diag(m), m_i the number of
 //! face neighbours of node i outside the cage, β = [`CLAMPED_SHIFT`]. S carries the clamped condition (value
@@ -17,7 +18,7 @@
 //!
 //! Input: the coupled right-hand sides (b_φ, b_g) of a block. Output: φ at the interior nodes.
 
-use super::{cg, multigrid};
+use super::{block_cg, cg, multigrid};
 use crate::stencil::stokes::{self, LineScratch};
 use crate::stencil::{laplacian, zeros, Domain, Row};
 
@@ -62,9 +63,9 @@ impl SchurWorkspace {
     }
 }
 
-/// The default solver for one block of handles: eliminate the gradients (Schur complement S, SPD), run CG
-/// on S preconditioned by two V-cycles of `mg`, the hierarchy [`preconditioner`] builds. Returns φ at the
-/// interior nodes.
+/// The default solver for one block of handles: eliminate the gradients (Schur complement S, SPD), run
+/// block CG (`block_cg`: the block's lanes share their search directions) on S preconditioned by two
+/// V-cycles of `mg`, the hierarchy [`preconditioner`] builds. Returns φ at the interior nodes.
 #[allow(clippy::too_many_arguments)]
 pub fn schur_pcg(
     dom: &Domain,
@@ -95,7 +96,7 @@ pub fn schur_pcg_rhs(
     let mut x = zeros(dom.n());
     let SchurWorkspace { mg: mws, lines } = ws;
     let lines = std::cell::RefCell::new(lines);
-    let st = cg::pcg(
+    let st = block_cg::block_pcg(
         rhs,
         &mut x,
         |p, q| stokes::apply_schur(dom, p, q, &mut lines.borrow_mut()),
