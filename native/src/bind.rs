@@ -139,6 +139,12 @@ fn pou_limit(tol: f64) -> f64 {
     POU_TOLERANCE.max(POU_PER_TOL * tol)
 }
 
+/// Calibration of the free boundary's memory check: the bytes live with the factor, as counted by
+/// `solve_point_constrained`, times this, plus the weights, covers what the count leaves out (faer's
+/// scratch and symbolic structure, the grid): the measured peaks were 0.76 to 1.0 of the estimate (botijo
+/// at 48 and 64, the sphere at 48; they read 1.14 to 1.52 of the count alone).
+const FREE_FACTOR_SAFETY: f64 = 1.5;
+
 /// Largest linear-precision defect (over the cage diagonal) a free-boundary factorisation may leave before
 /// the polish: round-off of a well-posed one is far below it.
 const FREE_DEFECT_TOLERANCE: f64 = 1e-6;
@@ -264,7 +270,7 @@ pub fn bind(
         let (dom, plan) = voxelize(&cage, &pts, opts, &mut report, progress)?;
         progress.report(PROGRESS_VOXELIZED)?;
         if opts.method == Method::Stokes && opts.boundary == BoundaryKind::Free {
-            let weights = free_stage(&cage, &pts, &outside, &dom, &mut report, progress)?;
+            let weights = free_stage(&cage, &pts, &outside, &dom, opts, &mut report, progress)?;
             return finish(weights, outside, opts.outside, report, t0, progress);
         }
         let kind = if opts.method.is_harmonic() { BoundaryKind::Clamped } else { opts.boundary };
@@ -399,9 +405,35 @@ fn boundary_stage(
 /// Stages "solve" and "sample" of the free boundary (see `coords/stokes_free.rs`): one factorisation for
 /// all handles, then the same polish as mean value data (the exact minimiser satisfies both identities;
 /// the polish removes the factorisation's round-off, and a defect above round-off is an error).
-fn free_stage(cage: &Cage, pts: &[DVec3], outside: &[bool], dom: &Domain, report: &mut Report, progress: &Progress) -> Result<Array2<f64>> {
+fn free_stage(
+    cage: &Cage,
+    pts: &[DVec3],
+    outside: &[bool],
+    dom: &Domain,
+    opts: &Options,
+    report: &mut Report,
+    progress: &Progress,
+) -> Result<Array2<f64>> {
     let timer = Timer::start();
-    let (w, free) = stokes_free_weights(cage, pts, outside, dom, progress, (PROGRESS_VOXELIZED, PROGRESS_SOLVED))?;
+    // The grid-sized estimate of the voxelize stage knows nothing of the factor's fill; judge it here, from
+    // the symbolic analysis, before the factor is allocated.
+    let budget = opts.memory_budget.unwrap_or_else(memory::default_budget);
+    let estimated = std::cell::Cell::new(report.estimated_bytes);
+    let fits = |factor: usize, other: usize| -> Result<()> {
+        let safety = |b: usize| (b as f64 * FREE_FACTOR_SAFETY) as usize;
+        let (factor, other) = (safety(factor), safety(other));
+        let weights = pts.len() * cage.vertices.len() * std::mem::size_of::<f64>();
+        let estimate = factor + other + weights;
+        estimated.set(estimate);
+        if estimate > budget {
+            let max_resolution = memory::max_resolution_for_factor(budget, (factor, other, weights), opts.resolution, MIN_RESOLUTION);
+            return Err(Error::TooBig { resolution: opts.resolution, estimated: estimate, budget, max_resolution });
+        }
+        Ok(())
+    };
+    let solved = stokes_free_weights(cage, pts, outside, dom, progress, (PROGRESS_VOXELIZED, PROGRESS_SOLVED), &fits);
+    report.estimated_bytes = estimated.get();
+    let (w, free) = solved?;
     report.unknowns = free.nodes;
     if free.points_mvc > 0 {
         report.warnings.push(format!(

@@ -116,6 +116,25 @@ pub fn max_resolution_within(
     if fit >= min_resolution { fit } else { 0 }
 }
 
+/// The largest resolution at which a bind whose memory, measured at `resolution`, splits into a part that
+/// grows like resolution⁴ (a sparse Cholesky factor's fill on a 3-D grid), one like resolution³ (grid
+/// storage) and a fixed one (the points' weights) fits the budget; 0 when even `min_resolution` would not.
+pub fn max_resolution_for_factor(
+    budget: usize,
+    (factor_part, volume_part, fixed_part): (usize, usize, usize),
+    resolution: usize,
+    min_resolution: usize,
+) -> usize {
+    let room = budget.saturating_sub(fixed_part) as f64;
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..60 {
+        let s = 0.5 * (lo + hi);
+        if factor_part as f64 * s.powi(4) + volume_part as f64 * s.powi(3) <= room { lo = s } else { hi = s }
+    }
+    let fit = (resolution as f64 * lo * SUGGESTION_SLACK).floor() as usize;
+    if fit >= min_resolution { fit } else { 0 }
+}
+
 /// Half the machine's physical memory (Linux: /proc/meminfo), or 8 GiB where it cannot be read.
 pub fn default_budget() -> usize {
     let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {

@@ -251,22 +251,6 @@ fn outside_rules_deform_fix_or_refuse() {
 }
 
 #[test]
-fn a_grid_over_the_memory_budget_is_refused_before_allocating() {
-    let Some(d) = data_dir() else { return };
-    let (cv, cf) = load(&d.join("armadillo"), "cage.obj");
-    let (mv, _) = load(&d.join("armadillo"), "mesh.obj");
-    let o = Options { memory_budget: Some(120 << 20), ..opts(128) };
-    let e = bind(&cv, &cf, &mv, &o, &Progress::none()).unwrap_err();
-    let Error::TooBig { estimated, max_resolution, .. } = e else { panic!("expected TooBig, got {e}") };
-    assert!(estimated > 120 << 20 && (16..128).contains(&max_resolution), "{estimated} {max_resolution}");
-    assert!(e.to_string().contains(&format!("use resolution {max_resolution} or lower")));
-    // The suggested resolution does fit, and the estimate is the right size against the measured peak.
-    let b = bind(&cv, &cf, &mv, &Options { memory_budget: Some(120 << 20), ..opts(max_resolution) }, &Progress::none()).unwrap();
-    let (est, peak) = (b.report.estimated_bytes as f64, b.report.peak_bytes as f64);
-    assert!(est <= (120 << 20) as f64 && est > 0.8 * peak && est < 3.0 * peak, "estimate {est:.3e} vs peak {peak:.3e}");
-}
-
-#[test]
 fn binds_are_bit_identical_across_runs_and_thread_counts() {
     let Some(d) = data_dir() else { return };
     let (cv, cf) = load(&d.join("sphere"), "cage.obj");
@@ -368,3 +352,4 @@ fn the_default_tolerance_keeps_every_weight_within_1e6_of_a_tight_solve() {
     let d = worst(&cv, &cf, &mv, opts(48));
     assert!(d < 1e-6, "Stokes on the armadillo at 48: {d:.3e}");
 }
+

@@ -41,7 +41,8 @@ fn cell(grid: &Grid, x: DVec3) -> Option<[(usize, f64); 8]> {
     Some(out)
 }
 
-/// Weights of every point (see the module header). `outside[p]`: point p lies outside the cage.
+/// Weights of every point (see the module header). `outside[p]`: point p lies outside the cage. `fits`
+/// judges the factorisation's memory before it is allocated (see `solve_point_constrained`).
 pub fn stokes_free_weights(
     cage: &Cage,
     pts: &[DVec3],
@@ -49,6 +50,7 @@ pub fn stokes_free_weights(
     dom: &Domain,
     progress: &Progress,
     progress_span: (f64, f64),
+    fits: &dyn Fn(usize, usize) -> Result<()>,
 ) -> Result<(Vec<f64>, FreeReport)> {
     let grid = &dom.grid;
     let hcount = cage.vertices.len();
@@ -89,7 +91,7 @@ pub fn stokes_free_weights(
         .iter()
         .map(|&l| vertex_cells[l].expect("filtered").iter().map(|&(b, w)| (code[b] as usize, w)).collect())
         .collect();
-    let pc = solve_point_constrained(n, &lower, &constraints, progress, progress_span)?;
+    let pc = solve_point_constrained(n, &lower, &constraints, progress, progress_span, fits)?;
     drop(lower);
     // U = Z S⁻¹: every handle's field at every node.
     let u = &pc.z * &pc.s_inv;

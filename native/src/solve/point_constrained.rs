@@ -8,12 +8,18 @@
 //! KKT system gives U = B⁻¹ Cᵀ S⁻¹ with S = C B⁻¹ Cᵀ: one sparse Cholesky of B (faer), K back-substitutions
 //! and a K x K dense solve. Output: Z = B⁻¹ Cᵀ (n x K, column-major) and S⁻¹, so callers sample Z where
 //! they need it and multiply by S⁻¹ there.
+//!
+//! The factor's fill is known only after the symbolic analysis, and it grows like the resolution⁴ (5.8 GB
+//! for the sphere at 64): the caller's `fits` sees its size before a byte of it is allocated, so a bind
+//! that would exhaust the machine is refused with a resolution that fits instead of being killed.
 
 use crate::progress::Progress;
 use crate::{Error, Result};
-use faer::linalg::solvers::{DenseSolveCore, Solve};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::solvers::DenseSolveCore;
+use faer::sparse::linalg::cholesky::factorize_symbolic_cholesky;
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Mat, Side};
+use faer::{Conj, Mat, Side};
 
 /// Scale of CᵀC against A: of the order of A's diagonal (which is about 30), so neither swamps the other.
 const RHO: f64 = 10.0;
@@ -28,13 +34,17 @@ pub struct PointConstrained {
 }
 
 /// `lower`: A's lower triangle as triplets (duplicates summed); `constraints[l]`: the (node, weight) pairs of
-/// row l of C. `progress_span` is the progress bar's (start, end) for this work.
+/// row l of C. `progress_span` is the progress bar's (start, end) for this work. `fits(factor, other)` is
+/// asked, after the symbolic analysis and before the numeric factorisation, whether the factor's values
+/// and the other bytes live with them (A's triplets, B, Z and U = Z S⁻¹, which callers form next) fit; its
+/// error is returned as it is.
 pub fn solve_point_constrained(
     n: usize,
     lower: &[(usize, usize, f64)],
     constraints: &[Vec<(usize, f64)>],
     progress: &Progress,
     progress_span: (f64, f64),
+    fits: &dyn Fn(usize, usize) -> Result<()>,
 ) -> Result<PointConstrained> {
     let k = constraints.len();
     let mut trip: Vec<Triplet<usize, usize, f64>> = lower.iter().map(|&(r, c, v)| Triplet::new(r, c, v)).collect();
@@ -51,10 +61,32 @@ pub fn solve_point_constrained(
         .map_err(|e| Error::Internal(format!("sparse assembly of the Hessian energy failed: {e:?}")))?;
     drop(trip);
     progress.check()?;
-    let llt = b.sp_cholesky(Side::Lower).map_err(|_| Error::BadInput(
-        "the free-boundary energy is singular: part of the cage's interior is cut off from the cage's vertices at this resolution \
-         (a thin part the grid does not resolve); raise the resolution or use boundary=\"mvc\"".into(),
-    ))?;
+    let symbolic = factorize_symbolic_cholesky(b.symbolic(), Side::Lower, Default::default(), Default::default())
+        .map_err(|e| Error::Internal(format!("symbolic Cholesky of the free-boundary energy failed: {e:?}")))?;
+    let par = faer::get_global_parallelism();
+    let f64_bytes = std::mem::size_of::<f64>();
+    // Live while the factor is: A's triplets (the caller's), B, the factor's values, then Z and U.
+    let held = std::mem::size_of_val(lower) + b.compute_nnz() * (f64_bytes + std::mem::size_of::<usize>());
+    fits(symbolic.len_val() * f64_bytes, held + 2 * n * k * f64_bytes)?;
+    let out_of_memory = || {
+        Error::BadInput(format!(
+            "the free-boundary factorisation ran out of memory ({:.2} GB for its factor); lower the resolution or use boundary=\"mvc\"",
+            (symbolic.len_val() * f64_bytes) as f64 / 1e9
+        ))
+    };
+    let mut values: Vec<f64> = Vec::new();
+    values.try_reserve_exact(symbolic.len_val()).map_err(|_| out_of_memory())?;
+    values.resize(symbolic.len_val(), 0.0);
+    let mut scratch = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+        .map_err(|_| out_of_memory())?;
+    let llt = symbolic
+        .factorize_numeric_llt::<f64>(&mut values, b.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut scratch), Default::default())
+        .map_err(|_| Error::BadInput(
+            "the free-boundary energy is singular: part of the cage's interior is cut off from the cage's vertices at this resolution \
+             (a thin part the grid does not resolve); raise the resolution or use boundary=\"mvc\"".into(),
+        ))?;
+    drop(scratch);
+    drop(b);
     let (p0, p1) = progress_span;
     progress.report(p0 + 0.5 * (p1 - p0))?;
     let mut z = Mat::<f64>::zeros(n, k);
@@ -64,10 +96,11 @@ pub fn solve_point_constrained(
         }
     }
     // B⁻¹ (ρ Cᵀ): the ρ is undone in S, since U = B⁻¹(ρCᵀ) (C B⁻¹ ρCᵀ)⁻¹.
+    let mut scratch = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(CHUNK, par)).map_err(|_| out_of_memory())?;
     let mut start = 0;
     while start < k {
         let end = (start + CHUNK).min(k);
-        llt.solve_in_place(z.as_mut().subcols_mut(start, end - start));
+        llt.solve_in_place_with_conj(Conj::No, z.as_mut().subcols_mut(start, end - start), par, MemStack::new(&mut scratch));
         start = end;
         progress.report(p0 + (0.5 + 0.5 * start as f64 / k as f64) * (p1 - p0))?;
     }
@@ -113,7 +146,7 @@ mod tests {
         }
         // Constraint points at 2.5 (between nodes 2 and 3) and at 8.
         let constraints = vec![vec![(2, 0.5), (3, 0.5)], vec![(8, 1.0)]];
-        let pc = solve_point_constrained(n, &lower, &constraints, &Progress::none(), (0.0, 1.0)).unwrap();
+        let pc = solve_point_constrained(n, &lower, &constraints, &Progress::none(), (0.0, 1.0), &|_, _| Ok(())).unwrap();
         let u = &pc.z * &pc.s_inv;
         for i in 0..n {
             let x = i as f64;
