@@ -98,38 +98,37 @@ pub fn estimate_bytes(interior: usize, exterior: usize, handles: usize, points: 
 
 /// The largest resolution whose estimate fits the budget, given the parts estimated at `resolution`, or 0
 /// when even the lowest (`min_resolution`) would not. Interior storage scales like resolution³, the
-/// exterior layer's like resolution², the points' not at all: the largest scale s with
-/// volume s³ + surface s² within the room the points leave, by bisection.
+/// exterior layer's like resolution², the points' not at all.
 pub fn max_resolution_within(
     budget: usize,
     (volume_part, surface_part, point_part): (usize, usize, usize),
     resolution: usize,
     min_resolution: usize,
 ) -> usize {
-    let room = budget.saturating_sub(point_part) as f64;
-    let (mut lo, mut hi) = (0.0f64, 1.0f64);
-    for _ in 0..60 {
-        let s = 0.5 * (lo + hi);
-        if volume_part as f64 * s.powi(3) + surface_part as f64 * s.powi(2) <= room { lo = s } else { hi = s }
-    }
-    let fit = (resolution as f64 * lo * SUGGESTION_SLACK).floor() as usize;
-    if fit >= min_resolution { fit } else { 0 }
+    fit_resolution(budget, &[(volume_part, 3), (surface_part, 2)], point_part, resolution, min_resolution)
 }
 
-/// The largest resolution at which a bind whose memory, measured at `resolution`, splits into a part that
+/// [`max_resolution_within`] for a bind whose memory, measured at `resolution`, splits into a part that
 /// grows like resolution⁴ (a sparse Cholesky factor's fill on a 3-D grid), one like resolution³ (grid
-/// storage) and a fixed one (the points' weights) fits the budget; 0 when even `min_resolution` would not.
+/// storage) and a fixed one (the points' weights).
 pub fn max_resolution_for_factor(
     budget: usize,
     (factor_part, volume_part, fixed_part): (usize, usize, usize),
     resolution: usize,
     min_resolution: usize,
 ) -> usize {
-    let room = budget.saturating_sub(fixed_part) as f64;
+    fit_resolution(budget, &[(factor_part, 4), (volume_part, 3)], fixed_part, resolution, min_resolution)
+}
+
+/// The largest scale s with Σ part·s^power within the room the fixed part leaves (by bisection), as a
+/// resolution, or 0 below `min_resolution`.
+fn fit_resolution(budget: usize, parts: &[(usize, i32)], fixed: usize, resolution: usize, min_resolution: usize) -> usize {
+    let room = budget.saturating_sub(fixed) as f64;
+    let need = |s: f64| parts.iter().map(|&(bytes, power)| bytes as f64 * s.powi(power)).sum::<f64>();
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
     for _ in 0..60 {
         let s = 0.5 * (lo + hi);
-        if factor_part as f64 * s.powi(4) + volume_part as f64 * s.powi(3) <= room { lo = s } else { hi = s }
+        if need(s) <= room { lo = s } else { hi = s }
     }
     let fit = (resolution as f64 * lo * SUGGESTION_SLACK).floor() as usize;
     if fit >= min_resolution { fit } else { 0 }

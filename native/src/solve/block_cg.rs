@@ -18,8 +18,8 @@
 //! Lanes are coupled, so a converged lane is not frozen: it keeps improving until the last lane meets the
 //! tolerance.
 
-use super::cg::CgStats;
-use crate::stencil::{Row, LANES};
+use super::cg::{true_residual, CgStats};
+use crate::stencil::{dot, zeros, Row, LANES};
 use multiversion::multiversion;
 
 /// s x s matrix over the lanes, row-major: `m[a][b]`.
@@ -46,11 +46,11 @@ where
     F: FnMut(usize, f64) -> crate::Result<()>,
 {
     let n = b.len() - 1;
-    let bnorm = norms(&b[..n]);
+    let bnorm = dot(b, b).map(f64::sqrt);
     x.iter_mut().for_each(|v| *v = [0.0; LANES]);
     let mut r = b.to_vec();
-    let mut z = crate::stencil::zeros(n);
-    let mut q = crate::stencil::zeros(n);
+    let mut z = zeros(n);
+    let mut q = zeros(n);
     pre(&r, &mut z);
     let mut p = z.clone();
     let mut it = 0;
@@ -58,7 +58,7 @@ where
         let worst = (0..LANES).filter(|&l| bnorm[l] > 0.0).map(|l| rr[l].sqrt() / bnorm[l]).fold(0.0, f64::max);
         (worst > tol).then_some(worst)
     };
-    let mut rr = dot_lanes(&r[..n]);
+    let mut rr = dot(&r, &r);
     while it < max_iter && unconverged(&rr).is_some() {
         op(&p, &mut q);
         let (g, c) = grams_pq_pr(&p[..n], &q[..n], &r[..n]);
@@ -80,25 +80,7 @@ where
         beta.iter_mut().flatten().for_each(|v| *v = -*v);
         step_p(&mut p[..n], &z[..n], &beta);
     }
-    // Honest final residual: recompute it rather than trusting the recurrence.
-    op(x, &mut q);
-    let mut res = [0.0; LANES];
-    for i in 0..n {
-        for l in 0..LANES {
-            let d = b[i][l] - q[i][l];
-            res[l] += d * d;
-        }
-    }
-    let rel = std::array::from_fn(|l| if bnorm[l] > 0.0 { res[l].sqrt() / bnorm[l] } else { 0.0 });
-    Ok(CgStats { iterations: it, rel_residual: rel })
-}
-
-fn norms(a: &[Row]) -> Row {
-    dot_lanes(a).map(f64::sqrt)
-}
-
-fn dot_lanes(a: &[Row]) -> Row {
-    crate::stencil::dot(a, a)
+    Ok(CgStats { iterations: it, rel_residual: true_residual(b, x, &bnorm, &mut q, op) })
 }
 
 /// Cholesky factor of the live principal submatrix of G: columns are taken in order, and one whose pivot

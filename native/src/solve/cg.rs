@@ -83,20 +83,21 @@ where
         }
         step_p(&mut p[..n], &z[..n], &beta, &keep);
     }
-    // Honest final residual: recompute it rather than trusting the recurrence.
-    op(x, &mut q);
+    Ok(CgStats { iterations: it, rel_residual: true_residual(b, x, &bnorm, &mut q, op) })
+}
+
+/// The relative residual ‖b − A x‖ / ‖b‖ per lane (0 where b is), recomputed rather than trusted from the
+/// recurrence; `q` is scratch.
+pub(super) fn true_residual(b: &[Row], x: &[Row], bnorm: &Row, q: &mut [Row], mut op: impl FnMut(&[Row], &mut [Row])) -> Row {
+    op(x, q);
     let mut res = [0.0; LANES];
-    for i in 0..n {
+    for (bi, qi) in b[..b.len() - 1].iter().zip(q.iter()) {
         for l in 0..LANES {
-            let d = b[i][l] - q[i][l];
+            let d = bi[l] - qi[l];
             res[l] += d * d;
         }
     }
-    let mut rel = [0.0; LANES];
-    for l in 0..LANES {
-        rel[l] = if bnorm[l] > 0.0 { res[l].sqrt() / bnorm[l] } else { 0.0 };
-    }
-    Ok(CgStats { iterations: it, rel_residual: rel })
+    std::array::from_fn(|l| if bnorm[l] > 0.0 { res[l].sqrt() / bnorm[l] } else { 0.0 })
 }
 
 /// x += α p, r −= α q in one pass, returning ‖r‖² and r·z (z the previous preconditioned residual, for
