@@ -9,8 +9,8 @@
 //! and a K x K dense solve. Output: Z = B⁻¹ Cᵀ (n x K, column-major) and S⁻¹, so callers sample Z where
 //! they need it and multiply by S⁻¹ there.
 //!
-//! The factor's fill is known only after the symbolic analysis, and it grows like the resolution⁴ (5.8 GB
-//! for the sphere at 64): the caller's `fits` sees its size before a byte of it is allocated, so a bind
+//! The factor's fill is known only after the symbolic analysis, and it grows like the resolution⁴ (a 6.3 GB
+//! peak for the sphere at 64): the caller's `fits` sees its size before a byte of it is allocated, so a bind
 //! that would exhaust the machine is refused with a resolution that fits instead of being killed.
 
 use crate::progress::Progress;
