@@ -34,29 +34,35 @@ pub const PADE_SIDE: f64 = 1.0;
 #[inline(always)]
 pub fn apply_a(dom: &Domain, x: &[Row], y: &mut [Row]) {
     for i in 0..dom.n() {
-        let f = &dom.faces[i];
-        let e = &dom.edges[i];
-        // Whole rows, so the lane loops vectorise (indexing inside them did not).
-        let (mut sf, mut se) = ([0.0; LANES], [0.0; LANES]);
-        for &q in f {
-            let r = &x[q as usize];
-            for l in 0..LANES {
-                sf[l] += r[l];
-            }
-        }
-        for &q in e {
-            let r = &x[q as usize];
-            for l in 0..LANES {
-                se[l] += r[l];
-            }
-        }
-        let xi = &x[i];
-        let mut acc = [0.0; LANES];
-        for l in 0..LANES {
-            acc[l] = CENTER * xi[l] + FACE * sf[l] + EDGE * se[l];
-        }
-        y[i] = acc;
+        y[i] = a_row(dom, x, i);
     }
+}
+
+/// Row i of A x.
+#[inline(always)]
+fn a_row(dom: &Domain, x: &[Row], i: usize) -> Row {
+    let f = &dom.faces[i];
+    let e = &dom.edges[i];
+    // Whole rows, so the lane loops vectorise (indexing inside them did not).
+    let (mut sf, mut se) = ([0.0; LANES], [0.0; LANES]);
+    for &q in f {
+        let r = &x[q as usize];
+        for l in 0..LANES {
+            sf[l] += r[l];
+        }
+    }
+    for &q in e {
+        let r = &x[q as usize];
+        for l in 0..LANES {
+            se[l] += r[l];
+        }
+    }
+    let xi = &x[i];
+    let mut acc = [0.0; LANES];
+    for l in 0..LANES {
+        acc[l] = CENTER * xi[l] + FACE * sf[l] + EDGE * se[l];
+    }
+    acc
 }
 
 /// Thomas coefficients of tridiag(PADE_SIDE, PADE_CENTER, PADE_SIDE) = tridiag(1, 4, 1), shared by every line: they depend only on the position along
@@ -105,17 +111,37 @@ impl Thomas {
     }
 }
 
-/// Workspace for line passes: one line's values for the gather form, one value per node for the sweeps.
+/// Workspace for line passes: one line's values for the gather form, one value per node for the z lines,
+/// and one z plane's values for the x and y lines (which never leave their plane).
 pub struct LineScratch {
     pub thomas: Thomas,
     buf: Vec<Row>,
     t: Vec<Row>,
+    /// First node id of every z plane (ids follow the box order, so a plane is one id range), and n.
+    planes: Vec<u32>,
+    /// The x and y lines' values within the current plane, plus a zero row for the ends of runs.
+    plane: [Vec<Row>; 2],
 }
 
 impl LineScratch {
     pub fn new(dom: &Domain) -> LineScratch {
         let max_len = dom.lines.iter().map(|l| l.max_len).max().unwrap_or(0);
-        LineScratch { thomas: Thomas::new(max_len), buf: vec![[0.0; LANES]; max_len], t: zeros(dom.n()) }
+        let mut planes = vec![0u32];
+        for (i, w) in dom.interior.windows(2).enumerate() {
+            if dom.grid.coords(w[0] as usize)[2] != dom.grid.coords(w[1] as usize)[2] {
+                planes.push(i as u32 + 1);
+            }
+        }
+        planes.push(dom.n() as u32);
+        planes.dedup();
+        let widest = planes.windows(2).map(|w| (w[1] - w[0]) as usize).max().unwrap_or(0);
+        LineScratch {
+            thomas: Thomas::new(max_len),
+            buf: vec![[0.0; LANES]; max_len],
+            t: zeros(dom.n()),
+            planes,
+            plane: [zeros(widest), zeros(widest)],
+        }
     }
 }
 
@@ -136,61 +162,91 @@ fn solve_run_add_d(thomas: &Thomas, seg: &[u32], t: &mut [Row], y: &mut [Row], c
     }
 }
 
-/// y += coef · D_a T_a⁻¹ D_aᵀ x along axis `a`, line by line: gather a run into a buffer, solve, scatter.
-/// Used for x, whose runs are consecutive node ids, so the gathers are sequential.
-#[inline(always)]
-fn add_dtd_lines(dom: &Domain, a: usize, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
+/// y = S x = A x − 9 Σ_a D_a T_a⁻¹ D_aᵀ x, in two passes over memory instead of seven (at 128 the vectors
+/// are 16 MB, far beyond the caches, so the product costs what it streams).
+///
+/// Each line solve is tridiag(1,4,1)'s forward elimination in increasing node id (a node's predecessor
+/// along any axis has a smaller id) and its back substitution in decreasing id, each finished value
+/// scattered to its two line neighbours (D_a). Ids follow the box order, so a z plane is one id range,
+/// and x and y lines never leave their plane: the forward pass walks plane after plane, computing A x and
+/// all three eliminations per node, then finishes the plane's x and y lines backwards while the plane is
+/// still in cache (their values live in a plane-sized buffer). Only the z lines span planes; their
+/// values take one vector, finished by a second, backward pass. Same operations per line as
+/// [`Thomas::solve`], in another order across lines.
+///
+/// Two copies chosen at run time, plain x86-64 and AVX2, as for the V-cycle (`solve::multigrid`): a row
+/// of 8 f64 lanes is four SSE operations or two AVX ones, and the result is bitwise the same.
+#[multiversion(targets("x86_64+avx+avx2"))]
+pub fn apply_schur(dom: &Domain, x: &[Row], y: &mut [Row], ws: &mut LineScratch) {
     const Z: Row = [0.0; LANES];
-    for seg in dom.lines[a].runs() {
-        let m = seg.len();
-        let t = &mut ws.buf[..m];
-        // (Dᵀx)(k) = x(k−1) − x(k+1); neighbours beyond the run are exterior and vanish.
-        for k in 0..m {
-            let lo = if k > 0 { &x[seg[k - 1] as usize] } else { &Z };
-            let hi = if k + 1 < m { &x[seg[k + 1] as usize] } else { &Z };
-            let tk = &mut t[k];
+    let n = dom.n();
+    let coef = -COUPLING * COUPLING;
+    let th = &ws.thomas;
+    let pos = [&dom.lines[0].pos, &dom.lines[1].pos, &dom.lines[2].pos];
+    let tz = &mut ws.t;
+    tz[n] = Z;
+    let [tx, ty] = &mut ws.plane;
+    for w in ws.planes.windows(2) {
+        let (p0, p1) = (w[0] as usize, w[1] as usize);
+        let len = p1 - p0;
+        tx[len] = Z;
+        ty[len] = Z;
+        // Plane-local index of an in-plane line neighbour; the sentinel maps to the zero row.
+        let loc = |j: u32| if j as usize == n { len } else { j as usize - p0 };
+        for i in p0..p1 {
+            y[i] = a_row(dom, x, i);
+            let f = &dom.faces[i];
+            // Dᵀx at node i, then the forward elimination (the sentinel's t and x are zero).
+            let (xl, xh) = (&x[f[0] as usize], &x[f[1] as usize]);
+            let (tl, m) = (tx[loc(f[0])], th.inv_m[pos[0][i] as usize]);
+            let mut r = [0.0; LANES];
             for l in 0..LANES {
-                tk[l] = lo[l] - hi[l];
+                r[l] = (xl[l] - xh[l] - tl[l]) * m;
+            }
+            tx[i - p0] = r;
+            let (xl, xh) = (&x[f[2] as usize], &x[f[3] as usize]);
+            let (tl, m) = (ty[loc(f[2])], th.inv_m[pos[1][i] as usize]);
+            for l in 0..LANES {
+                r[l] = (xl[l] - xh[l] - tl[l]) * m;
+            }
+            ty[i - p0] = r;
+            let (xl, xh) = (&x[f[4] as usize], &x[f[5] as usize]);
+            let (tl, m) = (tz[f[4] as usize], th.inv_m[pos[2][i] as usize]);
+            for l in 0..LANES {
+                r[l] = (xl[l] - xh[l] - tl[l]) * m;
+            }
+            tz[i] = r;
+        }
+        for i in (p0..p1).rev() {
+            let f = &dom.faces[i];
+            for (a, t) in [&mut *tx, &mut *ty].into_iter().enumerate() {
+                let (lo, hi) = (f[2 * a] as usize, f[2 * a + 1] as usize);
+                let (cp, next) = (th.cp[pos[a][i] as usize], t[loc(f[2 * a + 1])]);
+                let mut r = t[i - p0];
+                for l in 0..LANES {
+                    r[l] -= cp * next[l];
+                }
+                t[i - p0] = r;
+                let yl = &mut y[lo];
+                for l in 0..LANES {
+                    yl[l] += coef * r[l];
+                }
+                let yh = &mut y[hi];
+                for l in 0..LANES {
+                    yh[l] -= coef * r[l];
+                }
             }
         }
-        solve_run_add_d(&ws.thomas, seg, t, y, coef);
-    }
-}
-
-/// y += coef · D_a T_a⁻¹ D_aᵀ x along axis `a` as two sweeps in node order: the forward elimination in
-/// increasing id (a node's predecessor along the line has a smaller id), the back substitution in
-/// decreasing id, each finished value scattered to its two line neighbours (D_a). Along y and z a run's
-/// nodes lie a grid row or plane apart, so gathering a run missed the cache at every node (at 128 a z run
-/// took twice as long as the whole 19-point pass); the sweeps touch memory in order, at the price of one
-/// value per node (`LineScratch::t`). Same operations per node as [`Thomas::solve`].
-#[inline(always)]
-fn add_dtd_sweep(dom: &Domain, a: usize, x: &[Row], y: &mut [Row], coef: f64, ws: &mut LineScratch) {
-    let n = dom.n();
-    let pos = &dom.lines[a].pos;
-    let th = &ws.thomas;
-    let t = &mut ws.t;
-    t[n] = [0.0; LANES];
-    for i in 0..n {
-        let f = &dom.faces[i];
-        let (xl, xh, tl) = (&x[f[2 * a] as usize], &x[f[2 * a + 1] as usize], t[f[2 * a] as usize]);
-        let inv_m = th.inv_m[pos[i] as usize];
-        let mut r = [0.0; LANES];
-        for l in 0..LANES {
-            // Dᵀx at node i, then tridiag(1,4,1)'s forward elimination (the sentinel's t and x are zero).
-            r[l] = (xl[l] - xh[l] - tl[l]) * inv_m;
-        }
-        t[i] = r;
     }
     for i in (0..n).rev() {
         let f = &dom.faces[i];
-        let (lo, hi) = (f[2 * a] as usize, f[2 * a + 1] as usize);
-        let cp = th.cp[pos[i] as usize];
-        let next = t[hi];
-        let mut r = t[i];
+        let (lo, hi) = (f[4] as usize, f[5] as usize);
+        let (cp, next) = (th.cp[pos[2][i] as usize], tz[hi]);
+        let mut r = tz[i];
         for l in 0..LANES {
             r[l] -= cp * next[l];
         }
-        t[i] = r;
+        tz[i] = r;
         let yl = &mut y[lo];
         for l in 0..LANES {
             yl[l] += coef * r[l];
@@ -201,19 +257,7 @@ fn add_dtd_sweep(dom: &Domain, a: usize, x: &[Row], y: &mut [Row], coef: f64, ws
         }
     }
     // The scatters from the ends of runs landed on the sentinel row.
-    y[n] = [0.0; LANES];
-}
-
-/// y = S x = A x − 9 Σ_a D_a T_a⁻¹ D_aᵀ x. Two copies chosen at run time, plain x86-64 and AVX2, as for
-/// the V-cycle (`solve::multigrid`): a row of 8 f64 lanes is four SSE operations or two AVX ones, and the
-/// result is bitwise the same.
-#[multiversion(targets("x86_64+avx+avx2"))]
-pub fn apply_schur(dom: &Domain, x: &[Row], y: &mut [Row], ws: &mut LineScratch) {
-    apply_a(dom, x, y);
-    let coef = -COUPLING * COUPLING;
-    add_dtd_lines(dom, 0, x, y, coef, ws);
-    add_dtd_sweep(dom, 1, x, y, coef, ws);
-    add_dtd_sweep(dom, 2, x, y, coef, ws);
+    y[n] = Z;
 }
 
 /// Right-hand sides of the coupled system for handles `h0 .. h0+LANES` (lanes past the last handle are 0):
