@@ -44,8 +44,10 @@ fn pzeros(n: usize) -> Vec<PRow> {
 
 enum Op {
     /// d_i u_i − Σ_F u with face neighbours (sentinel n). Numbered red nodes first (0..red), then black
-    /// (see [`Hierarchy::order`]).
-    Seven { nbr: Vec<[u32; 6]>, red: usize, diag: Vec<P>, inv_diag: Vec<P> },
+    /// (see [`Hierarchy::order`]). Each colour keeps the domain's order, so a z plane's nodes of a colour
+    /// are one range: plane p's red nodes are `planes[p][0]..planes[p + 1][0]`, its black ones
+    /// `planes[p][1]..planes[p + 1][1]` (the last entry is [red, n]).
+    Seven { nbr: Vec<[u32; 6]>, red: usize, diag: Vec<P>, inv_diag: Vec<P>, planes: Vec<[u32; 2]> },
     /// General stencil over the 27 offsets (dx,dy,dz) ∈ {-1,0,1}³: off-diagonal weights (index 13, the
     /// node itself, holds 0) and the diagonal apart, so the smoother's loop runs all 27 without a branch.
     Full { nbr: Vec<[u32; 27]>, off: Vec<[P; 27]>, diag: Vec<P>, inv_diag: Vec<P> },
@@ -112,6 +114,7 @@ impl Hierarchy {
                 red: 0,
                 diag: diag.iter().map(|&d| d as P).collect(),
                 inv_diag: diag.iter().map(|&d| (1.0 / d) as P).collect(),
+                planes: Vec::new(),
             },
             parents: Vec::new(),
             counts: Vec::new(),
@@ -231,7 +234,8 @@ impl Hierarchy {
         Workspace {
             u: self.levels.iter().map(|l| pzeros(l.n)).collect(),
             f: self.levels.iter().map(|l| pzeros(l.n)).collect(),
-            r: self.levels.iter().map(|l| pzeros(l.n)).collect(),
+            // The 7-point level restricts its residual as it computes it (see `cycle`).
+            r: self.levels.iter().map(|l| if matches!(l.op, Op::Seven { .. }) { Vec::new() } else { pzeros(l.n) }).collect(),
         }
     }
 
@@ -292,57 +296,146 @@ fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
         }
         return;
     }
-    let (pre, post) = if l == 0 { (h.pre, h.post) } else { (h.galerkin_sweeps, h.galerkin_sweeps) };
+    if let Op::Seven { .. } = lev.op {
+        // The 7-point level: its sweeps, residual and transfers as two passes over memory (`pipeline`).
+        ws.f[l + 1].iter_mut().for_each(|v| *v = [0.0; LANES]);
+        let (fine, coarse) = ws.f.split_at_mut(l + 1);
+        pipeline(lev, &pre_stages(h.pre), &mut ws.u[l], &fine[l], &[], &mut coarse[0]);
+        cycle(h, l + 1, ws);
+        let (head, tail) = ws.u.split_at_mut(l + 1);
+        pipeline(lev, &post_stages(h.post), &mut head[l], &ws.f[l], &tail[0], &mut []);
+        return;
+    }
+    let sweeps = h.galerkin_sweeps;
     first_sweep(lev, &mut ws.u[l], &ws.f[l]);
-    for _ in 1..pre {
+    for _ in 1..sweeps {
         smooth(lev, &mut ws.u[l], &ws.f[l], true);
     }
-    // The residual and its restriction. Where a sweep has just solved a node's equation its residual is
-    // zero up to rounding, and is neither computed nor restricted.
+    // The residual and its restriction.
     ws.f[l + 1].iter_mut().for_each(|v| *v = [0.0; LANES]);
-    let (u, f, r) = (&ws.u[l], &ws.f[l], &mut ws.r[l]);
+    let (fine, coarse) = ws.f.split_at_mut(l + 1);
+    let (u, f, cf, r) = (&ws.u[l], &fine[l], &mut coarse[0], &mut ws.r[l]);
     match &lev.op {
-        // After a red-black sweep, black nodes (updated last, from their red neighbours) have none: only
-        // the red half is computed and restricted.
-        Op::Seven { nbr, red, diag, .. } => {
-            for i in 0..*red {
-                r[i] = residual7(u, f, &nbr[i], diag[i], i);
-            }
-            restrict(lev, r, &mut ws.f[l + 1], 0..*red);
-        }
         // After one lexicographic sweep from zero, r = f − A u is minus the upper half of the stencil:
         // the diagonal and the lower half are what the sweep solved for.
-        Op::Full { nbr, off, .. } if pre == 1 => {
+        Op::Full { nbr, off, .. } if sweeps == 1 => {
             for i in 0..lev.n {
                 r[i] = neg_row(stencil27_upper(u, &nbr[i], &off[i]));
             }
-            restrict(lev, r, &mut ws.f[l + 1], 0..lev.n);
         }
-        Op::Full { .. } => {
-            residual(lev, u, f, r);
-            restrict(lev, r, &mut ws.f[l + 1], 0..lev.n);
-        }
+        _ => residual(lev, u, f, r),
     }
+    restrict(lev, r, cf, 0..lev.n);
     cycle(h, l + 1, ws);
-    {
-        let (head, tail) = ws.u.split_at_mut(l + 1);
-        let (u, uc): (&mut [PRow], &[PRow]) = (&mut head[l], &tail[0]);
-        for i in 0..lev.n {
-            let mut acc = u[i];
-            let k = lev.counts[i] as usize;
-            let w = parent_weight(lev.counts[i]);
-            for q in 0..k {
-                let src = &uc[lev.parents[i][q] as usize];
-                for c in 0..LANES {
-                    acc[c] += w * src[c];
-                }
-            }
-            u[i] = acc;
-        }
+    let (head, tail) = ws.u.split_at_mut(l + 1);
+    for i in 0..lev.n {
+        prolong_row(lev, &mut head[l], &tail[0], i);
     }
-    for _ in 0..post {
+    for _ in 0..sweeps {
         smooth(lev, &mut ws.u[l], &ws.f[l], false);
     }
+}
+
+/// One step of the 7-point level's sweeps, on one colour of one z plane (see [`pipeline`]).
+#[derive(Clone, Copy, Debug)]
+enum Half {
+    /// Red nodes from u = 0: u = f / d (a forward sweep's first half, which reads no black node).
+    FirstRed,
+    /// A red-black Gauss-Seidel half sweep: u = (f + Σ_F u) / d.
+    Red,
+    Black,
+    /// u += P u_coarse.
+    ProlongRed,
+    ProlongBlack,
+    /// The residual f − L u at red nodes, restricted into the coarse right-hand side as it is computed.
+    Restrict,
+}
+
+/// Before the coarse correction: the first forward sweep from zero, `pre − 1` more, then the residual.
+/// After a red-black sweep, black nodes (updated last, from their red neighbours) have none: only the red
+/// half is computed and restricted.
+fn pre_stages(pre: usize) -> Vec<Half> {
+    let mut st = vec![Half::FirstRed, Half::Black];
+    for _ in 1..pre {
+        st.extend([Half::Red, Half::Black]);
+    }
+    st.push(Half::Restrict);
+    st
+}
+
+/// After it: the prolongation, then `post` backward sweeps (black first). The first black half sweep
+/// rewrites every black node from its red neighbours alone (Gauss-Seidel never reads the value it
+/// replaces), so the correction is prolonged onto red nodes only.
+fn post_stages(post: usize) -> Vec<Half> {
+    let mut st = vec![Half::ProlongRed];
+    if post == 0 {
+        st.push(Half::ProlongBlack);
+    }
+    for _ in 0..post {
+        st.extend([Half::Black, Half::Red]);
+    }
+    st
+}
+
+/// Runs `stages` over the 7-point level as one pass over its z planes: at step s, stage j works on
+/// plane s − j. A node's face neighbours lie in its own plane and the two next to it, and stage j at
+/// plane p reads only what stage j − 1 wrote there (done at this step for plane p + 1, earlier for p and
+/// p − 1), while stage j + 1 reads plane p's new values only from planes it reaches later. So every node
+/// sees exactly the values the stages would give run one after the other over the whole level: the
+/// result is bitwise the same, but u and f stream from memory once instead of once per stage, with
+/// a few planes in cache between (at 128, a level-0 vector of 8 single-precision lanes is 8 MB).
+#[inline(always)]
+fn pipeline(lev: &Level, stages: &[Half], u: &mut [PRow], f: &[PRow], uc: &[PRow], cf: &mut [PRow]) {
+    let Op::Seven { nbr, diag, inv_diag, planes, .. } = &lev.op else { unreachable!("a pipeline runs on the 7-point level") };
+    let np = planes.len() - 1;
+    for s in 0..np + stages.len() - 1 {
+        for (j, &stage) in stages.iter().enumerate() {
+            if s < j || s - j >= np {
+                continue;
+            }
+            let (this, next) = (planes[s - j], planes[s - j + 1]);
+            let reds = this[0] as usize..next[0] as usize;
+            let blacks = this[1] as usize..next[1] as usize;
+            match stage {
+                Half::FirstRed => {
+                    for i in reds {
+                        u[i] = scale_row(f[i], inv_diag[i]);
+                    }
+                }
+                Half::Red | Half::Black => {
+                    for i in if matches!(stage, Half::Red) { reds } else { blacks } {
+                        u[i] = scale_row(add_rows(f[i], sum_faces(u, &nbr[i])), inv_diag[i]);
+                    }
+                }
+                Half::ProlongRed | Half::ProlongBlack => {
+                    for i in if matches!(stage, Half::ProlongRed) { reds } else { blacks } {
+                        prolong_row(lev, u, uc, i);
+                    }
+                }
+                Half::Restrict => {
+                    for i in reds {
+                        restrict_row(lev, residual7(u, f, &nbr[i], diag[i], i), cf, i);
+                    }
+                }
+            }
+        }
+    }
+    u[lev.n] = [0.0; LANES];
+}
+
+/// u_i += (P u_coarse)_i: fine node i's share of the coarse correction.
+#[inline(always)]
+fn prolong_row(lev: &Level, u: &mut [PRow], uc: &[PRow], i: usize) {
+    let mut acc = u[i];
+    let k = lev.counts[i] as usize;
+    let w = parent_weight(lev.counts[i]);
+    for q in 0..k {
+        let src = &uc[lev.parents[i][q] as usize];
+        for c in 0..LANES {
+            acc[c] += w * src[c];
+        }
+    }
+    u[i] = acc;
 }
 
 /// Renumbers the finest level red first, then black (see [`Hierarchy::order`]); returns the order.
@@ -354,11 +447,20 @@ fn colour_order(lev: &mut Level, coords: &[[usize; 3]]) -> Vec<u32> {
     for (k, &i) in order.iter().enumerate() {
         rank[i as usize] = k as u32;
     }
-    let Op::Seven { nbr, red, diag, inv_diag } = &mut lev.op else { unreachable!("the finest level is 7-point") };
+    let Op::Seven { nbr, red, diag, inv_diag, planes } = &mut lev.op else { unreachable!("the finest level is 7-point") };
     *nbr = order.iter().map(|&i| nbr[i as usize].map(|j| rank[j as usize])).collect();
     *diag = order.iter().map(|&i| diag[i as usize]).collect();
     *inv_diag = order.iter().map(|&i| inv_diag[i as usize]).collect();
     *red = (0..n).filter(|&i| is_red(i)).count();
+    // Where each z plane starts in either colour: the domain numbers plane after plane.
+    let (mut next_red, mut next_black) = (0u32, *red as u32);
+    for i in 0..n {
+        if i == 0 || coords[i][2] != coords[i - 1][2] {
+            planes.push([next_red, next_black]);
+        }
+        if is_red(i) { next_red += 1 } else { next_black += 1 }
+    }
+    planes.push([*red as u32, n as u32]);
     if !lev.parents.is_empty() {
         lev.parents = order.iter().map(|&i| lev.parents[i as usize]).collect();
         lev.counts = order.iter().map(|&i| lev.counts[i as usize]).collect();
@@ -429,13 +531,19 @@ fn smooth(lev: &Level, u: &mut [PRow], f: &[PRow], forward: bool) {
 #[inline(always)]
 fn restrict(lev: &Level, fine_r: &[PRow], coarse_f: &mut [PRow], nodes: impl Iterator<Item = usize>) {
     for i in nodes {
-        let k = lev.counts[i] as usize;
-        let wr = scale_row(fine_r[i], parent_weight(lev.counts[i]));
-        for q in 0..k {
-            let dst = &mut coarse_f[lev.parents[i][q] as usize];
-            for c in 0..LANES {
-                dst[c] += wr[c];
-            }
+        restrict_row(lev, fine_r[i], coarse_f, i);
+    }
+}
+
+/// coarse_f += Pᵀ e_i r_i: fine node i's residual `ri` spread over its parents.
+#[inline(always)]
+fn restrict_row(lev: &Level, ri: PRow, coarse_f: &mut [PRow], i: usize) {
+    let k = lev.counts[i] as usize;
+    let wr = scale_row(ri, parent_weight(lev.counts[i]));
+    for q in 0..k {
+        let dst = &mut coarse_f[lev.parents[i][q] as usize];
+        for c in 0..LANES {
+            dst[c] += wr[c];
         }
     }
 }
@@ -581,4 +689,75 @@ fn scale_row(mut a: PRow, s: P) -> PRow {
         *v *= s;
     }
     a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::voxel::Grid;
+
+    /// A lumpy ball on a 23³ grid: irregular planes, runs that start and end everywhere.
+    fn lumpy_domain() -> Domain {
+        let grid = Grid { origin: [-1.1; 3], h: 0.1, dims: [23; 3] };
+        let mask: Vec<bool> = (0..grid.len())
+            .map(|b| {
+                let [i, j, k] = grid.coords(b);
+                let p = grid.position(i as i64, j as i64, k as i64);
+                p.length_squared() + 0.3 * (4.0 * p.x).sin() * (3.0 * p.z).cos() < 0.8
+            })
+            .collect();
+        Domain::new(grid, &mask)
+    }
+
+    fn random_rows(n: usize, seed: u64) -> Vec<Row> {
+        let mut s = seed;
+        let mut v = vec![[0.0; LANES]; n + 1];
+        for row in v.iter_mut().take(n) {
+            for x in row.iter_mut() {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                *x = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn the_plane_pipeline_gives_bitwise_the_v_cycle_of_its_stages_run_one_after_the_other() {
+        let dom = lumpy_domain();
+        let n = dom.n();
+        let piped = Hierarchy::new(&dom);
+        assert!(piped.levels.len() >= 3, "want a real hierarchy, got {:?}", piped.level_sizes());
+        let mut whole = Hierarchy::new(&dom);
+        // One "plane" per colour: every stage then runs over the whole level before the next starts.
+        let Op::Seven { red, planes, .. } = &mut whole.levels[0].op else { unreachable!() };
+        assert!(planes.len() > 10, "the domain should span many planes");
+        *planes = vec![[0, *red as u32], [*red as u32, n as u32]];
+        let r = random_rows(n, 3);
+        let (mut a, mut b) = (vec![[0.0; LANES]; n + 1], vec![[0.0; LANES]; n + 1]);
+        let (mut wa, mut wb) = (piped.workspace(), whole.workspace());
+        piped.vcycle_twice(&r, &mut a, &mut wa);
+        whole.vcycle_twice(&r, &mut b, &mut wb);
+        assert!(a.iter().zip(&b).all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())));
+        assert!(a[..n].iter().any(|row| row[0] != 0.0));
+    }
+
+    #[test]
+    fn a_v_cycle_is_symmetric_and_positive() {
+        // CG needs a fixed SPD preconditioner: the sweeps after the coarse correction must be the adjoint
+        // of those before it. In single precision, symmetric to a few ulps of the products.
+        let dom = lumpy_domain();
+        let n = dom.n();
+        let h = Hierarchy::new(&dom);
+        let (x, y) = (random_rows(n, 5), random_rows(n, 6));
+        let (mut vx, mut vy) = (vec![[0.0; LANES]; n + 1], vec![[0.0; LANES]; n + 1]);
+        let mut ws = h.workspace();
+        h.vcycle(&x, &mut vx, &mut ws);
+        h.vcycle(&y, &mut vy, &mut ws);
+        let dot = |a: &[Row], b: &[Row]| -> Row { std::array::from_fn(|l| a.iter().zip(b).map(|(p, q)| p[l] * q[l]).sum()) };
+        let (xvy, yvx, xvx) = (dot(&x, &vy), dot(&y, &vx), dot(&x, &vx));
+        for l in 0..LANES {
+            assert!((xvy[l] - yvx[l]).abs() <= 1e-5 * xvx[l], "lane {l}: {} vs {}", xvy[l], yvx[l]);
+            assert!(xvx[l] > 0.0);
+        }
+    }
 }
