@@ -18,8 +18,8 @@
 //! Lanes are coupled, so a converged lane is not frozen: it keeps improving until the last lane meets the
 //! tolerance.
 
-use super::cg::{true_residual, CgStats};
-use crate::stencil::{dot, zeros, Row, LANES};
+use super::cg::CgStats;
+use crate::stencil::{dot, zeros, zeros32, Row, Row32, LANES};
 use multiversion::multiversion;
 
 /// s x s matrix over the lanes, row-major: `m[a][b]`.
@@ -29,8 +29,16 @@ type Mat = [[f64; LANES]; LANES];
 /// ones (its independent part is 1e-5 of its length, far above the 1e-8 rounding of the Gram sums).
 const DEPENDENT_PIVOT: f64 = 1e-10;
 
+/// Restarts from the recomputed residual at most this many times (each costs a few iterations; where
+/// rounding keeps B − A X above the tolerance, more would not help).
+const RESTARTS: usize = 3;
+
 /// Solves A X = B for every lane from X = 0 (same contract as [`super::cg::pcg`]): `op` applies A,
 /// `pre` the preconditioner, `on_iter(iteration, worst relative residual)` may cancel by returning an error.
+///
+/// Z is stored in single precision: it is the single-precision V-cycles' output, so nothing is lost,
+/// and two of the passes each iteration makes over memory read half the bytes. (P cannot follow: with
+/// single-precision directions, a solve to 1e-12 stalled above its tolerance.)
 pub fn block_pcg<A, P, F>(
     b: &[Row],
     x: &mut [Row],
@@ -42,45 +50,65 @@ pub fn block_pcg<A, P, F>(
 ) -> crate::Result<CgStats>
 where
     A: FnMut(&[Row], &mut [Row]),
-    P: FnMut(&[Row], &mut [Row]),
+    P: FnMut(&[Row], &mut [Row32]),
     F: FnMut(usize, f64) -> crate::Result<()>,
 {
     let n = b.len() - 1;
     let bnorm = dot(b, b).map(f64::sqrt);
     x.iter_mut().for_each(|v| *v = [0.0; LANES]);
     let mut r = b.to_vec();
-    let mut z = zeros(n);
+    let mut z = zeros32(n);
     let mut q = zeros(n);
     pre(&r, &mut z);
-    let mut p = z.clone();
+    let mut p: Vec<Row> = z.iter().map(|r| r.map(f64::from)).collect();
     let mut it = 0;
     let unconverged = |rr: &Row| -> Option<f64> {
         let worst = (0..LANES).filter(|&l| bnorm[l] > 0.0).map(|l| rr[l].sqrt() / bnorm[l]).fold(0.0, f64::max);
         (worst > tol).then_some(worst)
     };
     let mut rr = dot(&r, &r);
-    while it < max_iter && unconverged(&rr).is_some() {
-        op(&p, &mut q);
-        let (g, c) = grams_pq_pr(&p[..n], &q[..n], &r[..n]);
-        let f = Factor::new(&g);
-        if f.rank() == 0 {
-            break; // No direction left (every column dependent): nothing more to gain.
+    let mut restarts = 0;
+    loop {
+        while it < max_iter && unconverged(&rr).is_some() {
+            op(&p, &mut q);
+            let (g, c) = grams_pq_pr(&p[..n], &q[..n], &r[..n]);
+            let f = Factor::new(&g);
+            if f.rank() == 0 {
+                break; // No direction left (every column dependent): restart from the residual, below.
+            }
+            let alpha = f.solve(&c);
+            rr = step_x_r(&mut x[..n], &mut r[..n], &p[..n], &q[..n], &alpha);
+            it += 1;
+            let worst = unconverged(&rr);
+            on_iter(it, worst.unwrap_or(0.0))?;
+            if worst.is_none() {
+                break;
+            }
+            pre(&r, &mut z);
+            let e = gram(&q[..n], &z[..n]);
+            let mut beta = f.solve(&e);
+            beta.iter_mut().flatten().for_each(|v| *v = -*v);
+            step_p(&mut p[..n], &z[..n], &beta);
         }
-        let alpha = f.solve(&c);
-        rr = step_x_r(&mut x[..n], &mut r[..n], &p[..n], &q[..n], &alpha);
-        it += 1;
-        let worst = unconverged(&rr);
-        on_iter(it, worst.unwrap_or(0.0))?;
-        if worst.is_none() {
-            break;
+        // The recurrence drifts from B − A X by rounding; near a tight tolerance (1e-12 on a small grid)
+        // it can meet the tolerance while B − A X does not. Recompute it, and where it falls short,
+        // restart from it (residual replacement): the cost is the one product the closing check needs.
+        op(x, &mut q);
+        for ((ri, bi), qi) in r.iter_mut().zip(b).zip(&q) {
+            *ri = std::array::from_fn(|l| bi[l] - qi[l]);
         }
+        r[n] = [0.0; LANES];
+        rr = dot(&r, &r);
+        if unconverged(&rr).is_none() || it >= max_iter || restarts == RESTARTS {
+            let rel = std::array::from_fn(|l| if bnorm[l] > 0.0 { rr[l].sqrt() / bnorm[l] } else { 0.0 });
+            return Ok(CgStats { iterations: it, rel_residual: rel });
+        }
+        restarts += 1;
         pre(&r, &mut z);
-        let e = gram(&q[..n], &z[..n]);
-        let mut beta = f.solve(&e);
-        beta.iter_mut().flatten().for_each(|v| *v = -*v);
-        step_p(&mut p[..n], &z[..n], &beta);
+        for (pi, zi) in p.iter_mut().zip(&z) {
+            *pi = zi.map(f64::from);
+        }
     }
-    Ok(CgStats { iterations: it, rel_residual: true_residual(b, x, &bnorm, &mut q, op) })
 }
 
 /// Cholesky factor of the live principal submatrix of G: columns are taken in order, and one whose pivot
@@ -176,7 +204,7 @@ fn grams_pq_pr(p: &[Row], q: &[Row], r: &[Row]) -> (Mat, Mat) {
 
 /// AᵀB over the rows, tiled as [`grams_pq_pr`].
 #[multiversion(targets("x86_64+avx+avx2"))]
-fn gram(a: &[Row], b: &[Row]) -> Mat {
+fn gram(a: &[Row], b: &[Row32]) -> Mat {
     let mut g = [[0.0; LANES]; LANES];
     for (at, bt) in a.chunks(TILE).zip(b.chunks(TILE)) {
         for k0 in (0..LANES).step_by(2 * ROWS) {
@@ -185,7 +213,7 @@ fn gram(a: &[Row], b: &[Row]) -> Mat {
                 for k in 0..2 * ROWS {
                     let s = ai[k0 + k];
                     for l in 0..LANES {
-                        gk[k][l] += s * bi[l];
+                        gk[k][l] += s * bi[l] as f64;
                     }
                 }
             }
@@ -223,9 +251,9 @@ fn step_x_r(x: &mut [Row], r: &mut [Row], p: &[Row], q: &[Row], alpha: &Mat) -> 
 
 /// Row by row, p = z + p β.
 #[multiversion(targets("x86_64+avx+avx2"))]
-fn step_p(p: &mut [Row], z: &[Row], beta: &Mat) {
+fn step_p(p: &mut [Row], z: &[Row32], beta: &Mat) {
     for (pi, zi) in p.iter_mut().zip(z) {
-        let mut acc = *zi;
+        let mut acc = zi.map(f64::from);
         for a in 0..LANES {
             let s = pi[a];
             for l in 0..LANES {
@@ -277,7 +305,13 @@ mod tests {
         }
         // Lane 5 is a combination of lanes 0 and 1: dependent from the start. Lanes 4 and 7 are zero.
         let mut x = crate::stencil::zeros(n);
-        let st = block_pcg(&b, &mut x, op, |r, z| z.copy_from_slice(r), 1e-12, 500, |_, _| Ok(())).unwrap();
+        // Identity preconditioner, rounded to single precision as the V-cycles' output is.
+        let pre = |r: &[Row], z: &mut [Row32]| {
+            for (zi, ri) in z.iter_mut().zip(r) {
+                *zi = ri.map(|v| v as f32);
+            }
+        };
+        let st = block_pcg(&b, &mut x, op, pre, 1e-12, 500, |_, _| Ok(())).unwrap();
         assert!(st.iterations < 60, "{} iterations", st.iterations);
         for l in 0..LANES {
             let col: Vec<f64> = (0..n).map(|i| b[i][l]).collect();

@@ -11,7 +11,7 @@
 
 use crate::stencil::domain::Domain;
 use crate::stencil::laplacian;
-use crate::stencil::{Row, LANES};
+use crate::stencil::{Lane, Row, LANES};
 use multiversion::multiversion;
 
 /// Stop coarsening once a level has at most this many active nodes: a few symmetric Gauss-Seidel sweeps
@@ -239,8 +239,8 @@ impl Hierarchy {
         }
     }
 
-    /// z ≈ L⁻¹ r by one V-cycle (z is overwritten).
-    pub fn vcycle(&self, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
+    /// z ≈ L⁻¹ r by one V-cycle (z is overwritten), in double or single precision.
+    pub fn vcycle<T: Lane>(&self, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
         self.vcycles(1, r, z, ws);
     }
 
@@ -248,12 +248,12 @@ impl Hierarchy {
     /// scale of [`Hierarchy::with_scale_between`] (the identity without one): without it, the same z as
     /// two calls of [`Hierarchy::vcycle`] (f32 → f64 → f32 is exact), minus the round trip through a
     /// double-precision vector between them.
-    pub fn vcycle_twice(&self, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
+    pub fn vcycle_twice<T: Lane>(&self, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
         self.vcycles(2, r, z, ws);
     }
 
     /// `times` V-cycles in a row, each on the last one's result, in single precision between r and z.
-    fn vcycles(&self, times: usize, r: &[Row], z: &mut [Row], ws: &mut Workspace) {
+    fn vcycles<T: Lane>(&self, times: usize, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
         for (f, &i) in ws.f[0].iter_mut().zip(&self.order) {
             *f = r[i as usize].map(|v| v as P);
         }
@@ -270,9 +270,9 @@ impl Hierarchy {
             cycle(self, 0, ws);
         }
         for (u, &i) in ws.u[0].iter().zip(&self.order) {
-            z[i as usize] = u.map(|v| v as f64);
+            z[i as usize] = u.map(T::from_f32);
         }
-        z[self.levels[0].n] = [0.0; LANES];
+        z[self.levels[0].n] = [T::from_f32(0.0); LANES];
     }
 }
 
@@ -733,7 +733,7 @@ mod tests {
         assert!(planes.len() > 10, "the domain should span many planes");
         *planes = vec![[0, *red as u32], [*red as u32, n as u32]];
         let r = random_rows(n, 3);
-        let (mut a, mut b) = (vec![[0.0; LANES]; n + 1], vec![[0.0; LANES]; n + 1]);
+        let (mut a, mut b): (Vec<Row>, Vec<Row>) = (vec![[0.0; LANES]; n + 1], vec![[0.0; LANES]; n + 1]);
         let (mut wa, mut wb) = (piped.workspace(), whole.workspace());
         piped.vcycle_twice(&r, &mut a, &mut wa);
         whole.vcycle_twice(&r, &mut b, &mut wb);
@@ -749,7 +749,7 @@ mod tests {
         let n = dom.n();
         let h = Hierarchy::new(&dom);
         let (x, y) = (random_rows(n, 5), random_rows(n, 6));
-        let (mut vx, mut vy) = (vec![[0.0; LANES]; n + 1], vec![[0.0; LANES]; n + 1]);
+        let (mut vx, mut vy): (Vec<Row>, Vec<Row>) = (vec![[0.0; LANES]; n + 1], vec![[0.0; LANES]; n + 1]);
         let mut ws = h.workspace();
         h.vcycle(&x, &mut vx, &mut ws);
         h.vcycle(&y, &mut vy, &mut ws);
