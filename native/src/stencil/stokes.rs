@@ -197,67 +197,60 @@ pub fn apply_schur(dom: &Domain, x: &[Row], y: &mut [Row], ws: &mut LineScratch)
             y[i] = a_row(dom, x, i);
             let f = &dom.faces[i];
             // Dᵀx at node i, then the forward elimination (the sentinel's t and x are zero).
-            let (xl, xh) = (&x[f[0] as usize], &x[f[1] as usize]);
-            let (tl, m) = (tx[loc(f[0])], th.inv_m[pos[0][i] as usize]);
-            let mut r = [0.0; LANES];
-            for l in 0..LANES {
-                r[l] = (xl[l] - xh[l] - tl[l]) * m;
-            }
-            tx[i - p0] = r;
-            let (xl, xh) = (&x[f[2] as usize], &x[f[3] as usize]);
-            let (tl, m) = (ty[loc(f[2])], th.inv_m[pos[1][i] as usize]);
-            for l in 0..LANES {
-                r[l] = (xl[l] - xh[l] - tl[l]) * m;
-            }
-            ty[i - p0] = r;
-            let (xl, xh) = (&x[f[4] as usize], &x[f[5] as usize]);
-            let (tl, m) = (tz[f[4] as usize], th.inv_m[pos[2][i] as usize]);
-            for l in 0..LANES {
-                r[l] = (xl[l] - xh[l] - tl[l]) * m;
-            }
-            tz[i] = r;
+            let m = |a: usize| th.inv_m[pos[a][i] as usize];
+            tx[i - p0] = eliminate(&x[f[0] as usize], &x[f[1] as usize], &tx[loc(f[0])], m(0));
+            ty[i - p0] = eliminate(&x[f[2] as usize], &x[f[3] as usize], &ty[loc(f[2])], m(1));
+            tz[i] = eliminate(&x[f[4] as usize], &x[f[5] as usize], &tz[f[4] as usize], m(2));
         }
         for i in (p0..p1).rev() {
             let f = &dom.faces[i];
             for (a, t) in [&mut *tx, &mut *ty].into_iter().enumerate() {
-                let (lo, hi) = (f[2 * a] as usize, f[2 * a + 1] as usize);
-                let (cp, next) = (th.cp[pos[a][i] as usize], t[loc(f[2 * a + 1])]);
-                let mut r = t[i - p0];
-                for l in 0..LANES {
-                    r[l] -= cp * next[l];
-                }
-                t[i - p0] = r;
-                let yl = &mut y[lo];
-                for l in 0..LANES {
-                    yl[l] += coef * r[l];
-                }
-                let yh = &mut y[hi];
-                for l in 0..LANES {
-                    yh[l] -= coef * r[l];
-                }
+                let next = t[loc(f[2 * a + 1])];
+                let r = substitute(&mut t[i - p0], &next, th.cp[pos[a][i] as usize]);
+                scatter_d(y, f[2 * a] as usize, f[2 * a + 1] as usize, coef, &r);
             }
         }
     }
     for i in (0..n).rev() {
         let f = &dom.faces[i];
-        let (lo, hi) = (f[4] as usize, f[5] as usize);
-        let (cp, next) = (th.cp[pos[2][i] as usize], tz[hi]);
-        let mut r = tz[i];
-        for l in 0..LANES {
-            r[l] -= cp * next[l];
-        }
-        tz[i] = r;
-        let yl = &mut y[lo];
-        for l in 0..LANES {
-            yl[l] += coef * r[l];
-        }
-        let yh = &mut y[hi];
-        for l in 0..LANES {
-            yh[l] -= coef * r[l];
-        }
+        let next = tz[f[5] as usize];
+        let r = substitute(&mut tz[i], &next, th.cp[pos[2][i] as usize]);
+        scatter_d(y, f[4] as usize, f[5] as usize, coef, &r);
     }
     // The scatters from the ends of runs landed on the sentinel row.
     y[n] = Z;
+}
+
+/// One node's step of tridiag(1,4,1)'s forward elimination on Dᵀx: (x(lo) − x(hi) − t(lo)) / m.
+#[inline(always)]
+fn eliminate(xl: &Row, xh: &Row, tl: &Row, inv_m: f64) -> Row {
+    let mut r = [0.0; LANES];
+    for l in 0..LANES {
+        r[l] = (xl[l] - xh[l] - tl[l]) * inv_m;
+    }
+    r
+}
+
+/// One node's step of the back substitution, t −= cp · t(next), in place; returns the finished value.
+#[inline(always)]
+fn substitute(t: &mut Row, next: &Row, cp: f64) -> Row {
+    for l in 0..LANES {
+        t[l] -= cp * next[l];
+    }
+    *t
+}
+
+/// y += coef · D of one finished value r: +r at its run predecessor lo, −r at its successor hi.
+#[inline(always)]
+fn scatter_d(y: &mut [Row], lo: usize, hi: usize, coef: f64, r: &Row) {
+    let yl = &mut y[lo];
+    for l in 0..LANES {
+        yl[l] += coef * r[l];
+    }
+    let yh = &mut y[hi];
+    for l in 0..LANES {
+        yh[l] -= coef * r[l];
+    }
 }
 
 /// Right-hand sides of the coupled system for handles `h0 .. h0+LANES` (lanes past the last handle are 0):
