@@ -18,7 +18,7 @@
 //! Lanes are coupled, so a converged lane is not frozen: it keeps improving until the last lane meets the
 //! tolerance.
 
-use super::cg::CgStats;
+use super::cg::{recompute_residual, relative, CgStats};
 use crate::stencil::{dot, zeros, zeros32, Row, Row32, LANES};
 use multiversion::multiversion;
 
@@ -59,8 +59,7 @@ where
     let mut r = b.to_vec();
     let mut z = zeros32(n);
     let mut q = zeros(n);
-    pre(&r, &mut z);
-    let mut p: Vec<Row> = z.iter().map(|r| r.map(f64::from)).collect();
+    let mut p = zeros(n);
     let mut it = 0;
     let unconverged = |rr: &Row| -> Option<f64> {
         let worst = (0..LANES).filter(|&l| bnorm[l] > 0.0).map(|l| rr[l].sqrt() / bnorm[l]).fold(0.0, f64::max);
@@ -69,6 +68,11 @@ where
     let mut rr = dot(&r, &r);
     let mut restarts = 0;
     loop {
+        // (Re)start: the directions from the preconditioned residual.
+        pre(&r, &mut z);
+        for (pi, zi) in p.iter_mut().zip(&z) {
+            *pi = zi.map(f64::from);
+        }
         while it < max_iter && unconverged(&rr).is_some() {
             op(&p, &mut q);
             let (g, c) = grams_pq_pr(&p[..n], &q[..n], &r[..n]);
@@ -93,21 +97,11 @@ where
         // The recurrence drifts from B − A X by rounding; near a tight tolerance (1e-12 on a small grid)
         // it can meet the tolerance while B − A X does not. Recompute it, and where it falls short,
         // restart from it (residual replacement): the cost is the one product the closing check needs.
-        op(x, &mut q);
-        for ((ri, bi), qi) in r.iter_mut().zip(b).zip(&q) {
-            *ri = std::array::from_fn(|l| bi[l] - qi[l]);
-        }
-        r[n] = [0.0; LANES];
-        rr = dot(&r, &r);
+        rr = recompute_residual(b, x, &mut r, &mut q, &mut op);
         if unconverged(&rr).is_none() || it >= max_iter || restarts == RESTARTS {
-            let rel = std::array::from_fn(|l| if bnorm[l] > 0.0 { rr[l].sqrt() / bnorm[l] } else { 0.0 });
-            return Ok(CgStats { iterations: it, rel_residual: rel });
+            return Ok(CgStats { iterations: it, rel_residual: relative(&rr, &bnorm) });
         }
         restarts += 1;
-        pre(&r, &mut z);
-        for (pi, zi) in p.iter_mut().zip(&z) {
-            *pi = zi.map(f64::from);
-        }
     }
 }
 

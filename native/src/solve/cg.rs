@@ -83,21 +83,24 @@ where
         }
         step_p(&mut p[..n], &z[..n], &beta, &keep);
     }
-    Ok(CgStats { iterations: it, rel_residual: true_residual(b, x, &bnorm, &mut q, op) })
+    let rr = recompute_residual(b, x, &mut r, &mut q, op);
+    Ok(CgStats { iterations: it, rel_residual: relative(&rr, &bnorm) })
 }
 
-/// The relative residual ‖b − A x‖ / ‖b‖ per lane (0 where b is), recomputed rather than trusted from the
-/// recurrence; `q` is scratch.
-pub(super) fn true_residual(b: &[Row], x: &[Row], bnorm: &Row, q: &mut [Row], mut op: impl FnMut(&[Row], &mut [Row])) -> Row {
+/// r = b − A x, recomputed rather than trusted from the recurrence; returns ‖r‖² per lane. `q` is scratch.
+pub(super) fn recompute_residual(b: &[Row], x: &[Row], r: &mut [Row], q: &mut [Row], mut op: impl FnMut(&[Row], &mut [Row])) -> Row {
+    let n = b.len() - 1;
     op(x, q);
-    let mut res = [0.0; LANES];
-    for (bi, qi) in b[..b.len() - 1].iter().zip(q.iter()) {
-        for l in 0..LANES {
-            let d = bi[l] - qi[l];
-            res[l] += d * d;
-        }
+    for ((ri, bi), qi) in r.iter_mut().zip(b).zip(q.iter()) {
+        *ri = std::array::from_fn(|l| bi[l] - qi[l]);
     }
-    std::array::from_fn(|l| if bnorm[l] > 0.0 { res[l].sqrt() / bnorm[l] } else { 0.0 })
+    r[n] = [0.0; LANES];
+    dot(&r[..n], &r[..n])
+}
+
+/// ‖r‖ / ‖b‖ per lane from ‖r‖² and ‖b‖ (0 where b is).
+pub(super) fn relative(rr: &Row, bnorm: &Row) -> Row {
+    std::array::from_fn(|l| if bnorm[l] > 0.0 { rr[l].sqrt() / bnorm[l] } else { 0.0 })
 }
 
 /// x += α p, r −= α q in one pass, returning ‖r‖² and r·z (z the previous preconditioned residual, for

@@ -11,7 +11,7 @@
 
 use crate::stencil::domain::Domain;
 use crate::stencil::laplacian;
-use crate::stencil::{Lane, Row, LANES};
+use crate::stencil::{zeros32, Row, Row32, LANES};
 use multiversion::multiversion;
 
 /// Stop coarsening once a level has at most this many active nodes: a few symmetric Gauss-Seidel sweeps
@@ -36,11 +36,7 @@ const COARSE_SWEEPS: usize = 4;
 /// (flexible, so the rounding of the preconditioner cannot stall it), and half the bytes per lane make
 /// every sweep cheaper. Operators are assembled in f64 and stored in f32.
 type P = f32;
-type PRow = [P; LANES];
-
-fn pzeros(n: usize) -> Vec<PRow> {
-    vec![[0.0; LANES]; n + 1]
-}
+type PRow = Row32;
 
 enum Op {
     /// d_i u_i − Σ_F u with face neighbours (sentinel n). Numbered red nodes first (0..red), then black
@@ -213,7 +209,7 @@ impl Hierarchy {
             coords = ccoords;
             dims = cd;
         }
-        let order = colour_order(&mut levels[0], &dom.interior.iter().map(|&b| dom.grid.coords(b as usize)).collect::<Vec<_>>());
+        let order = colour_order(&mut levels[0], &dom.interior.iter().map(|&b| dom.grid.coords(b as usize)).collect::<Vec<_>>(), &dom.planes);
         Hierarchy { levels, pre: PRE_SWEEPS, post: POST_SWEEPS, galerkin_sweeps: GALERKIN_SWEEPS, coarse_sweeps: COARSE_SWEEPS, order, between: Vec::new() }
     }
 
@@ -232,15 +228,15 @@ impl Hierarchy {
 
     pub fn workspace(&self) -> Workspace {
         Workspace {
-            u: self.levels.iter().map(|l| pzeros(l.n)).collect(),
-            f: self.levels.iter().map(|l| pzeros(l.n)).collect(),
+            u: self.levels.iter().map(|l| zeros32(l.n)).collect(),
+            f: self.levels.iter().map(|l| zeros32(l.n)).collect(),
             // The 7-point level restricts its residual as it computes it (see `cycle`).
-            r: self.levels.iter().map(|l| if matches!(l.op, Op::Seven { .. }) { Vec::new() } else { pzeros(l.n) }).collect(),
+            r: self.levels.iter().map(|l| if matches!(l.op, Op::Seven { .. }) { Vec::new() } else { zeros32(l.n) }).collect(),
         }
     }
 
     /// z ≈ L⁻¹ r by one V-cycle (z is overwritten), in double or single precision.
-    pub fn vcycle<T: Lane>(&self, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
+    pub fn vcycle<T: From<f32> + Copy>(&self, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
         self.vcycles(1, r, z, ws);
     }
 
@@ -248,12 +244,12 @@ impl Hierarchy {
     /// scale of [`Hierarchy::with_scale_between`] (the identity without one): without it, the same z as
     /// two calls of [`Hierarchy::vcycle`] (f32 → f64 → f32 is exact), minus the round trip through a
     /// double-precision vector between them.
-    pub fn vcycle_twice<T: Lane>(&self, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
+    pub fn vcycle_twice<T: From<f32> + Copy>(&self, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
         self.vcycles(2, r, z, ws);
     }
 
     /// `times` V-cycles in a row, each on the last one's result, in single precision between r and z.
-    fn vcycles<T: Lane>(&self, times: usize, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
+    fn vcycles<T: From<f32> + Copy>(&self, times: usize, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
         for (f, &i) in ws.f[0].iter_mut().zip(&self.order) {
             *f = r[i as usize].map(|v| v as P);
         }
@@ -270,9 +266,9 @@ impl Hierarchy {
             cycle(self, 0, ws);
         }
         for (u, &i) in ws.u[0].iter().zip(&self.order) {
-            z[i as usize] = u.map(T::from_f32);
+            z[i as usize] = u.map(T::from);
         }
-        z[self.levels[0].n] = [T::from_f32(0.0); LANES];
+        z[self.levels[0].n] = [T::from(0.0); LANES];
     }
 }
 
@@ -439,7 +435,7 @@ fn prolong_row(lev: &Level, u: &mut [PRow], uc: &[PRow], i: usize) {
 }
 
 /// Renumbers the finest level red first, then black (see [`Hierarchy::order`]); returns the order.
-fn colour_order(lev: &mut Level, coords: &[[usize; 3]]) -> Vec<u32> {
+fn colour_order(lev: &mut Level, coords: &[[usize; 3]], dom_planes: &[u32]) -> Vec<u32> {
     let n = lev.n;
     let is_red = |i: usize| (coords[i][0] + coords[i][1] + coords[i][2]) % 2 == 0;
     let order: Vec<u32> = (0..n).filter(|&i| is_red(i)).chain((0..n).filter(|&i| !is_red(i))).map(|i| i as u32).collect();
@@ -452,13 +448,13 @@ fn colour_order(lev: &mut Level, coords: &[[usize; 3]]) -> Vec<u32> {
     *diag = order.iter().map(|&i| diag[i as usize]).collect();
     *inv_diag = order.iter().map(|&i| inv_diag[i as usize]).collect();
     *red = (0..n).filter(|&i| is_red(i)).count();
-    // Where each z plane starts in either colour: the domain numbers plane after plane.
+    // Where each z plane of the domain starts in either colour.
     let (mut next_red, mut next_black) = (0u32, *red as u32);
-    for i in 0..n {
-        if i == 0 || coords[i][2] != coords[i - 1][2] {
-            planes.push([next_red, next_black]);
+    for w in dom_planes.windows(2) {
+        planes.push([next_red, next_black]);
+        for i in w[0] as usize..w[1] as usize {
+            if is_red(i) { next_red += 1 } else { next_black += 1 }
         }
-        if is_red(i) { next_red += 1 } else { next_black += 1 }
     }
     planes.push([*red as u32, n as u32]);
     if !lev.parents.is_empty() {
@@ -576,17 +572,10 @@ fn first_sweep(lev: &Level, u: &mut [PRow], f: &[PRow]) {
 #[inline(always)]
 fn residual(lev: &Level, u: &[PRow], f: &[PRow], r: &mut [PRow]) {
     let n = lev.n;
-    match &lev.op {
-        Op::Seven { nbr, diag, .. } => {
-            for i in 0..n {
-                r[i] = residual7(u, f, &nbr[i], diag[i], i);
-            }
-        }
-        Op::Full { nbr, off, diag, .. } => {
-            for i in 0..n {
-                r[i] = sub_rows(sub_rows(f[i], stencil27(u, &nbr[i], &off[i])), scale_row(u[i], diag[i]));
-            }
-        }
+    // The 7-point level restricts its residual inside its pipeline (`pipeline`, `Half::Restrict`).
+    let Op::Full { nbr, off, diag, .. } = &lev.op else { unreachable!("only the 27-point levels form r") };
+    for i in 0..n {
+        r[i] = sub_rows(sub_rows(f[i], stencil27(u, &nbr[i], &off[i])), scale_row(u[i], diag[i]));
     }
     r[n] = [0.0; LANES];
 }

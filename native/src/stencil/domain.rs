@@ -57,6 +57,9 @@ pub struct Domain {
     pub faces: Vec<[u32; 6]>,
     pub edges: Vec<[u32; 12]>,
     pub lines: [Lines; 3],
+    /// First interior id of every z plane that has one, then n: ids follow the box order, so a plane is
+    /// one id range (`stencil::stokes` and the multigrid stream plane by plane).
+    pub planes: Vec<u32>,
 }
 
 impl Domain {
@@ -144,7 +147,12 @@ impl Domain {
             }
             Lines { order, starts, max_len, pos }
         });
-        Domain { grid, interior, exterior, exterior_needs_gradient, code, faces, edges, lines }
+        let mut planes: Vec<u32> = (0..interior.len())
+            .filter(|&i| i == 0 || grid.coords(interior[i] as usize)[2] != grid.coords(interior[i - 1] as usize)[2])
+            .map(|i| i as u32)
+            .collect();
+        planes.push(n);
+        Domain { grid, interior, exterior, exterior_needs_gradient, code, faces, edges, lines, planes }
     }
 
     #[inline]

@@ -26,40 +26,12 @@ pub fn dot(a: &[Row], b: &[Row]) -> Row {
     s
 }
 
-/// One node's values in single precision: the V-cycle's vectors, and the search directions of block CG
-/// (`solve::block_cg`), which need no more (the residual and the iterate stay in double).
+/// One node's values in single precision: the V-cycle's vectors, and block CG's preconditioned residual
+/// Z, which is their output (`solve::block_cg`).
 pub type Row32 = [f32; LANES];
 
 /// A block vector of single-precision rows, n nodes plus the zero sentinel row.
 #[inline]
 pub fn zeros32(n: usize) -> Vec<Row32> {
     vec![[0.0; LANES]; n + 1]
-}
-
-/// A lane value a kernel can read in double precision and write from single: `f64` or `f32`.
-pub trait Lane: Copy + Send + Sync + 'static {
-    fn to_f64(self) -> f64;
-    fn from_f32(v: f32) -> Self;
-}
-
-impl Lane for f64 {
-    #[inline(always)]
-    fn to_f64(self) -> f64 {
-        self
-    }
-    #[inline(always)]
-    fn from_f32(v: f32) -> Self {
-        v as f64
-    }
-}
-
-impl Lane for f32 {
-    #[inline(always)]
-    fn to_f64(self) -> f64 {
-        self as f64
-    }
-    #[inline(always)]
-    fn from_f32(v: f32) -> Self {
-        v
-    }
 }

@@ -8,4 +8,4 @@ pub mod laplacian;
 pub mod stokes;
 
 pub use domain::Domain;
-pub use lanes::{dot, zeros, zeros32, Lane, Row, Row32, LANES};
+pub use lanes::{dot, zeros, zeros32, Row, Row32, LANES};

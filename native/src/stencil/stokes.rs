@@ -117,29 +117,19 @@ pub struct LineScratch {
     pub thomas: Thomas,
     buf: Vec<Row>,
     t: Vec<Row>,
-    /// First node id of every z plane (ids follow the box order, so a plane is one id range), and n.
-    planes: Vec<u32>,
-    /// The x and y lines' values within the current plane, plus a zero row for the ends of runs.
+    /// The x and y lines' values within the current plane (`Domain::planes`), plus a zero row for the
+    /// ends of runs.
     plane: [Vec<Row>; 2],
 }
 
 impl LineScratch {
     pub fn new(dom: &Domain) -> LineScratch {
         let max_len = dom.lines.iter().map(|l| l.max_len).max().unwrap_or(0);
-        let mut planes = vec![0u32];
-        for (i, w) in dom.interior.windows(2).enumerate() {
-            if dom.grid.coords(w[0] as usize)[2] != dom.grid.coords(w[1] as usize)[2] {
-                planes.push(i as u32 + 1);
-            }
-        }
-        planes.push(dom.n() as u32);
-        planes.dedup();
-        let widest = planes.windows(2).map(|w| (w[1] - w[0]) as usize).max().unwrap_or(0);
+        let widest = dom.planes.windows(2).map(|w| (w[1] - w[0]) as usize).max().unwrap_or(0);
         LineScratch {
             thomas: Thomas::new(max_len),
             buf: vec![[0.0; LANES]; max_len],
             t: zeros(dom.n()),
-            planes,
             plane: [zeros(widest), zeros(widest)],
         }
     }
@@ -186,7 +176,7 @@ pub fn apply_schur(dom: &Domain, x: &[Row], y: &mut [Row], ws: &mut LineScratch)
     let tz = &mut ws.t;
     tz[n] = Z;
     let [tx, ty] = &mut ws.plane;
-    for w in ws.planes.windows(2) {
+    for w in dom.planes.windows(2) {
         let (p0, p1) = (w[0] as usize, w[1] as usize);
         let len = p1 - p0;
         tx[len] = Z;
