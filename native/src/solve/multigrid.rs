@@ -250,20 +250,35 @@ impl Hierarchy {
 
     /// `times` V-cycles in a row, each on the last one's result, in single precision between r and z.
     fn vcycles<T: From<f32> + Copy>(&self, times: usize, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
+        if self.levels.len() == 1 {
+            // No coarse level, so no pipeline to fold the conversions into (a grid of a few dozen nodes).
+            self.vcycles_unfused(times, r, z, ws);
+            return;
+        }
+        for k in 0..times {
+            let load = if k == 0 { Load::Gather(r) } else { Load::Between };
+            finest_cycle(self, ws, load, (k + 1 == times).then_some(&mut *z));
+        }
+        z[self.levels[0].n] = [T::from(0.0); LANES];
+    }
+
+    /// [`Hierarchy::vcycles`] with its conversions as passes of their own: the form the fused one must
+    /// equal bitwise (tests), and the one a single-level hierarchy runs.
+    fn vcycles_unfused<T: From<f32> + Copy>(&self, times: usize, r: &[Row], z: &mut [[T; LANES]], ws: &mut Workspace) {
         for (f, &i) in ws.f[0].iter_mut().zip(&self.order) {
             *f = r[i as usize].map(|v| v as P);
         }
         for k in 0..times {
             if k > 0 {
-                if self.between.is_empty() {
-                    ws.f[0].copy_from_slice(&ws.u[0]);
-                } else {
-                    for ((f, u), &w) in ws.f[0].iter_mut().zip(&ws.u[0]).zip(&self.between) {
-                        *f = u.map(|v| v * w);
-                    }
+                for (i, f) in ws.f[0].iter_mut().enumerate() {
+                    *f = scaled_between(self, &ws.u[0], i);
                 }
             }
-            cycle(self, 0, ws);
+            if self.levels.len() == 1 {
+                cycle(self, 0, ws);
+            } else {
+                finest_cycle(self, ws, Load::Given, None::<&mut [Row32]>);
+            }
         }
         for (u, &i) in ws.u[0].iter().zip(&self.order) {
             z[i as usize] = u.map(T::from);
@@ -272,7 +287,51 @@ impl Hierarchy {
     }
 }
 
-/// One V-cycle from level `l` down (ws.f[l] in, ws.u[l] out). Compiled twice, for plain x86-64 and for
+/// Where the finest level's right-hand side f comes from. Its conversion is the first stage of the
+/// V-cycle's first pipeline, so it reads its source while the planes it fills are still in cache for
+/// the sweeps that follow, instead of in a pass over memory of its own.
+#[derive(Clone, Copy)]
+enum Load<'a> {
+    /// f already holds it.
+    Given,
+    /// f = r, the double-precision input in the domain's order, rounded and put in the colour order.
+    Gather(&'a [Row]),
+    /// f = W u: the last V-cycle's result, scaled by [`Hierarchy::between`].
+    Between,
+}
+
+/// Row i of W u (u itself without a scale).
+#[inline(always)]
+fn scaled_between(h: &Hierarchy, u: &[PRow], i: usize) -> PRow {
+    if h.between.is_empty() { u[i] } else { scale_row(u[i], h.between[i]) }
+}
+
+/// One V-cycle from the finest (7-point) level: its sweeps, residual and transfers as two pipelines over
+/// its z planes (`pipeline`), the first loading f from `load`, the second storing u into `z` in the
+/// domain's order when given (the conversion then rides on the last stage, as the load on the first).
+#[multiversion(targets("x86_64+avx+avx2"))]
+fn finest_cycle<T: From<f32> + Copy>(h: &Hierarchy, ws: &mut Workspace, load: Load, z: Option<&mut [[T; LANES]]>) {
+    let lev = &h.levels[0];
+    ws.f[1].iter_mut().for_each(|v| *v = [0.0; LANES]);
+    let (fine, coarse) = ws.f.split_at_mut(1);
+    let mut io = Io::<T> { load, store: None, order: &h.order };
+    let stages = pre_stages(h.pre, !matches!(load, Load::Given));
+    pipeline(h, lev, &stages, &mut ws.u[0], &mut fine[0], &[], &mut coarse[0], &mut io);
+    cycle(h, 1, ws);
+    let (head, tail) = ws.u.split_at_mut(1);
+    let mut io = Io { load: Load::Given, store: z, order: &h.order };
+    let stages = post_stages(h.post, io.store.is_some());
+    pipeline(h, lev, &stages, &mut head[0], &mut ws.f[0], &tail[0], &mut [], &mut io);
+}
+
+/// The pipeline's ends: f's source and u's destination, in the domain's order by `order`.
+struct Io<'a, 'z, T> {
+    load: Load<'a>,
+    store: Option<&'z mut [[T; LANES]]>,
+    order: &'a [u32],
+}
+
+/// One V-cycle from 27-point level `l` down, or on the coarsest level (ws.f[l] in, ws.u[l] out). Compiled twice, for plain x86-64 and for
 /// AVX2, and chosen at run time: the wheel targets plain x86-64, where an 8-lane row takes two SSE
 /// operations instead of one AVX one. Rust never contracts a·b + c into an FMA and the lanes are
 /// independent, so both copies give bitwise the same result.
@@ -292,16 +351,7 @@ fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
         }
         return;
     }
-    if let Op::Seven { .. } = lev.op {
-        // The 7-point level: its sweeps, residual and transfers as two passes over memory (`pipeline`).
-        ws.f[l + 1].iter_mut().for_each(|v| *v = [0.0; LANES]);
-        let (fine, coarse) = ws.f.split_at_mut(l + 1);
-        pipeline(lev, &pre_stages(h.pre), &mut ws.u[l], &fine[l], &[], &mut coarse[0]);
-        cycle(h, l + 1, ws);
-        let (head, tail) = ws.u.split_at_mut(l + 1);
-        pipeline(lev, &post_stages(h.post), &mut head[l], &ws.f[l], &tail[0], &mut []);
-        return;
-    }
+    debug_assert!(matches!(lev.op, Op::Full { .. }), "the 7-point level above the coarsest runs `finest_cycle`");
     let sweeps = h.galerkin_sweeps;
     first_sweep(lev, &mut ws.u[l], &ws.f[l]);
     for _ in 1..sweeps {
@@ -335,6 +385,8 @@ fn cycle(h: &Hierarchy, l: usize, ws: &mut Workspace) {
 /// One step of the 7-point level's sweeps, on one colour of one z plane (see [`pipeline`]).
 #[derive(Clone, Copy, Debug)]
 enum Half {
+    /// f from the pipeline's source ([`Load`]), both colours.
+    Load,
     /// Red nodes from u = 0: u = f / d (a forward sweep's first half, which reads no black node).
     FirstRed,
     /// A red-black Gauss-Seidel half sweep: u = (f + Σ_F u) / d.
@@ -345,13 +397,16 @@ enum Half {
     ProlongBlack,
     /// The residual f − L u at red nodes, restricted into the coarse right-hand side as it is computed.
     Restrict,
+    /// u into the pipeline's destination, both colours.
+    Store,
 }
 
 /// Before the coarse correction: the first forward sweep from zero, `pre − 1` more, then the residual.
 /// After a red-black sweep, black nodes (updated last, from their red neighbours) have none: only the red
 /// half is computed and restricted.
-fn pre_stages(pre: usize) -> Vec<Half> {
-    let mut st = vec![Half::FirstRed, Half::Black];
+fn pre_stages(pre: usize, load: bool) -> Vec<Half> {
+    let mut st = if load { vec![Half::Load] } else { vec![] };
+    st.extend([Half::FirstRed, Half::Black]);
     for _ in 1..pre {
         st.extend([Half::Red, Half::Black]);
     }
@@ -362,13 +417,16 @@ fn pre_stages(pre: usize) -> Vec<Half> {
 /// After it: the prolongation, then `post` backward sweeps (black first). The first black half sweep
 /// rewrites every black node from its red neighbours alone (Gauss-Seidel never reads the value it
 /// replaces), so the correction is prolonged onto red nodes only.
-fn post_stages(post: usize) -> Vec<Half> {
+fn post_stages(post: usize, store: bool) -> Vec<Half> {
     let mut st = vec![Half::ProlongRed];
     if post == 0 {
         st.push(Half::ProlongBlack);
     }
     for _ in 0..post {
         st.extend([Half::Black, Half::Red]);
+    }
+    if store {
+        st.push(Half::Store);
     }
     st
 }
@@ -381,7 +439,8 @@ fn post_stages(post: usize) -> Vec<Half> {
 /// result is bitwise the same, but u and f stream from memory once instead of once per stage, with
 /// a few planes in cache between (at 128, a level-0 vector of 8 single-precision lanes is 8 MB).
 #[inline(always)]
-fn pipeline(lev: &Level, stages: &[Half], u: &mut [PRow], f: &[PRow], uc: &[PRow], cf: &mut [PRow]) {
+#[allow(clippy::too_many_arguments)]
+fn pipeline<T: From<f32> + Copy>(h: &Hierarchy, lev: &Level, stages: &[Half], u: &mut [PRow], f: &mut [PRow], uc: &[PRow], cf: &mut [PRow], io: &mut Io<T>) {
     let Op::Seven { nbr, diag, inv_diag, planes, .. } = &lev.op else { unreachable!("a pipeline runs on the 7-point level") };
     let np = planes.len() - 1;
     for s in 0..np + stages.len() - 1 {
@@ -393,6 +452,21 @@ fn pipeline(lev: &Level, stages: &[Half], u: &mut [PRow], f: &[PRow], uc: &[PRow
             let reds = this[0] as usize..next[0] as usize;
             let blacks = this[1] as usize..next[1] as usize;
             match stage {
+                Half::Load => {
+                    for i in reds.chain(blacks) {
+                        f[i] = match io.load {
+                            Load::Given => unreachable!("no load stage without a source"),
+                            Load::Gather(r) => r[io.order[i] as usize].map(|v| v as P),
+                            Load::Between => scaled_between(h, u, i),
+                        };
+                    }
+                }
+                Half::Store => {
+                    let z = io.store.as_deref_mut().expect("no store stage without a destination");
+                    for i in reds.chain(blacks) {
+                        z[io.order[i] as usize] = u[i].map(T::from);
+                    }
+                }
                 Half::FirstRed => {
                     for i in reds {
                         u[i] = scale_row(f[i], inv_diag[i]);
@@ -728,6 +802,28 @@ mod tests {
         whole.vcycle_twice(&r, &mut b, &mut wb);
         assert!(a.iter().zip(&b).all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())));
         assert!(a[..n].iter().any(|row| row[0] != 0.0));
+    }
+
+    #[test]
+    fn conversions_folded_into_the_pipeline_give_bitwise_those_done_as_passes_of_their_own() {
+        let dom = lumpy_domain();
+        let n = dom.n();
+        // A scale between the V-cycles that differs from node to node, as the preconditioner's does.
+        let w: Vec<f64> = (0..n).map(|i| 0.6 + 0.4 * ((i * 7919) % 13) as f64 / 13.0).collect();
+        let h = Hierarchy::new(&dom).with_scale_between(&w);
+        let r = random_rows(n, 11);
+        let mut ws = h.workspace();
+        for times in [1, 2] {
+            let (mut a, mut b) = (zeros32(n), zeros32(n));
+            h.vcycles(times, &r, &mut a, &mut ws);
+            h.vcycles_unfused(times, &r, &mut b, &mut ws);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())), "{times} V-cycles");
+            assert!(a[..n].iter().all(|row| row.iter().all(|v| v.is_finite())) && a[..n].iter().any(|row| row[0] != 0.0));
+            // The double-precision destination holds the same values.
+            let mut c: Vec<Row> = vec![[1.0; LANES]; n + 1];
+            h.vcycles(times, &r, &mut c, &mut ws);
+            assert!(a.iter().zip(&c).all(|(x, y)| x.iter().zip(y).all(|(p, q)| *p as f64 == *q)));
+        }
     }
 
     #[test]
