@@ -13,6 +13,7 @@ use crate::stencil::domain::Domain;
 use crate::stencil::laplacian;
 use crate::stencil::{zeros32, Row, Row32, LANES};
 use multiversion::multiversion;
+use rayon::prelude::*;
 
 /// Stop coarsening once a level has at most this many active nodes: a few symmetric Gauss-Seidel sweeps
 /// solve it well enough, and a further level costs more in bookkeeping than it saves.
@@ -31,6 +32,9 @@ const PRE_SWEEPS: usize = 2;
 const POST_SWEEPS: usize = 2;
 const GALERKIN_SWEEPS: usize = 1;
 const COARSE_SWEEPS: usize = 4;
+/// Ranges of fine rows whose Galerkin sums are formed in parallel (and then added in order): fixed, so the
+/// coarse operators are the same on any number of threads.
+const GALERKIN_CHUNKS: usize = 4;
 
 /// The V-cycle runs in single precision: it is only a preconditioner inside a double-precision CG
 /// (flexible, so the rounding of the preconditioner cannot stall it), and half the bytes per lane make
@@ -124,8 +128,9 @@ impl Hierarchy {
             let cidx = |c: [usize; 3]| c[0] + cd[0] * (c[1] + cd[1] * c[2]);
             let mut map = vec![u32::MAX; cd[0] * cd[1] * cd[2]];
             for c in &coords {
-                for p in parent_coords(*c) {
-                    map[cidx(p.0)] = 0;
+                let (pcs, k) = parent_coords(*c);
+                for pc in &pcs[..k] {
+                    map[cidx(*pc)] = 0;
                 }
             }
             let mut ccoords = Vec::new();
@@ -147,43 +152,34 @@ impl Hierarchy {
             let fine = levels.last_mut().unwrap();
             for c in &coords {
                 let mut p = [nc as u32; 8];
-                let pcs = parent_coords(*c);
-                for (q, (pc, pw)) in pcs.iter().enumerate() {
+                let (pcs, k) = parent_coords(*c);
+                for (q, pc) in pcs[..k].iter().enumerate() {
                     p[q] = map[cidx(*pc)];
-                    debug_assert_eq!(*pw as P, parent_weight(pcs.len() as u8));
                 }
                 fine.parents.push(p);
-                fine.counts.push(pcs.len() as u8);
+                fine.counts.push(k as u8);
             }
-            // Galerkin product A_c = Pᵀ A P, accumulated row by row of the fine operator.
-            let mut val = vec![[0.0f64; 27]; nc];
-            for i in 0..fine.n {
-                // The coarse operators are assembled from the stored (f32) fine ones, so every level is the
-                // exact Galerkin product of the operator the level above smooths with.
-                let row: Vec<(usize, f64)> = match &fine.op {
-                    Op::Seven { nbr, diag, .. } => laplacian::row(i, &nbr[i], fine.n)
-                        .map(|(j, a)| (j, if j == i { diag[i] as f64 } else { a }))
-                        .collect(),
-                    Op::Full { nbr, off, diag, .. } => std::iter::once((i, diag[i] as f64))
-                        .chain((0..27).filter(|&q| (nbr[i][q] as usize) < fine.n && off[i][q] != 0.0).map(|q| (nbr[i][q] as usize, off[i][q] as f64)))
-                        .collect(),
-                };
-                for q in 0..8 {
-                    if q >= fine.counts[i] as usize {
-                        break;
+            // Galerkin product A_c = Pᵀ A P, accumulated row by row of the fine operator: fixed ranges of
+            // rows on the threads, their sums added in range order, so the operator does not depend on
+            // the number of threads.
+            let fine = &*fine;
+            let chunk = fine.n.div_ceil(GALERKIN_CHUNKS).max(1);
+            let partials: Vec<Vec<[f64; 27]>> = (0..GALERKIN_CHUNKS)
+                .into_par_iter()
+                .map(|c| {
+                    let mut val = vec![[0.0f64; 27]; nc];
+                    for i in (c * chunk).min(fine.n)..((c + 1) * chunk).min(fine.n) {
+                        galerkin_row(fine, &ccoords, i, &mut val);
                     }
-                    let (pi, wi) = (fine.parents[i][q] as usize, parent_weight(fine.counts[i]) as f64);
-                    let ci = ccoords[pi];
-                    for &(j, a) in &row {
-                        for r in 0..8 {
-                            if r >= fine.counts[j] as usize {
-                                break;
-                            }
-                            let (pj, wj) = (fine.parents[j][r] as usize, parent_weight(fine.counts[j]) as f64);
-                            let cj = ccoords[pj];
-                            let d = [0, 1, 2].map(|x| cj[x] as i64 - ci[x] as i64);
-                            val[pi][off27(d)] += wi * a * wj;
-                        }
+                    val
+                })
+                .collect();
+            let mut partials = partials.into_iter();
+            let mut val = partials.next().expect("at least one range");
+            for part in partials {
+                for (v, p) in val.iter_mut().zip(&part) {
+                    for q in 0..27 {
+                        v[q] += p[q];
                     }
                 }
             }
@@ -508,6 +504,44 @@ fn prolong_row(lev: &Level, u: &mut [PRow], uc: &[PRow], i: usize) {
     u[i] = acc;
 }
 
+/// Fine row i's share of A_c = Pᵀ A P: Σ over i's parents I and the parents J of its stencil's nodes j
+/// of w_iI a_ij w_jJ, into coarse row I at the offset of J. The coarse operators are assembled from the
+/// stored (f32) fine ones, so every level is the exact Galerkin product of the operator the level above
+/// smooths with.
+fn galerkin_row(fine: &Level, ccoords: &[[usize; 3]], i: usize, val: &mut [[f64; 27]]) {
+    let mut row = [(0usize, 0.0f64); 27];
+    let mut len = 0;
+    let mut push = |j: usize, a: f64| {
+        row[len] = (j, a);
+        len += 1;
+    };
+    match &fine.op {
+        Op::Seven { nbr, diag, .. } => {
+            for (j, a) in laplacian::row(i, &nbr[i], fine.n) {
+                push(j, if j == i { diag[i] as f64 } else { a });
+            }
+        }
+        Op::Full { nbr, off, diag, .. } => {
+            push(i, diag[i] as f64);
+            for q in (0..27).filter(|&q| (nbr[i][q] as usize) < fine.n && off[i][q] != 0.0) {
+                push(nbr[i][q] as usize, off[i][q] as f64);
+            }
+        }
+    }
+    let wi = parent_weight(fine.counts[i]) as f64;
+    for &pi in &fine.parents[i][..fine.counts[i] as usize] {
+        let ci = ccoords[pi as usize];
+        for &(j, a) in &row[..len] {
+            let wj = parent_weight(fine.counts[j]) as f64;
+            for &pj in &fine.parents[j][..fine.counts[j] as usize] {
+                let cj = ccoords[pj as usize];
+                let d = [0, 1, 2].map(|x| cj[x] as i64 - ci[x] as i64);
+                val[pi as usize][off27(d)] += wi * a * wj;
+            }
+        }
+    }
+}
+
 /// Renumbers the finest level red first, then black (see [`Hierarchy::order`]); returns the order.
 fn colour_order(lev: &mut Level, coords: &[[usize; 3]], dom_planes: &[u32]) -> Vec<u32> {
     let n = lev.n;
@@ -545,21 +579,22 @@ fn parent_weight(count: u8) -> P {
     1.0 / count as P
 }
 
-/// Coarse parents of fine node c with trilinear weights (1 per even axis, 1/2 + 1/2 per odd axis).
-fn parent_coords(c: [usize; 3]) -> Vec<([usize; 3], f64)> {
-    let axis = |v: usize| -> Vec<(usize, f64)> {
-        if v % 2 == 0 { vec![(v / 2, 1.0)] } else { vec![((v - 1) / 2, 0.5), ((v + 1) / 2, 0.5)] }
-    };
+/// Coarse parents of fine node c (one per even axis, two per odd axis), z outermost, and their number
+/// 2^k, k the odd coordinates; each weighs [`parent_weight`] of it (trilinear: 1/2 per odd axis).
+fn parent_coords(c: [usize; 3]) -> ([[usize; 3]; 8], usize) {
+    let axis = |v: usize| -> ([usize; 2], usize) { if v % 2 == 0 { ([v / 2, 0], 1) } else { ([(v - 1) / 2, (v + 1) / 2], 2) } };
     let (a, b, d) = (axis(c[0]), axis(c[1]), axis(c[2]));
-    let mut out = Vec::with_capacity(8);
-    for &(k, wk) in &d {
-        for &(j, wj) in &b {
-            for &(i, wi) in &a {
-                out.push(([i, j, k], wi * wj * wk));
+    let mut out = [[0; 3]; 8];
+    let mut len = 0;
+    for &k in &d.0[..d.1] {
+        for &j in &b.0[..b.1] {
+            for &i in &a.0[..a.1] {
+                out[len] = [i, j, k];
+                len += 1;
             }
         }
     }
-    out
+    (out, len)
 }
 
 /// One Gauss-Seidel sweep; `forward` and its reverse are adjoint to each other. Neighbour rows are
@@ -823,6 +858,61 @@ mod tests {
             let mut c: Vec<Row> = vec![[1.0; LANES]; n + 1];
             h.vcycles(times, &r, &mut c, &mut ws);
             assert!(a.iter().zip(&c).all(|(x, y)| x.iter().zip(y).all(|(p, q)| *p as f64 == *q)));
+        }
+    }
+
+    /// Level l's operator as rows of (column, value), diagonal included.
+    fn sparse_rows(lev: &Level) -> Vec<Vec<(usize, f64)>> {
+        (0..lev.n)
+            .map(|i| match &lev.op {
+                Op::Seven { nbr, diag, .. } => std::iter::once((i, diag[i] as f64))
+                    .chain(nbr[i].iter().filter(|&&j| (j as usize) < lev.n).map(|&j| (j as usize, -1.0)))
+                    .collect(),
+                Op::Full { nbr, off, diag, .. } => std::iter::once((i, diag[i] as f64))
+                    .chain((0..27).filter(|&q| (nbr[i][q] as usize) < lev.n).map(|q| (nbr[i][q] as usize, off[i][q] as f64)))
+                    .collect(),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_coarse_operator_is_the_galerkin_product_of_the_one_above() {
+        // Against Pᵀ A P formed densely from the stored fine operator and the prolongation's parents.
+        let dom = lumpy_domain();
+        let h = Hierarchy::with_diagonal(&dom, &(0..dom.n()).map(|i| 6.0 + (i % 3) as f64 * 0.75).collect::<Vec<_>>());
+        assert!(h.levels.len() >= 3);
+        for l in 0..h.levels.len() - 1 {
+            let (fine, coarse) = (&h.levels[l], &h.levels[l + 1]);
+            let (n, nc) = (fine.n, coarse.n);
+            let prolong: Vec<Vec<(usize, f64)>> = (0..n)
+                .map(|i| fine.parents[i][..fine.counts[i] as usize].iter().map(|&c| (c as usize, 1.0 / fine.counts[i] as f64)).collect())
+                .collect();
+            let mut ap = vec![0.0; n * nc];
+            for (i, row) in sparse_rows(fine).iter().enumerate() {
+                for &(j, a) in row {
+                    for &(c, w) in &prolong[j] {
+                        ap[i * nc + c] += a * w;
+                    }
+                }
+            }
+            let mut want = vec![0.0; nc * nc];
+            for i in 0..n {
+                for &(c, w) in &prolong[i] {
+                    for d in 0..nc {
+                        want[c * nc + d] += w * ap[i * nc + d];
+                    }
+                }
+            }
+            let mut got = vec![0.0; nc * nc];
+            for (c, row) in sparse_rows(coarse).iter().enumerate() {
+                for &(d, a) in row {
+                    got[c * nc + d] += a;
+                }
+            }
+            let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let worst = want.iter().zip(&got).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            // Stored in f32: a relative rounding of 6e-8 per entry.
+            assert!(worst <= 1e-6 * scale, "level {}: off by {worst} of {scale}", l + 1);
         }
     }
 
