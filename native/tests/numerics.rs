@@ -7,7 +7,7 @@ use glam::DVec3;
 use stokes_cage::boundary::{data_at_nodes, BoundaryData, BoundaryKind};
 use stokes_cage::mesh::validate_cage;
 use stokes_cage::solve::{direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur, schur_pcg, SchurWorkspace};
-use stokes_cage::stencil::stokes::{apply_schur, coupled_rhs, coupled_triplets, LineScratch};
+use stokes_cage::stencil::stokes::{apply_schur, coupled_rhs, coupled_triplets, schur_rhs, schur_rhs_of_data, LineScratch};
 use stokes_cage::stencil::{dot, zeros, Domain, Row, LANES};
 use stokes_cage::voxel::{inside_mask, Grid};
 
@@ -288,4 +288,31 @@ fn block_cg_reaches_the_direct_solution_of_every_lane_in_no_more_iterations_than
         assert!(sb.rel_residual[l] <= 1e-12, "lane {l}: residual {:e}", sb.rel_residual[l]);
     }
     assert!(block.iter().all(|r| r[6] == 0.0), "the zero lane moved");
+}
+
+#[test]
+fn the_schur_right_hand_side_from_the_data_is_bitwise_the_one_from_the_coupled_right_hand_sides() {
+    // Mean value data of a cage around the blob, 11 handles: a full block and a part-filled one.
+    let dom = implicit_domain(0.1, blob);
+    let v = [[-1.1, -0.8, -0.9], [1.1, -0.8, -0.9], [-1.1, 0.8, -0.9], [1.1, 0.8, -0.9], [-1.1, -0.8, 0.9], [1.1, -0.8, 0.9], [-1.1, 0.8, 0.9], [1.1, 0.8, 0.9], [0.0, 0.0, -1.15], [0.0, 0.0, 1.15], [1.19, 0.0, 0.0]];
+    let f: Vec<Vec<i64>> = vec![
+        vec![0, 2, 8], vec![2, 3, 8], vec![3, 1, 8], vec![1, 0, 8], vec![4, 5, 9], vec![5, 7, 9], vec![7, 6, 9], vec![6, 4, 9],
+        vec![0, 1, 5], vec![0, 5, 4], vec![2, 6, 7], vec![2, 7, 3], vec![0, 4, 6], vec![0, 6, 2],
+        vec![1, 3, 10], vec![3, 7, 10], vec![7, 5, 10], vec![5, 1, 10],
+    ];
+    let cage = validate_cage(&v, &f).expect("a closed cage");
+    let needs = vec![true; dom.exterior.len()];
+    let bd = data_at_nodes(BoundaryKind::Mvc, &cage, &dom.grid, &dom.exterior, &needs, &|_| true).unwrap();
+    assert_eq!(bd.handles, 11);
+    let mut ls = LineScratch::new(&dom);
+    for h0 in [0, LANES] {
+        let (bphi, bg) = coupled_rhs(&dom, &bd, h0);
+        let want = schur_rhs(&dom, &bphi, &bg, &mut ls);
+        let got = schur_rhs_of_data(&dom, &bd, h0, &mut ls);
+        assert_eq!(want.len(), got.len());
+        assert!(want.iter().zip(&got).all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())), "block from {h0}");
+        // Every lane with a handle has a right-hand side; the lanes past the last handle have none.
+        let live = LANES.min(11 - h0);
+        assert!((0..live).all(|l| got.iter().any(|r| r[l] != 0.0)) && got.iter().all(|r| r[live..].iter().all(|&x| x == 0.0)));
+    }
 }

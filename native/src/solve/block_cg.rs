@@ -73,6 +73,9 @@ where
         for (pi, zi) in p.iter_mut().zip(&z) {
             *pi = zi.map(f64::from);
         }
+        // X += P α is applied when P is next read, by the pass that forms the new P (or after the loop):
+        // one pass over P less per iteration, and the same X bitwise.
+        let mut pending: Option<Mat> = None;
         while it < max_iter && unconverged(&rr).is_some() {
             op(&p, &mut q);
             let (g, c) = grams_pq_pr(&p[..n], &q[..n], &r[..n]);
@@ -81,7 +84,8 @@ where
                 break; // No direction left (every column dependent): restart from the residual, below.
             }
             let alpha = f.solve(&c);
-            rr = step_x_r(&mut x[..n], &mut r[..n], &p[..n], &q[..n], &alpha);
+            rr = step_r(&mut r[..n], &q[..n], &alpha);
+            pending = Some(alpha);
             it += 1;
             let worst = unconverged(&rr);
             on_iter(it, worst.unwrap_or(0.0))?;
@@ -92,7 +96,11 @@ where
             let e = gram(&q[..n], &z[..n]);
             let mut beta = f.solve(&e);
             beta.iter_mut().flatten().for_each(|v| *v = -*v);
-            step_p(&mut p[..n], &z[..n], &beta);
+            step_x_p(&mut x[..n], &mut p[..n], &z[..n], &alpha, &beta);
+            pending = None;
+        }
+        if let Some(alpha) = pending {
+            step_x(&mut x[..n], &p[..n], &alpha);
         }
         // The recurrence drifts from B − A X by rounding; near a tight tolerance (1e-12 on a small grid)
         // it can meet the tolerance while B − A X does not. Recompute it, and where it falls short,
@@ -221,21 +229,26 @@ fn gram(a: &[Row], b: &[Row32]) -> Mat {
     g
 }
 
-/// Row by row, x += p α and r −= q α; returns ‖r‖² per lane.
-#[multiversion(targets("x86_64+avx+avx2"))]
-fn step_x_r(x: &mut [Row], r: &mut [Row], p: &[Row], q: &[Row], alpha: &Mat) -> Row {
-    let mut rr = [0.0; LANES];
-    for (((xi, ri), pi), qi) in x.iter_mut().zip(r.iter_mut()).zip(p).zip(q) {
-        let (mut dx, mut dr) = ([0.0; LANES], [0.0; LANES]);
-        for a in 0..LANES {
-            let (sp, sq) = (pi[a], qi[a]);
-            for l in 0..LANES {
-                dx[l] += sp * alpha[a][l];
-                dr[l] += sq * alpha[a][l];
-            }
-        }
+/// Row i of p α (the lanes' step along the block's directions).
+#[inline(always)]
+fn times(pi: &Row, m: &Mat) -> Row {
+    let mut d = [0.0; LANES];
+    for a in 0..LANES {
+        let s = pi[a];
         for l in 0..LANES {
-            xi[l] += dx[l];
+            d[l] += s * m[a][l];
+        }
+    }
+    d
+}
+
+/// Row by row, r −= q α; returns ‖r‖² per lane.
+#[multiversion(targets("x86_64+avx+avx2"))]
+fn step_r(r: &mut [Row], q: &[Row], alpha: &Mat) -> Row {
+    let mut rr = [0.0; LANES];
+    for (ri, qi) in r.iter_mut().zip(q) {
+        let dr = times(qi, alpha);
+        for l in 0..LANES {
             ri[l] -= dr[l];
             rr[l] += ri[l] * ri[l];
         }
@@ -243,10 +256,14 @@ fn step_x_r(x: &mut [Row], r: &mut [Row], p: &[Row], q: &[Row], alpha: &Mat) -> 
     rr
 }
 
-/// Row by row, p = z + p β.
+/// Row by row, x += p α, then p = z + p β: the last step's X update rides on the pass that forms the new P.
 #[multiversion(targets("x86_64+avx+avx2"))]
-fn step_p(p: &mut [Row], z: &[Row32], beta: &Mat) {
-    for (pi, zi) in p.iter_mut().zip(z) {
+fn step_x_p(x: &mut [Row], p: &mut [Row], z: &[Row32], alpha: &Mat, beta: &Mat) {
+    for ((xi, pi), zi) in x.iter_mut().zip(p.iter_mut()).zip(z) {
+        let dx = times(pi, alpha);
+        for l in 0..LANES {
+            xi[l] += dx[l];
+        }
         let mut acc = zi.map(f64::from);
         for a in 0..LANES {
             let s = pi[a];
@@ -255,6 +272,17 @@ fn step_p(p: &mut [Row], z: &[Row32], beta: &Mat) {
             }
         }
         *pi = acc;
+    }
+}
+
+/// Row by row, x += p α (the last step's, when no new P follows).
+#[multiversion(targets("x86_64+avx+avx2"))]
+fn step_x(x: &mut [Row], p: &[Row], alpha: &Mat) {
+    for (xi, pi) in x.iter_mut().zip(p) {
+        let dx = times(pi, alpha);
+        for l in 0..LANES {
+            xi[l] += dx[l];
+        }
     }
 }
 

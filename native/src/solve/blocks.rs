@@ -118,9 +118,7 @@ pub fn solve_blocks(
                 .map_init(
                     || SchurWorkspace::new(dom, &mg),
                     |ws, b| {
-                        let (bphi, bg) = stokes::coupled_rhs(dom, bd, b * LANES);
-                        let rhs = stokes::schur_rhs(dom, &bphi, &bg, ws.lines());
-                        drop((bphi, bg));
+                        let rhs = stokes::schur_rhs_of_data(dom, bd, b * LANES, ws.lines());
                         let (x, st) = schur_pcg_rhs(dom, &mg, ws, &rhs, tol, max_iter, on_cg(b))?;
                         Ok(store(&out, b, x, report(b, st.iterations, &st.rel_residual)))
                     },

@@ -247,29 +247,46 @@ fn scatter_d(y: &mut [Row], lo: usize, hi: usize, coef: f64, r: &Row) {
 /// returns (b_φ, [b_g_x, b_g_y, b_g_z]).
 pub fn coupled_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> (Vec<Row>, [Vec<Row>; 3]) {
     let n = dom.n();
-    let mut bphi = zeros(n);
+    let bphi = phi_rhs(dom, bd, h0);
     let mut bg = [zeros(n), zeros(n), zeros(n)];
-    let lanes = LANES.min(bd.handles.saturating_sub(h0));
-    let ext = |c: u32| -> Option<usize> { (c != NONE && c & EXT != 0).then(|| (c & !EXT) as usize) };
+    for (i, &b) in dom.interior.iter().enumerate() {
+        for f in 0..6 {
+            add_gradient_rhs(dom, bd, h0, b as usize, f, &mut bg[f / 2][i]);
+        }
+    }
+    (bphi, bg)
+}
+
+/// The handles of the block from h0 that exist (the last block may have fewer than `LANES`).
+fn lanes_from(bd: &BoundaryData, h0: usize) -> usize {
+    LANES.min(bd.handles.saturating_sub(h0))
+}
+
+/// The exterior node behind a neighbour code, if it is one.
+#[inline]
+fn exterior(c: u32) -> Option<usize> {
+    (c != NONE && c & EXT != 0).then(|| (c & !EXT) as usize)
+}
+
+/// b_φ: at each interior node, −10 φ_F + 3 (±g_a) over its exterior face neighbours and −EDGE φ_E over
+/// its exterior edge neighbours.
+fn phi_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> Vec<Row> {
+    let mut bphi = zeros(dom.n());
+    let lanes = lanes_from(bd, h0);
     for (i, &b) in dom.interior.iter().enumerate() {
         let b = b as usize;
         let mut rp = [0.0; LANES];
         for (f, d) in FACES.iter().enumerate() {
-            if let Some(e) = ext(dom.code_at(b, *d)) {
+            if let Some(e) = exterior(dom.code_at(b, *d)) {
                 let a = f / 2;
                 let sign = if f % 2 == 1 { 1.0 } else { -1.0 };
                 for l in 0..lanes {
-                    let phi = bd.phi(e, h0 + l);
-                    let g = bd.grad(e, a, h0 + l);
-                    // φ row: −10 φ_F + 3 (±g_a)
-                    rp[l] -= FACE * phi + COUPLING * sign * g;
-                    // g row along a: g_a(±) + 3 (φ(−) − φ(+))
-                    bg[a][i][l] -= PADE_SIDE * g - COUPLING * sign * phi;
+                    rp[l] -= FACE * bd.phi(e, h0 + l) + COUPLING * sign * bd.grad(e, a, h0 + l);
                 }
             }
         }
         for d in EDGES.iter() {
-            if let Some(e) = ext(dom.code_at(b, *d)) {
+            if let Some(e) = exterior(dom.code_at(b, *d)) {
                 for l in 0..lanes {
                     rp[l] -= EDGE * bd.phi(e, h0 + l);
                 }
@@ -277,7 +294,39 @@ pub fn coupled_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> (Vec<Row>, [Ve
         }
         bphi[i] = rp;
     }
-    (bphi, bg)
+    bphi
+}
+
+/// Face f's share of b_g at box node b, if that neighbour is exterior: the g row along a = f / 2 reads
+/// g_a(±) + 3 (φ(−) − φ(+)), so g_out += −(g − 3 (±φ)).
+#[inline]
+fn add_gradient_rhs(dom: &Domain, bd: &BoundaryData, h0: usize, b: usize, f: usize, out: &mut Row) {
+    if let Some(e) = exterior(dom.code_at(b, FACES[f])) {
+        let (a, sign) = (f / 2, if f % 2 == 1 { 1.0 } else { -1.0 });
+        for l in 0..lanes_from(bd, h0) {
+            out[l] -= PADE_SIDE * bd.grad(e, a, h0 + l) - COUPLING * sign * bd.phi(e, h0 + l);
+        }
+    }
+}
+
+/// The Schur right-hand side b_S = b_φ − 3 Σ_a D_a T_a⁻¹ b_g_a straight from the boundary data: bitwise
+/// [`schur_rhs`] of [`coupled_rhs`], without the three b_g vectors (48 MB written and read back per block
+/// at 128). b_g_a is nonzero only at the two ends of each a-run, the nodes whose a-neighbour can be
+/// exterior (the others' a-neighbours are in the run), so each run's line solve starts from its ends.
+pub fn schur_rhs_of_data(dom: &Domain, bd: &BoundaryData, h0: usize, ws: &mut LineScratch) -> Vec<Row> {
+    let mut b = phi_rhs(dom, bd, h0);
+    for a in 0..3 {
+        for seg in dom.lines[a].runs() {
+            let m = seg.len();
+            let t = &mut ws.buf[..m];
+            t.fill([0.0; LANES]);
+            for (k, f) in [(0, 2 * a), (m - 1, 2 * a + 1)] {
+                add_gradient_rhs(dom, bd, h0, dom.interior[seg[k] as usize] as usize, f, &mut t[k]);
+            }
+            solve_run_add_d(&ws.thomas, seg, t, &mut b, -COUPLING);
+        }
+    }
+    b
 }
 
 /// y += coef · D_a T_a⁻¹ v (one axis).
