@@ -307,24 +307,22 @@ fn scaled_between(h: &Hierarchy, u: &[PRow], i: usize) -> PRow {
 /// domain's order when given (the conversion then rides on the last stage, as the load on the first).
 #[multiversion(targets("x86_64+avx+avx2"))]
 fn finest_cycle<T: From<f32> + Copy>(h: &Hierarchy, ws: &mut Workspace, load: Load, z: Option<&mut [[T; LANES]]>) {
-    let lev = &h.levels[0];
     ws.f[1].iter_mut().for_each(|v| *v = [0.0; LANES]);
     let (fine, coarse) = ws.f.split_at_mut(1);
-    let mut io = Io::<T> { load, store: None, order: &h.order };
+    let mut io = Io::<T> { load, store: None };
     let stages = pre_stages(h.pre, !matches!(load, Load::Given));
-    pipeline(h, lev, &stages, &mut ws.u[0], &mut fine[0], &[], &mut coarse[0], &mut io);
+    pipeline(h, &stages, &mut ws.u[0], &mut fine[0], &[], &mut coarse[0], &mut io);
     cycle(h, 1, ws);
     let (head, tail) = ws.u.split_at_mut(1);
-    let mut io = Io { load: Load::Given, store: z, order: &h.order };
+    let mut io = Io { load: Load::Given, store: z };
     let stages = post_stages(h.post, io.store.is_some());
-    pipeline(h, lev, &stages, &mut head[0], &mut ws.f[0], &tail[0], &mut [], &mut io);
+    pipeline(h, &stages, &mut head[0], &mut ws.f[0], &tail[0], &mut [], &mut io);
 }
 
-/// The pipeline's ends: f's source and u's destination, in the domain's order by `order`.
+/// The pipeline's ends: f's source and u's destination, both in the domain's order ([`Hierarchy::order`]).
 struct Io<'a, 'z, T> {
     load: Load<'a>,
     store: Option<&'z mut [[T; LANES]]>,
-    order: &'a [u32],
 }
 
 /// One V-cycle from 27-point level `l` down, or on the coarsest level (ws.f[l] in, ws.u[l] out). Compiled twice, for plain x86-64 and for
@@ -436,7 +434,8 @@ fn post_stages(post: usize, store: bool) -> Vec<Half> {
 /// a few planes in cache between (at 128, a level-0 vector of 8 single-precision lanes is 8 MB).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pipeline<T: From<f32> + Copy>(h: &Hierarchy, lev: &Level, stages: &[Half], u: &mut [PRow], f: &mut [PRow], uc: &[PRow], cf: &mut [PRow], io: &mut Io<T>) {
+fn pipeline<T: From<f32> + Copy>(h: &Hierarchy, stages: &[Half], u: &mut [PRow], f: &mut [PRow], uc: &[PRow], cf: &mut [PRow], io: &mut Io<T>) {
+    let lev = &h.levels[0];
     let Op::Seven { nbr, diag, inv_diag, planes, .. } = &lev.op else { unreachable!("a pipeline runs on the 7-point level") };
     let np = planes.len() - 1;
     for s in 0..np + stages.len() - 1 {
@@ -452,7 +451,7 @@ fn pipeline<T: From<f32> + Copy>(h: &Hierarchy, lev: &Level, stages: &[Half], u:
                     for i in reds.chain(blacks) {
                         f[i] = match io.load {
                             Load::Given => unreachable!("no load stage without a source"),
-                            Load::Gather(r) => r[io.order[i] as usize].map(|v| v as P),
+                            Load::Gather(r) => r[h.order[i] as usize].map(|v| v as P),
                             Load::Between => scaled_between(h, u, i),
                         };
                     }
@@ -460,7 +459,7 @@ fn pipeline<T: From<f32> + Copy>(h: &Hierarchy, lev: &Level, stages: &[Half], u:
                 Half::Store => {
                     let z = io.store.as_deref_mut().expect("no store stage without a destination");
                     for i in reds.chain(blacks) {
-                        z[io.order[i] as usize] = u[i].map(T::from);
+                        z[h.order[i] as usize] = u[i].map(T::from);
                     }
                 }
                 Half::FirstRed => {

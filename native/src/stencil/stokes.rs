@@ -262,6 +262,12 @@ fn lanes_from(bd: &BoundaryData, h0: usize) -> usize {
     LANES.min(bd.handles.saturating_sub(h0))
 }
 
+/// Face f's axis and side: (f / 2, −1 for the lower neighbour, +1 for the upper) in [`FACES`]' order.
+#[inline]
+fn face_axis(f: usize) -> (usize, f64) {
+    (f / 2, if f % 2 == 1 { 1.0 } else { -1.0 })
+}
+
 /// The exterior node behind a neighbour code, if it is one.
 #[inline]
 fn exterior(c: u32) -> Option<usize> {
@@ -278,8 +284,7 @@ fn phi_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> Vec<Row> {
         let mut rp = [0.0; LANES];
         for (f, d) in FACES.iter().enumerate() {
             if let Some(e) = exterior(dom.code_at(b, *d)) {
-                let a = f / 2;
-                let sign = if f % 2 == 1 { 1.0 } else { -1.0 };
+                let (a, sign) = face_axis(f);
                 for l in 0..lanes {
                     rp[l] -= FACE * bd.phi(e, h0 + l) + COUPLING * sign * bd.grad(e, a, h0 + l);
                 }
@@ -302,7 +307,7 @@ fn phi_rhs(dom: &Domain, bd: &BoundaryData, h0: usize) -> Vec<Row> {
 #[inline]
 fn add_gradient_rhs(dom: &Domain, bd: &BoundaryData, h0: usize, b: usize, f: usize, out: &mut Row) {
     if let Some(e) = exterior(dom.code_at(b, FACES[f])) {
-        let (a, sign) = (f / 2, if f % 2 == 1 { 1.0 } else { -1.0 });
+        let (a, sign) = face_axis(f);
         for l in 0..lanes_from(bd, h0) {
             out[l] -= PADE_SIDE * bd.grad(e, a, h0 + l) - COUPLING * sign * bd.phi(e, h0 + l);
         }
