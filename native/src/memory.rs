@@ -4,9 +4,10 @@
 //! bytes, so each stage can say how much memory it needed. The library does not install it (a Rust user
 //! keeps their own allocator; the report's peaks then read 0); the Python module does, and so do the tests:
 //!
-//! ```ignore
+//! ```no_run
 //! #[global_allocator]
 //! static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
+//! # fn main() {}
 //! ```
 
 use std::alloc::{GlobalAlloc, Layout, System};

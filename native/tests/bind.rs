@@ -1,9 +1,12 @@
-//! The whole bind on real cages (../shared/data) and on a cube: partition of unity, linear precision,
-//! symmetry, the mean value reference, and what the report says.
+//! The whole bind on generated cages (a cube, a blob in an icosphere cage) and on the shipped models
+//! (../shared/data): partition of unity, linear precision, symmetry, the mean value reference, and what the
+//! report says. Each property that does not depend on a shipped model runs on a generated one everywhere;
+//! the checks of the shipped models' own figures are `#[ignore = "needs ../shared/data"]`, which
+//! scripts/test.sh runs when the data are there.
 
 mod common;
 
-use common::{cube, data_dir, linear_precision_error, load};
+use common::{blob_in_cage, cube, data_dir, linear_precision_error, load};
 use stokes_cage::boundary::BoundaryKind;
 use stokes_cage::progress::Progress;
 use stokes_cage::solve::SolverKind;
@@ -32,10 +35,8 @@ fn cube_centre_gets_equal_weights() {
 }
 
 #[test]
-fn partition_of_unity_and_linear_precision_on_the_sphere() {
-    let Some(d) = data_dir() else { return };
-    let (cv, cf) = load(&d.join("sphere"), "cage.obj");
-    let (mv, _) = load(&d.join("sphere"), "mesh.obj");
+fn partition_of_unity_and_linear_precision_on_a_generated_blob() {
+    let (cv, cf, mv) = blob_in_cage(3);
     // Exact solve: partition of unity to round-off.
     let exact = bind(&cv, &cf, &mv, &Options { solver: SolverKind::Direct, ..opts(16) }, &Progress::none()).unwrap();
     assert!(exact.report.partition_of_unity_error < 1e-10, "{}", exact.report.partition_of_unity_error);
@@ -59,9 +60,7 @@ fn partition_of_unity_and_linear_precision_on_the_sphere() {
 
 #[test]
 fn clamped_data_keep_partition_of_unity_but_not_linear_precision() {
-    let Some(d) = data_dir() else { return };
-    let (cv, cf) = load(&d.join("sphere"), "cage.obj");
-    let (mv, _) = load(&d.join("sphere"), "mesh.obj");
+    let (cv, cf, mv) = blob_in_cage(3);
     let b = bind(&cv, &cf, &mv, &Options { boundary: BoundaryKind::Clamped, tol: 1e-12, ..opts(32) }, &Progress::none())
         .unwrap();
     assert!(b.report.partition_of_unity_error < 1e-10);
@@ -70,8 +69,9 @@ fn clamped_data_keep_partition_of_unity_but_not_linear_precision() {
 }
 
 #[test]
+#[ignore = "needs ../shared/data"]
 fn armadillo_is_linearly_precise_with_mean_value_data() {
-    let Some(d) = data_dir() else { return };
+    let d = data_dir();
     let (cv, cf) = load(&d.join("armadillo"), "cage.obj");
     let (mv, _) = load(&d.join("armadillo"), "mesh.obj");
     let b = bind(&cv, &cf, &mv, &opts(32), &Progress::none()).unwrap();
@@ -92,8 +92,9 @@ fn armadillo_is_linearly_precise_with_mean_value_data() {
 }
 
 #[test]
+#[ignore = "needs ../shared/data"]
 fn mean_value_coordinates_match_the_arm_reference() {
-    let Some(d) = data_dir() else { return };
+    let d = data_dir();
     let (cv, cf) = load(&d.join("arm"), "cage.obj");
     let (mv, _) = load(&d.join("arm"), "mesh.obj");
     let b = bind(&cv, &cf, &mv, &Options { method: Method::Mvc, ..Options::default() }, &Progress::none()).unwrap();
@@ -116,9 +117,7 @@ fn mean_value_coordinates_match_the_arm_reference() {
 
 #[test]
 fn harmonic_coordinates_are_a_partition_of_unity_but_only_approximately_linear() {
-    let Some(d) = data_dir() else { return };
-    let (cv, cf) = load(&d.join("sphere"), "cage.obj");
-    let (mv, _) = load(&d.join("sphere"), "mesh.obj");
+    let (cv, cf, mv) = blob_in_cage(3);
     let b = bind(&cv, &cf, &mv, &Options { method: Method::Harmonic, tol: 1e-12, ..opts(32) }, &Progress::none()).unwrap();
     assert!(b.report.partition_of_unity_error < 1e-10);
     let lp = linear_precision_error(&b.weights, &cv, &mv);
@@ -252,9 +251,7 @@ fn outside_rules_deform_fix_or_refuse() {
 
 #[test]
 fn binds_are_bit_identical_across_runs_and_thread_counts() {
-    let Some(d) = data_dir() else { return };
-    let (cv, cf) = load(&d.join("sphere"), "cage.obj");
-    let (mv, _) = load(&d.join("sphere"), "mesh.obj");
+    let (cv, cf, mv) = blob_in_cage(4);
     let a = bind(&cv, &cf, &mv, &opts(24), &Progress::none()).unwrap();
     let b = bind(&cv, &cf, &mv, &opts(24), &Progress::none()).unwrap();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
@@ -285,43 +282,53 @@ fn weights_move_continuously_across_the_cage_surface() {
 
 /// A cage perturbed by 1e-8 of its diagonal (every vertex, random directions) moves every weight by at most
 /// 1e-5: the boundary data are smooth in the cage (exact slopes of mean value coordinates, never
-/// differences across the surface), so nothing in the bind jumps.
+/// differences across the surface), so nothing in the bind jumps. Returns the largest change.
+fn largest_change_under_a_tiny_cage_motion(cv: &[[f64; 3]], cf: &[Vec<i64>], mv: &[[f64; 3]], res: usize, seed: u64) -> f64 {
+    let diag = common::diag(cv);
+    // A small deterministic generator (splitmix64): uniform directions, length 1e-8 of the diagonal.
+    let mut state = 0x9E37_79B9_7F4A_7C15u64.wrapping_mul(seed + 1);
+    let mut next = || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let moved: Vec<[f64; 3]> = cv
+        .iter()
+        .map(|p| {
+            let r = [next(), next(), next()];
+            let n = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt().max(1e-12);
+            std::array::from_fn(|a| p[a] + 1e-8 * diag * r[a] / n)
+        })
+        .collect();
+    let base = bind(cv, cf, mv, &opts(res), &Progress::none()).unwrap();
+    let b = bind(&moved, cf, mv, &opts(res), &Progress::none()).unwrap();
+    base.weights.iter().zip(b.weights.iter()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
 #[test]
 fn weights_move_continuously_with_the_cage() {
-    let Some(d) = data_dir() else { return };
+    let (cv, cf, mv) = blob_in_cage(3);
+    for (res, seed) in [(32, 0), (48, 1)] {
+        let change = largest_change_under_a_tiny_cage_motion(&cv, &cf, &mv, res, seed);
+        println!("blob resolution {res} seed {seed}: largest weight change {change:.2e}");
+        assert!(change <= 1e-5, "blob at resolution {res}, seed {seed}: a weight moved by {change:.2e}");
+    }
+}
+
+#[test]
+#[ignore = "needs ../shared/data"]
+fn weights_move_continuously_with_the_cage_on_every_shipped_model() {
+    let d = data_dir();
     let cases: &[(&str, &[usize], u64)] =
         &[("armadillo", &[48, 64], 2), ("arm", &[48], 1), ("botijo", &[48], 1), ("cactus", &[48], 1), ("sphere", &[48, 64], 1)];
     for &(model, resolutions, seeds) in cases {
         let (cv, cf) = load(&d.join(model), "cage.obj");
         let (mv, _) = load(&d.join(model), "mesh.obj");
-        let diag = {
-            let (lo, hi) = cv.iter().fold(([f64::MAX; 3], [f64::MIN; 3]), |(lo, hi), p| {
-                (std::array::from_fn(|a| lo[a].min(p[a])), std::array::from_fn(|a| hi[a].max(p[a])))
-            });
-            (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f64>().sqrt()
-        };
         for &res in resolutions {
-            let base = bind(&cv, &cf, &mv, &opts(res), &Progress::none()).unwrap();
             for seed in 0..seeds {
-                // A small deterministic generator (splitmix64): uniform directions, length 1e-8 of the diagonal.
-                let mut state = 0x9E37_79B9_7F4A_7C15u64.wrapping_mul(seed + 1);
-                let mut next = || {
-                    state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-                    let mut z = state;
-                    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-                    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-                };
-                let moved: Vec<[f64; 3]> = cv
-                    .iter()
-                    .map(|p| {
-                        let r = [next(), next(), next()];
-                        let n = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt().max(1e-12);
-                        std::array::from_fn(|a| p[a] + 1e-8 * diag * r[a] / n)
-                    })
-                    .collect();
-                let b = bind(&moved, &cf, &mv, &opts(res), &Progress::none()).unwrap();
-                let change = base.weights.iter().zip(b.weights.iter()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+                let change = largest_change_under_a_tiny_cage_motion(&cv, &cf, &mv, res, seed);
                 println!("{model} resolution {res} seed {seed}: largest weight change {change:.2e}");
                 assert!(change <= 1e-5, "{model} at resolution {res}, seed {seed}: a weight moved by {change:.2e}");
             }
@@ -330,26 +337,34 @@ fn weights_move_continuously_with_the_cage() {
 }
 
 /// The default tolerance is matched to what the weights need: every weight within 1e-6 (measured: 7e-8 at
-/// most) of a tol = 1e-13 solve, for every iterative method, on the cube and on the armadillo.
+/// most) of a tol = 1e-13 solve, for every iterative method. Returns the largest difference.
+fn default_against_tight(v: &[[f64; 3]], f: &[Vec<i64>], pts: &[[f64; 3]], o: Options) -> f64 {
+    let loose = bind(v, f, pts, &o, &Progress::none()).unwrap();
+    let tight = bind(v, f, pts, &Options { tol: 1e-13, ..o }, &Progress::none()).unwrap();
+    assert!(loose.report.iterations_max < tight.report.iterations_max, "the default tolerance saved no iteration");
+    (&loose.weights - &tight.weights).mapv(f64::abs).fold(0.0, |a: f64, &b| a.max(b))
+}
+
 #[test]
 fn the_default_tolerance_keeps_every_weight_within_1e6_of_a_tight_solve() {
-    let worst = |v: &[[f64; 3]], f: &[Vec<i64>], pts: &[[f64; 3]], o: Options| {
-        let loose = bind(v, f, pts, &o, &Progress::none()).unwrap();
-        let tight = bind(v, f, pts, &Options { tol: 1e-13, ..o }, &Progress::none()).unwrap();
-        assert!(loose.report.iterations_max < tight.report.iterations_max, "the default tolerance saved no iteration");
-        (&loose.weights - &tight.weights).mapv(f64::abs).fold(0.0, |a: f64, &b| a.max(b))
-    };
     let (v, f) = cube();
     let at = |k: usize| (k as f64 + 0.5) / 5.0;
     let pts: Vec<[f64; 3]> = (0..125).map(|i| [at(i % 5), at(i / 5 % 5), at(i / 25)]).collect();
+    let (bv, bf, bm) = blob_in_cage(3);
     for method in [Method::Stokes, Method::ProjectedHarmonic, Method::Harmonic] {
-        let d = worst(&v, &f, &pts, Options { method, ..opts(32) });
+        let d = default_against_tight(&v, &f, &pts, Options { method, ..opts(32) });
         assert!(d < 1e-6, "{method:?} on the cube: {d:.3e}");
+        let d = default_against_tight(&bv, &bf, &bm, Options { method, ..opts(48) });
+        assert!(d < 1e-6, "{method:?} on the blob at 48: {d:.3e}");
     }
-    let Some(dir) = data_dir() else { return };
-    let (cv, cf) = load(&dir.join("armadillo"), "cage.obj");
-    let (mv, _) = load(&dir.join("armadillo"), "mesh.obj");
-    let d = worst(&cv, &cf, &mv, opts(48));
-    assert!(d < 1e-6, "Stokes on the armadillo at 48: {d:.3e}");
 }
 
+#[test]
+#[ignore = "needs ../shared/data"]
+fn the_default_tolerance_keeps_every_armadillo_weight_within_1e6_of_a_tight_solve() {
+    let dir = data_dir();
+    let (cv, cf) = load(&dir.join("armadillo"), "cage.obj");
+    let (mv, _) = load(&dir.join("armadillo"), "mesh.obj");
+    let d = default_against_tight(&cv, &cf, &mv, opts(48));
+    assert!(d < 1e-6, "Stokes on the armadillo at 48: {d:.3e}");
+}

@@ -94,8 +94,9 @@ fn generated_cages_on_generated_shapes() {
 }
 
 #[test]
+#[ignore = "needs ../shared/data"]
 fn generated_cages_on_every_shipped_model() {
-    let Some(dir) = common::data_dir() else { return };
+    let dir = common::data_dir();
     for model in ["armadillo", "arm", "botijo", "cactus", "sphere"] {
         let (mv, mf) = common::load(&dir.join(model), "mesh.obj");
         let mf: Vec<Vec<u32>> = mf.iter().map(|f| f.iter().map(|&i| i as u32).collect()).collect();
@@ -103,17 +104,33 @@ fn generated_cages_on_every_shipped_model() {
     }
 }
 
-#[test]
-fn a_generated_cage_binds_with_every_vertex_inside() {
-    let Some(dir) = common::data_dir() else { return };
-    let (mv, mf) = common::load(&dir.join("cactus"), "mesh.obj");
-    let mf: Vec<Vec<u32>> = mf.iter().map(|f| f.iter().map(|&i| i as u32).collect()).collect();
-    let g = generate_cage(&mv, &mf, &CageOptions::default(), &Progress::none()).unwrap();
+/// A generated cage around a mesh, bound with `outside = refuse`: every vertex inside, weights exact.
+fn bind_in_generated_cage(name: &str, mv: &[[f64; 3]], mf: &[Vec<u32>]) {
+    let g = generate_cage(mv, mf, &CageOptions::default(), &Progress::none()).unwrap();
     let faces: Vec<Vec<i64>> = g.faces.iter().map(|f| f.iter().map(|&i| i as i64).collect()).collect();
     let opts = stokes_cage::Options { resolution: 32, outside: stokes_cage::bind::Outside::Refuse, ..Default::default() };
-    let b = stokes_cage::bind(&g.vertices, &faces, &mv, &opts, &Progress::none()).unwrap();
-    assert_eq!(b.report.points_outside_cage, 0);
-    assert!(common::linear_precision_error(&b.weights, &g.vertices, &mv) < 1e-8);
+    let b = stokes_cage::bind(&g.vertices, &faces, mv, &opts, &Progress::none()).unwrap_or_else(|e| panic!("{name}: {e}"));
+    assert_eq!(b.report.points_outside_cage, 0, "{name}");
+    let lp = common::linear_precision_error(&b.weights, &g.vertices, mv);
+    assert!(lp < 1e-8, "{name}: linear precision {lp:.3e}");
+}
+
+#[test]
+fn a_generated_cage_binds_with_every_vertex_inside() {
+    // The generated blob's own triangles (an icosphere of 2,562 vertices, bumped), as a mesh with faces.
+    let (_, _, mv) = common::blob_in_cage(4);
+    let (_, faces) = common::icosphere(4, 1.0, [0.0; 3]);
+    let mf: Vec<Vec<u32>> = faces.iter().map(|f| f.iter().map(|&i| i as u32).collect()).collect();
+    bind_in_generated_cage("blob", &mv, &mf);
+    bind_in_generated_cage("torus points", &torus(1.0, 0.3, 60, 24), &[]);
+}
+
+#[test]
+#[ignore = "needs ../shared/data"]
+fn a_generated_cage_binds_the_cactus_with_every_vertex_inside() {
+    let (mv, mf) = common::load(&common::data_dir().join("cactus"), "mesh.obj");
+    let mf: Vec<Vec<u32>> = mf.iter().map(|f| f.iter().map(|&i| i as u32).collect()).collect();
+    bind_in_generated_cage("cactus", &mv, &mf);
 }
 
 #[test]

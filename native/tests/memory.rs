@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{cube, data_dir, load};
+use common::{blob_in_cage, cube, data_dir, load};
 use stokes_cage::boundary::BoundaryKind;
 use stokes_cage::progress::Progress;
 use stokes_cage::{bind, Error, Method, Options};
@@ -13,33 +13,46 @@ use stokes_cage::{bind, Error, Method, Options};
 #[global_allocator]
 static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
 
-/// The two tests below run one at a time, for the same reason.
+/// The tests below run one at a time, for the same reason.
 static ALONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn opts(resolution: usize) -> Options {
     Options { method: Method::Stokes, resolution, ..Options::default() }
 }
 
-#[test]
-fn a_grid_over_the_memory_budget_is_refused_before_allocating() {
-    let Some(d) = data_dir() else { return };
-    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
-    let (cv, cf) = load(&d.join("armadillo"), "cage.obj");
-    let (mv, _) = load(&d.join("armadillo"), "mesh.obj");
-    let o = Options { memory_budget: Some(120 << 20), ..opts(128) };
-    let e = bind(&cv, &cf, &mv, &o, &Progress::none()).unwrap_err();
+/// Refused at 128 under `budget`, with a resolution that fits; that resolution binds within the budget, and
+/// the estimate is the right size against the measured peak.
+fn refused_then_fits(cv: &[[f64; 3]], cf: &[Vec<i64>], mv: &[[f64; 3]], budget: usize) {
+    let o = Options { memory_budget: Some(budget), ..opts(128) };
+    let e = bind(cv, cf, mv, &o, &Progress::none()).unwrap_err();
     let Error::TooBig { estimated, max_resolution, .. } = e else { panic!("expected TooBig, got {e}") };
-    assert!(estimated > 120 << 20 && (16..128).contains(&max_resolution), "{estimated} {max_resolution}");
+    assert!(estimated > budget && (16..128).contains(&max_resolution), "{estimated} {max_resolution}");
     assert!(e.to_string().contains(&format!("use resolution {max_resolution} or lower")));
-    // The suggested resolution does fit, and the estimate is the right size against the measured peak.
     // The report's peak counts every live Rust allocation of the process, also what an earlier bind left
     // cached: after the first free-boundary factorisation, about 225 MB stay live here, the same after
     // every later one (per-thread buffers of the dense kernels faer calls; our crate holds no statics).
     // Measure from here.
     let base = stokes_cage::memory::current() as f64;
-    let b = bind(&cv, &cf, &mv, &Options { memory_budget: Some(120 << 20), ..opts(max_resolution) }, &Progress::none()).unwrap();
+    let b = bind(cv, cf, mv, &Options { memory_budget: Some(budget), ..opts(max_resolution) }, &Progress::none()).unwrap();
     let (est, peak) = (b.report.estimated_bytes as f64, b.report.peak_bytes as f64 - base);
-    assert!(est <= (120 << 20) as f64 && est > 0.8 * peak && est < 3.0 * peak, "estimate {est:.3e} vs peak {peak:.3e}");
+    assert!(est <= budget as f64 && est > 0.8 * peak && est < 3.0 * peak, "estimate {est:.3e} vs peak {peak:.3e}");
+}
+
+#[test]
+fn a_grid_over_the_memory_budget_is_refused_before_allocating() {
+    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let (cv, cf, mv) = blob_in_cage(4);
+    refused_then_fits(&cv, &cf, &mv, 60 << 20);
+}
+
+#[test]
+#[ignore = "needs ../shared/data"]
+fn the_armadillo_over_the_memory_budget_is_refused_before_allocating() {
+    let d = data_dir();
+    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let (cv, cf) = load(&d.join("armadillo"), "cage.obj");
+    let (mv, _) = load(&d.join("armadillo"), "mesh.obj");
+    refused_then_fits(&cv, &cf, &mv, 120 << 20);
 }
 
 #[test]
