@@ -10,20 +10,18 @@ bench_out/bench_live.json.
 """
 import argparse
 import json
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "scripts"))
 from demo import box_cage  # noqa: E402
-from render_demo import install_extension  # noqa: E402
+from blender_sandbox import install_extension  # noqa: E402
 from scene_data import mesh_object, set_positions  # noqa: E402
 
 

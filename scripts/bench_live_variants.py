@@ -22,15 +22,13 @@ Markdown table and writes bench_out/bench_live_variants.json.
 """
 import argparse
 import json
-import os
 import sys
-import tempfile
 import time
 import types
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
 import bpy  # noqa: E402
 import bmesh  # noqa: E402  (after bpy, which provides it)
 import numpy as np  # noqa: E402

@@ -1,6 +1,6 @@
 """Builds the installable extension zip into dist/ with Blender's own extension CLI.
 
-    .venv/bin/python scripts/build_extension.py --blender-python /path/to/python-with-bpy [--split-platforms]
+    .venv/bin/python scripts/build_extension.py [--blender-python PYTHON_WITH_BPY] [--out DIR] [--split-platforms]
 
 Copies addon/stokes_cage to a staging folder, bundles the native wheels (every stokes_cage abi3 wheel in
 target/wheels, built by scripts/setup.sh; a release may drop wheels for other platforms there too), writes
@@ -21,10 +21,19 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def find_cli(python: str) -> str:
+    """Blender's extension CLI inside `python`'s bpy; SystemExit saying what to run if bpy is not there."""
     # Located without importing bpy (bpy.__file__ is not the package folder in every build).
-    code = ("import importlib.util, glob, os; d = os.path.dirname(importlib.util.find_spec('bpy').origin); "
+    code = ("import importlib.util, glob, os, sys; s = importlib.util.find_spec('bpy'); "
+            "s or sys.exit(3); d = os.path.dirname(s.origin); "
             "print(glob.glob(os.path.join(d, '*', 'scripts', 'addons_core', 'bl_pkg', 'cli', 'blender_ext.py'))[0])")
-    return subprocess.run([python, "-c", code], check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1]
+    run = subprocess.run([python, "-c", code], capture_output=True, text=True)
+    if run.returncode == 3:
+        raise SystemExit(f"{python} has no bpy (headless Blender), whose extension CLI builds the zip: run "
+                         "`bash scripts/setup.sh` (it installs bpy==5.0.1 into .venv), or pass --blender-python a "
+                         "Python that has bpy")
+    if run.returncode != 0:
+        raise SystemExit(f"could not find Blender's extension CLI in {python}'s bpy:\n{run.stderr}")
+    return run.stdout.strip().splitlines()[-1]
 
 
 def platforms(wheel: str) -> list:
@@ -67,7 +76,8 @@ def choose(wheels: list) -> list:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--blender-python", required=True, help="a Python interpreter with bpy installed")
+    ap.add_argument("--blender-python", default=sys.executable,
+                    help="a Python interpreter with bpy installed (default: this one)")
     ap.add_argument("--out", type=Path, default=ROOT / "dist")
     ap.add_argument("--split-platforms", action="store_true", help="one zip per platform")
     a = ap.parse_args()

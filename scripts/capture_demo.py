@@ -17,19 +17,18 @@ to an armature, 4 influences) and shapekeys.glb (a shape-key bake of the same fr
 """
 import argparse
 import json
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "scripts"))
-from render_demo import contact_sheet, install_extension, stage, suzanne  # noqa: E402
+from blender_sandbox import install_extension  # noqa: E402
+from render_demo import contact_sheet, stage, suzanne  # noqa: E402
 from scene_data import evaluated_positions, mesh_object  # noqa: E402
 
 

@@ -32,9 +32,11 @@ Writes OUT/compare.json and OUT/compare.md; with pictures (the default) docs-sty
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -244,7 +246,7 @@ def work_live(t):
     """Live evaluation of our deformer (dense and top-16) and Mesh Deform, same process, same mesh/cage."""
     import bpy
     sys.path.insert(0, str(ROOT / "scripts"))
-    from render_demo import install_extension
+    from blender_sandbox import install_extension
     install_extension()
     mv, mf, cv, cf, _ = load_model(Path(t["model"]))
     out = {}
@@ -286,6 +288,7 @@ def run(a):
     models = [m for m in (a.models or sorted(p.name for p in a.data.iterdir() if (p / "cage.obj").exists()))]
     a.out.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(prefix="stokes_compare_"))
+    atexit.register(shutil.rmtree, scratch, ignore_errors=True)   # weights and posed arrays: gone with the run
     result = {"machine": os.uname().nodename, "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M"),
               "command": " ".join([Path(sys.executable).name] + sys.argv), "models": {}}
     keep = {}   # arrays the pictures need: model -> deformer -> (weights or posed arrays)
@@ -632,7 +635,8 @@ def main():
     if a.worker:
         t = json.loads(a.worker)
         if t["kind"] != "ours":
-            os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+            sys.path.insert(0, str(ROOT / "scripts"))
+            import blender_sandbox  # noqa: F401  (a throwaway Blender user folder, before bpy)
         r = {"ours": work_ours, "md": work_md, "live": work_live}[t["kind"]](t)
         print("RESULT " + json.dumps(r), flush=True)
         return

@@ -9,18 +9,18 @@ along, white: no effect, blue: it pushes the other way), the cage drawn as a wir
 cage vertices as dots.
 """
 import argparse
-import os
 import sys
 import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "scripts"))
-from render_demo import contact_sheet, install_extension, stage  # noqa: E402
+from blender_sandbox import install_extension  # noqa: E402
+from render_demo import contact_sheet, stage  # noqa: E402
 from scene_data import mesh_object  # noqa: E402
 
 

@@ -9,6 +9,8 @@ make_all(result, keep, args) writes, into args.docs:
 """
 from __future__ import annotations
 
+import atexit
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -43,6 +45,7 @@ class Renderer:
         scene.view_settings.view_transform = "Standard"   # colour maps as drawn, not tone-mapped
         scene.render.film_transparent = False
         self.tmp = Path(tempfile.mkdtemp(prefix="stokes_pictures_"))
+        atexit.register(shutil.rmtree, self.tmp, ignore_errors=True)   # the rendered tiles: gone with the run
         self.count = 0
 
     def _object(self, verts):

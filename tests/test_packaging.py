@@ -20,10 +20,11 @@ from build_extension import choose, glibc, platforms  # noqa: E402
 def package(tmp_path_factory):
     if importlib.util.find_spec("bpy") is None:
         pytest.skip("bpy is not installed: Blender's extension CLI builds the zip (bash scripts/test.sh installs it)")
-    # dist/, where the README's build command puts the zip users install.
-    subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--blender-python", sys.executable],
-                   check=True, capture_output=True)
-    zip_path = ROOT / "dist" / "stokes_cage-0.1.0.zip"
+    # Into a temporary folder: dist/ holds the zip the user built with the README's command.
+    out = tmp_path_factory.mktemp("dist")
+    subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--blender-python", sys.executable,
+                    "--out", str(out)], check=True, capture_output=True)
+    zip_path = out / "stokes_cage-0.1.0.zip"
     assert zip_path.exists()
     return zip_path, tmp_path_factory.mktemp("unpacked")
 

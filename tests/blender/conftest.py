@@ -1,15 +1,13 @@
 """Headless Blender (the bpy module) in a sandboxed user folder, with the built extension installed."""
 import os
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SANDBOX = tempfile.mkdtemp(prefix="stokes_cage_bpy_")
-os.environ["BLENDER_USER_RESOURCES"] = SANDBOX  # must precede the first import of bpy
+sys.path.insert(0, str(ROOT / "scripts"))
+import blender_sandbox  # noqa: E402  (the sandboxed user folder, removed at exit: before the first bpy import)
 
 try:
     import bpy  # noqa: F401
@@ -31,17 +29,10 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session")
 def extension():
-    """Builds dist/stokes_cage-*.zip with Blender's CLI, installs and enables it; returns the module name."""
-    import addon_utils
+    """Builds the extension zip with Blender's CLI into the sandbox (dist/ is the user's), installs and enables
+    it; returns the module name."""
     import bpy
-    subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--blender-python", sys.executable],
-                   check=True, capture_output=True)
-    zips = sorted((ROOT / "dist").glob("stokes_cage-*.zip"))
-    result = bpy.ops.extensions.package_install_files(filepath=str(zips[-1]), repo="user_default",
-                                                      enable_on_install=True)
-    assert result == {"FINISHED"}
-    name = "bl_ext.user_default.stokes_cage"
-    assert addon_utils.check(name) == (True, True), "the extension is installed but not enabled"
+    name = blender_sandbox.install_extension()
     assert hasattr(bpy.types, "OBJECT_OT_stokes_cage_bind")
     return name
 
@@ -60,6 +51,7 @@ def pytest_unconfigure(config):
     if HAVE_BPY and "status" in _exit_status:
         import bpy
         if bpy.app.version < (4, 3, 0):
+            blender_sandbox.cleanup()  # os._exit skips the exit handler that would remove it
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(_exit_status["status"])
