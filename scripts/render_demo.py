@@ -10,32 +10,20 @@ needed) and out/render_report.json.
 """
 import argparse
 import json
-import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="stokes_cage_user_"))
+import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "scripts"))
+from blender_sandbox import install_extension  # noqa: E402
 from demo import box_cage, procedural_poses  # noqa: E402  (the same generated cage and poses)
 from scene_data import mesh_object  # noqa: E402,F401  (also used by the other scripts through here)
-
-
-def install_extension():
-    import addon_utils
-    subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--blender-python", sys.executable],
-                   check=True, capture_output=True)
-    zip_path = sorted((ROOT / "dist").glob("stokes_cage-*.zip"))[-1]
-    bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo="user_default", enable_on_install=True)
-    if addon_utils.check("bl_ext.user_default.stokes_cage") != (True, True):
-        raise SystemExit("the Stokes Cage extension did not enable")
 
 
 def suzanne():
@@ -50,10 +38,28 @@ def suzanne():
     return ob
 
 
-def stage(scene, target, size):
-    """A floor under the model, a sun, and a camera framing it."""
-    co = np.array([target.matrix_world @ v.co for v in target.data.vertices])
-    lo, hi = co.min(0), co.max(0)
+def world_box(obj, frames=None):
+    """The world-space bounding box (lo, hi) of obj as evaluated at each of `frames` (its rest shape if
+    None), so that a camera framed on it sees every pose, not only the first."""
+    scene = bpy.context.scene
+    keep = scene.frame_current
+    boxes = []
+    for f in frames or [None]:
+        if f is not None:
+            scene.frame_set(f)
+        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()) if f is not None else obj
+        co = np.empty(3 * len(ev.data.vertices), dtype=np.float32)
+        ev.data.vertices.foreach_get("co", co)
+        m = np.array(obj.matrix_world)
+        w = co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+        boxes.append((w.min(0), w.max(0)))
+    scene.frame_set(keep)
+    return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+
+
+def stage(scene, target, size, frames=None):
+    """A floor under the model, a sun, and a camera framing it in every one of `frames` (default: as it is)."""
+    lo, hi = world_box(target, frames)
     centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
     bpy.ops.mesh.primitive_plane_add(size=radius * 12, location=(centre[0], centre[1], lo[2] - 0.02 * radius))
     floor = bpy.context.active_object
@@ -93,6 +99,18 @@ def frame_camera(cam, lo, hi, size, elevation=0.35, margin=1.4):
 
 
 AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
+
+
+def forward_for(up: str, forward=None) -> str:
+    """The forward axis to read a model with: the one given, or for an up axis alone the usual partner (-Z
+    for Y up, as OBJ; -Y for Z up, as Blender; -Z for X up). Refuses, with a sentence, an up and a forward
+    axis along the same line."""
+    if forward is None:
+        forward = "-Y" if up.lstrip("-") == "Z" else "-Z"
+    if forward.lstrip("-") == up.lstrip("-"):
+        raise SystemExit(f"--up-axis {up} and --forward-axis={forward} lie along the same axis: pass a forward axis "
+                         f"across it (for {up} up, one of {', '.join(a for a in AXES if a.lstrip('-') != up.lstrip('-'))})")
+    return forward
 
 
 def data_to_scene(up: str = "Y", forward: str = "-Z"):
@@ -143,16 +161,25 @@ def contact_sheet(paths, out, cols=4):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, help="folder with mesh.obj, cage.obj and cage_deformed_*.obj")
-    ap.add_argument("--resolution", type=int, default=40)
-    ap.add_argument("--method", default="STOKES", choices=["STOKES", "HARMONIC", "MVC"])
+    ap.add_argument("--resolution", type=int, help="grid cells along the cage's longest axis (the add-on's default)")
+    ap.add_argument("--method", type=str.upper,
+                    help="coordinates, as the bind operator names them (its default: PROJECTED_HARMONIC; also STOKES, "
+                         "HARMONIC, MVC)")
     ap.add_argument("--size", type=int, nargs=2, default=[320, 240])
     ap.add_argument("--up-axis", default="Y", choices=AXES, help="the model's up axis (OBJ's default: Y)")
-    ap.add_argument("--forward-axis", default="-Z", choices=AXES, help="the way the model faces (OBJ's default: -Z)")
+    ap.add_argument("--forward-axis", choices=AXES,
+                    help="the way the model faces (OBJ's default: -Z; with --up-axis Z alone: -Y)")
     ap.add_argument("--out", type=Path, default=ROOT / "out")
     a = ap.parse_args()
+    a.forward_axis = forward_for(a.up_axis, a.forward_axis)
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     install_extension()
+    # The operator's own options, so the demo offers every method the add-on has and binds with its defaults.
+    bind_options = {k: v for k, v in (("method", a.method), ("resolution", a.resolution)) if v is not None}
+    methods = bpy.types.OBJECT_OT_stokes_cage_bind.bl_rna.properties["method"].enum_items.keys()
+    if a.method is not None and a.method not in methods:
+        raise SystemExit(f"--method {a.method} is not one the bind operator offers: use one of {', '.join(methods)}")
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     import stokes_cage as sc
@@ -184,12 +211,12 @@ def main():
     cage.select_set(True)
     bpy.context.view_layer.objects.active = cage
     tb = time.perf_counter()
-    if bpy.ops.object.stokes_cage_bind(resolution=a.resolution, method=a.method) != {"FINISHED"}:
+    if bpy.ops.object.stokes_cage_bind(**bind_options) != {"FINISHED"}:
         raise SystemExit("bind failed")
     bind_s = time.perf_counter() - tb
     key_cage_poses(cage, poses)
     scene.frame_start, scene.frame_end = 1, len(poses)
-    stage(scene, mesh, a.size)
+    stage(scene, mesh, a.size, frames=range(1, len(poses) + 1))
     frames = []
     for k, (name, _) in enumerate(poses):
         scene.frame_set(k + 1)
