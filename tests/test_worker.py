@@ -1,6 +1,7 @@
 """The add-on's one worker (addon/stokes_cage/worker.py), driven without Blender: a stand-in operator, window
 manager and events take it through the modal path (timer, progress, Esc, the panel's Cancel) and the
 blocking one, with the real native work (a bind that reports progress and honours cancel)."""
+import contextlib
 import importlib.util
 import threading
 import time
@@ -64,6 +65,9 @@ class Bind(worker.Worker):
 
     def report(self, kind, message):
         self.reports.append((next(iter(kind)), message))
+
+    def object_mode(self, context):
+        return contextlib.nullcontext()  # no objects, no modes: Blender's side is tests/blender/test_scripting.py
 
     def prepare(self, context):
         self.v, self.f = cube()

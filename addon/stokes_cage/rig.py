@@ -14,6 +14,7 @@ import numpy as np
 from mathutils import Matrix
 
 from .names import RIG_MODIFIER, RIG_SUFFIX
+from .scene_io import naming
 
 
 def bone_names(cage_name: str, cage_vertices: int) -> list:
@@ -83,34 +84,23 @@ def build_rig(context, obj, cage_name: str, rest_cage: np.ndarray, cage_frames: 
 
 
 def _add_bones(context, rig, names, rest_cage, length):
-    """Edit bones need Edit Mode on the rig: entered and left here, the selection and mode restored."""
-    view_layer = context.view_layer
-    active, selected = view_layer.objects.active, [o for o in context.selected_objects]
-    mode = context.mode
-    if mode != "OBJECT":
-        bpy.ops.object.mode_set(mode="OBJECT")
-    for o in selected:
-        o.select_set(False)
-    view_layer.objects.active = rig
-    rig.select_set(True)
-    bpy.ops.object.mode_set(mode="EDIT")
-    try:
-        eb = rig.data.edit_bones
-        root = eb.new(names[-1])
-        centre = rest_cage.mean(0)
-        root.head, root.tail = tuple(centre), tuple(centre + (0.0, 0.0, 2 * length))
-        for name, head in zip(names[:-1], rest_cage):
-            b = eb.new(name)
-            b.head, b.tail = tuple(head), tuple(head + (0.0, 0.0, length))
-            b.parent = root
-            b.use_connect = False
-    finally:
-        bpy.ops.object.mode_set(mode="OBJECT")
-        rig.select_set(False)
-        for o in selected:
-            if o.name in view_layer.objects:
-                o.select_set(True)
-        view_layer.objects.active = active
+    """Edit bones need Edit Mode on the rig: entered and left through an override that names the rig, so a
+    script's override (naming the mesh) or the selection cannot send it to another object, and neither the
+    selection nor the active object changes."""
+    with naming(rig):
+        bpy.ops.object.mode_set(mode="EDIT")
+        try:
+            eb = rig.data.edit_bones
+            root = eb.new(names[-1])
+            centre = rest_cage.mean(0)
+            root.head, root.tail = tuple(centre), tuple(centre + (0.0, 0.0, 2 * length))
+            for name, head in zip(names[:-1], rest_cage):
+                b = eb.new(name)
+                b.head, b.tail = tuple(head), tuple(head + (0.0, 0.0, length))
+                b.parent = root
+                b.use_connect = False
+        finally:
+            bpy.ops.object.mode_set(mode="OBJECT")
 
 
 def _fcurve_collection(rig, action):

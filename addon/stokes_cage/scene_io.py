@@ -1,6 +1,7 @@
 """Reading scene data into NumPy and writing small things back: mesh and evaluated cage positions in the
 mesh's space, per-frame evaluation, captured sequences, our modifiers and their order, the selection of a
 problem on the cage. Operators call these; the weights themselves are storage.py's."""
+import contextlib
 from pathlib import Path
 
 import bpy
@@ -9,6 +10,41 @@ import numpy as np
 from . import names
 from .utils import frames as frame_utils
 from .utils import problem
+
+
+@contextlib.contextmanager
+def naming(obj):
+    """Operators called inside (mode_set) act on obj, whatever the caller's context or selection: a context
+    override names it as the active, selected and edited object, and the view layer's active object (which
+    Edit Mode's entry reads instead of the context) is obj until the block ends, then what it was."""
+    view_layer = bpy.context.view_layer
+    keep = view_layer.objects.active
+    view_layer.objects.active = obj
+    try:
+        with bpy.context.temp_override(active_object=obj, object=obj, selected_objects=[obj],
+                                       selected_editable_objects=[obj]):
+            yield
+    finally:
+        view_layer.objects.active = keep
+
+
+@contextlib.contextmanager
+def object_mode(context):
+    """Object Mode for the duration, then the mode each object was in before. Binds, bakes and captures
+    write mesh data, which Edit Mode (or a paint mode) would overwrite on leaving it; the switch goes
+    through overrides, so the selection and the active object are not touched."""
+    others = [o for o in context.view_layer.objects if o.mode != "OBJECT"]
+    modes = [(o, o.mode) for o in others]
+    for o, _ in modes:
+        with naming(o):
+            bpy.ops.object.mode_set(mode="OBJECT")
+    try:
+        yield
+    finally:
+        for o, mode in modes:
+            if o.name in context.view_layer.objects and o.mode == "OBJECT":
+                with naming(o):
+                    bpy.ops.object.mode_set(mode=mode)
 
 
 def mesh_points(mesh_obj) -> np.ndarray:

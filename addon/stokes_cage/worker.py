@@ -12,6 +12,10 @@ Invoked from the UI it runs modal: a timer polls the thread, the progress shows 
 cursor and the panel, and Esc or the panel's Cancel (``request_cancel``) stops it. Run from a script
 (``execute``) or after a dialog, the same work runs in the thread while the main thread shows its progress.
 Either way ``apply`` runs only when ``work`` finished: a cancelled or failed run writes nothing.
+
+Scripts call it as Blender documents, with the objects named in ``context.temp_override(...)``: every read
+and write goes through the context it is given, never the view layer's selection, and ``prepare`` and
+``apply`` run in Object Mode (scene_io.object_mode), whatever mode each object was in, which is restored.
 """
 import threading
 
@@ -49,6 +53,11 @@ class Worker:
     def report_failure(self, error) -> None:
         self.report({"ERROR"}, str(error))
 
+    def object_mode(self, context):
+        """The guard around ``prepare`` and ``apply``: Object Mode, then each object's mode as it was."""
+        from . import scene_io  # imported here: the machinery below runs without Blender in tests/test_worker.py
+        return scene_io.object_mode(context)
+
     # -- the machinery -------------------------------------------------------------------------------------
     def _progress(self, fraction) -> bool:
         self._fraction = fraction
@@ -64,7 +73,8 @@ class Worker:
         global _cancel_requested
         _cancel_requested = False
         self._error, self._cancel, self._fraction = None, False, 0.0
-        problem = self.prepare(context)
+        with self.object_mode(context):
+            problem = self.prepare(context)
         if problem:
             self.report({"ERROR"}, problem)
             return False
@@ -79,7 +89,8 @@ class Worker:
             else:
                 self.report_failure(self._error)
             return {"CANCELLED"}
-        return self.apply(context)
+        with self.object_mode(context):
+            return self.apply(context)
 
     def execute(self, context):
         if not self._start(context):

@@ -67,7 +67,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         cage = context.active_object
-        return (cage is not None and cage.type == "MESH" and context.mode == "OBJECT"
+        return (cage is not None and cage.type == "MESH"
                 and any(o.type == "MESH" and o is not cage for o in context.selected_objects))
 
     def prepare(self, context):
@@ -125,11 +125,12 @@ class OBJECT_OT_stokes_cage_unbind(bpy.types.Operator):
 
     def execute(self, context):
         n = 0
-        for o in context.selected_objects:
-            if not self.cage:
-                n += storage.is_bound(o) and binding.remove_binding(o)
-            elif storage.metadata(o, self.cage) is not None:
-                n += binding.remove_binding(o, storage.metadata(o, self.cage))
+        with scene_io.object_mode(context):  # the mesh data it restores must not be Edit Mode's copy
+            for o in context.selected_objects:
+                if not self.cage:
+                    n += storage.is_bound(o) and binding.remove_binding(o)
+                elif storage.metadata(o, self.cage) is not None:
+                    n += binding.remove_binding(o, storage.metadata(o, self.cage))
         if self.cage and n == 0:
             self.report({"ERROR"}, f"No selected mesh is bound to '{self.cage}'")
             return {"CANCELLED"}

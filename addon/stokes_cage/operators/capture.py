@@ -24,7 +24,7 @@ class OBJECT_OT_stokes_cage_generate(worker.Worker, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         o = context.active_object
-        return o is not None and o.type == "MESH" and context.mode == "OBJECT"
+        return o is not None and o.type == "MESH"
 
     def prepare(self, context):
         self._obj = context.active_object
@@ -75,7 +75,7 @@ class OBJECT_OT_stokes_cage_fit_sequence(worker.Worker, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         o = context.active_object
-        return o is not None and storage.is_bound(o) and context.mode == "OBJECT"
+        return o is not None and storage.is_bound(o)
 
     def invoke(self, context, event):
         self.frame_start, self.frame_end = context.scene.frame_start, context.scene.frame_end
@@ -142,7 +142,7 @@ class _EditOperator:
     @classmethod
     def poll(cls, context):
         o = context.active_object
-        return o is not None and o.type == "MESH" and context.mode == "OBJECT"
+        return o is not None and o.type == "MESH"
 
     def _set(self, context, name, value):
         cage = context.active_object
@@ -213,7 +213,7 @@ class OBJECT_OT_stokes_cage_smooth_motion(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         o = context.active_object
-        return o is not None and o.type == "MESH" and context.mode == "OBJECT"
+        return o is not None and o.type == "MESH"
 
     def execute(self, context):
         import stokes_cage as sc
@@ -224,9 +224,10 @@ class OBJECT_OT_stokes_cage_smooth_motion(bpy.types.Operator):
                                    "Fit Cage to Sequence first")
             return {"CANCELLED"}
         smooth = sc.smooth_trajectory(co, self.sigma)
-        shapekeys.set_frame_keys(cage, names.CAGE_KEYS, smooth)
-        if names.MEAN_ATTRIBUTE in cage.data.attributes:
-            capture.set_mean_pose(cage, smooth.mean(axis=0))
+        with scene_io.object_mode(context):  # shape keys written in Edit Mode would be lost on leaving it
+            shapekeys.set_frame_keys(cage, names.CAGE_KEYS, smooth)
+            if names.MEAN_ATTRIBUTE in cage.data.attributes:
+                capture.set_mean_pose(cage, smooth.mean(axis=0))
         moved = float(np.abs(smooth - co).max())
         self.report({"INFO"}, f"Smoothed {len(frames)} frames (largest change {moved:.3g})")
         return {"FINISHED"}
