@@ -154,3 +154,99 @@ def test_armadillo_poses_fit_within_the_reference(armadillo, k, rms_ref, max_ref
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     trunc = np.linalg.norm(sc.skin(mv, top, cut, poses, cv) - live, axis=2) / diag
     assert rep["rms_all"] < 0.6 * np.sqrt((trunc ** 2).mean())
+
+
+def kabsch(src, dst):
+    """The least-squares rotation and translation taking src (n, 3) to dst, independently (NumPy's SVD)."""
+    cs, cd = src.mean(0), dst.mean(0)
+    u, _, vt = np.linalg.svd((src - cs).T @ (dst - cd))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return r, cd - r @ cs
+
+
+def test_a_bone_budget_finds_rigid_pieces_exactly():
+    """Three blocks of points, each moved rigidly in every frame (rotations up to 0.9 rad): three rigid bones
+    reproduce them to round-off, with one weight per vertex, and the bones' motions are the blocks'."""
+    rng = np.random.default_rng(7)
+    blocks = [rng.normal(size=(60, 3)) * 0.3 + c for c in ([-3, 0, 0], [0, 2, 0], [3, 0, 1])]
+    rest = np.concatenate(blocks)
+    frames = []
+    truth = []
+    for f in range(5):
+        moved, motions = [], []
+        for b, pts in enumerate(blocks):
+            a = 0.9 * np.sin(f + b)
+            axis = np.array([np.cos(b), np.sin(b), 0.5]) / np.linalg.norm([np.cos(b), np.sin(b), 0.5])
+            k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+            r = np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * k @ k
+            t = np.array([0.2 * f, -0.1 * b * f, 0.05 * f * f])
+            moved.append(pts @ r.T + t)
+            motions.append((r, t))
+        frames.append(np.concatenate(moved))
+        truth.append(motions)
+    frames = np.array(frames)
+    # The "cage" is the points themselves with identity weights, so the deformer's targets are the frames.
+    w = np.eye(len(rest))
+    fit = sc.fit_skinning(w, frames, rest, max_influences=2, max_bones=3, rest_points=rest)
+    idx, s, rep = fit
+    assert rep["bones"] == 3 and fit.transforms.shape == (5, 3, 4, 3) and fit.heads.shape == (3, 3)
+    assert rep["max_all"] < 1e-9, rep["max_all"]
+    assert np.allclose(sc.skin_bones(rest, idx, s, fit.transforms), frames, atol=1e-9)
+    for f in range(5):
+        for b, pts in enumerate(blocks):
+            j = idx[b * 60, 0]
+            assert np.all(idx[b * 60:(b + 1) * 60, 0] == j) and np.allclose(s[b * 60:(b + 1) * 60, 0], 1.0)
+            r, t = kabsch(pts, frames[f, b * 60:(b + 1) * 60])
+            np.testing.assert_allclose(fit.transforms[f, j, :3], r, atol=1e-9)
+            np.testing.assert_allclose(fit.transforms[f, j, 3], t, atol=1e-9)
+    assert np.allclose(sorted(map(tuple, np.round(fit.heads, 9))), sorted(tuple(np.round(p.mean(0), 9)) for p in blocks))
+
+
+def test_a_bone_budget_fits_what_it_reports():
+    """On a random deformer: at most B bones and k non-negative weights summing to 1 per vertex, every bone
+    transform a rotation, the report's errors those of the skinned points against p + W (c' - c), and more
+    bones fit better."""
+    w, poses, rest = random_case(5, n=300, c=12, frames=4, negative=False)
+    points = w @ rest + 0.01
+    targets = sc.deform(w, poses, rest_points=points, rest_cage=rest)
+    diag = np.linalg.norm(points.max(0) - points.min(0))
+    rms = []
+    for b in (3, 6):
+        fit = sc.fit_skinning(w, poses, rest, max_influences=3, max_bones=b, rest_points=points, static_bone=True)
+        idx, s, rep = fit
+        assert rep["bones"] == b and idx.max() < b and np.all(s >= 0) and np.allclose(s.sum(1), 1.0, atol=1e-12)
+        r = fit.transforms[:, :, :3]
+        assert np.allclose(np.einsum("fbij,fbik->fbjk", r, r), np.eye(3), atol=1e-9)
+        assert np.allclose(np.linalg.det(r), 1.0, atol=1e-9)
+        assert np.allclose(fit.transforms[:, b - 1, :3], np.eye(3)) and np.allclose(fit.transforms[:, b - 1, 3], 0)
+        err = np.linalg.norm(sc.skin_bones(points, idx, s, fit.transforms) - targets, axis=2) / diag
+        assert abs(np.sqrt((err ** 2).mean()) - rep["rms_all"]) < 1e-12 and abs(err.max() - rep["max_all"]) < 1e-12
+        rms.append(rep["rms_all"])
+    assert rms[1] < rms[0]
+
+
+def test_a_bone_budget_is_checked_and_cancellable():
+    w, poses, rest = random_case(2, n=2000, c=8, frames=3, negative=False)
+    with pytest.raises(sc.StokesCageError, match="max_bones"):
+        sc.fit_skinning(w, poses, rest, max_bones=0)
+    with pytest.raises(sc.StokesCageError, match="max_bones 5000"):
+        sc.fit_skinning(w, poses, rest, max_bones=5000)
+    with pytest.raises(sc.Cancelled):
+        sc.fit_skinning(w, poses, rest, max_bones=6, progress=lambda f: False)
+
+
+@pytest.mark.parametrize("bones, rms_max, max_max", [(32, 2.7e-3, 1.7e-2), (110, 1.85e-3, 1.05e-2)])
+def test_armadillo_rig_within_a_bone_budget(shipped, bones, rms_max, max_max):
+    """The issue's targets: the default bind at 64, rest and the 10 shipped poses, 4 influences, a root
+    bone (as the bake makes): with 32 bones what 110 translation bones reach on Stokes weights, with 110
+    half of the translation rig's figures on the default weights."""
+    cv, cf = sc.load_obj(shipped / "armadillo" / "cage.obj")
+    mv, _ = sc.load_obj(shipped / "armadillo" / "mesh.obj")
+    poses = np.array([sc.load_obj(p)[0] for p in sorted((shipped / "armadillo").glob("cage_deformed_*.obj"))])
+    frames = np.concatenate([cv[None], poses])
+    w = sc.bind(cv, cf, mv).weights
+    fit = sc.fit_skinning(w, frames, cv, max_influences=4, max_bones=bones, rest_points=mv, static_bone=True)
+    rep = fit.report
+    print(f"{bones} bones: RMS {rep['rms_all']:.2e} max {rep['max_all']:.2e} in {rep['seconds']:.1f} s")
+    assert rep["bones"] == bones and rep["rms_all"] <= rms_max and rep["max_all"] <= max_max

@@ -4,7 +4,7 @@
 use crate::bind::{bind as core_bind, Options};
 use crate::progress::Progress;
 use crate::Error;
-use numpy::{PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
+use numpy::{PyArray2, PyArray3, PyArray4, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -233,7 +233,7 @@ fn fit_cage_sequence<'py>(
 }
 
 #[pyfunction]
-#[pyo3(signature = (weights, cage_frames, rest_cage, max_influences, static_bone, regularization, rest_points=None, progress=None))]
+#[pyo3(signature = (weights, cage_frames, rest_cage, max_influences, static_bone, regularization, rest_points=None, progress=None, max_bones=None))]
 #[allow(clippy::too_many_arguments)]
 fn fit_skinning<'py>(
     py: Python<'py>,
@@ -245,7 +245,8 @@ fn fit_skinning<'py>(
     regularization: f64,
     rest_points: Option<PyReadonlyArray2<'py, f64>>,
     progress: Option<Py<PyAny>>,
-) -> PyResult<(Bound<'py, PyArray2<i32>>, Bound<'py, PyArray2<f64>>, String)> {
+    max_bones: Option<usize>,
+) -> PyResult<SkinningResult<'py>> {
     use crate::skinning::fit_skinning::{fit_skinning as core, SkinningInput, SkinningOptions};
     let shape = weights.as_array().shape().to_vec();
     let (n, c) = (shape[0], shape[1]);
@@ -261,7 +262,7 @@ fn fit_skinning<'py>(
             None => None,
         },
     };
-    let opts = SkinningOptions { max_influences, static_bone, regularization };
+    let opts = SkinningOptions { max_influences, static_bone, regularization, max_bones };
     let raised = Mutex::new(None);
     let callback = py_callback(&progress, &raised);
     let result = py.detach(|| guarded(|| core(&input, &opts, &Progress::new(Some(&callback)))));
@@ -273,8 +274,24 @@ fn fit_skinning<'py>(
     let idx = ndarray::Array2::from_shape_vec((n, k), fit.indices).expect("shape");
     let w = ndarray::Array2::from_shape_vec((n, k), fit.weights).expect("shape");
     let json = serde_json::to_string(&fit.report).expect("report serializes");
-    Ok((PyArray2::from_owned_array(py, idx), PyArray2::from_owned_array(py, w), json))
+    let bones = fit.bones.map(|(transforms, heads)| {
+        let nf = cage_frames.as_array().shape()[0];
+        let b = heads.len() / 3;
+        let t = ndarray::Array4::from_shape_vec((nf, b, 4, 3), transforms).expect("shape");
+        let h = ndarray::Array2::from_shape_vec((b, 3), heads).expect("shape");
+        (PyArray4::from_owned_array(py, t), PyArray2::from_owned_array(py, h))
+    });
+    Ok((PyArray2::from_owned_array(py, idx), PyArray2::from_owned_array(py, w), json, bones))
 }
+
+/// Indices, weights, the report (JSON) and, with a bone budget, (transforms (F, B, 4, 3): R's rows then T;
+/// heads (B, 3)).
+type SkinningResult<'py> = (
+    Bound<'py, PyArray2<i32>>,
+    Bound<'py, PyArray2<f64>>,
+    String,
+    Option<(Bound<'py, PyArray4<f64>>, Bound<'py, PyArray2<f64>>)>,
+);
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {

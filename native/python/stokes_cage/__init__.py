@@ -25,12 +25,12 @@ if TYPE_CHECKING:  # the option names as Literal types (native/python/stokes_cag
 
 from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage, mesh_volume,  # noqa: E402
                       rebuild_frames, smooth_trajectory, squash_stretch)
-from .skinning import fit_skinning, skin  # noqa: E402
+from .skinning import SkinningFit, fit_skinning, skin, skin_bones  # noqa: E402
 
 __all__ = ["bind", "deform", "load_obj", "Binding", "StokesCageError", "Cancelled",
            "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "generate_cage", "fit_cage_sequence", "SequenceFit",
            "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume",
-           "fit_skinning", "skin"]
+           "fit_skinning", "skin", "skin_bones", "SkinningFit"]
 
 
 @dataclass

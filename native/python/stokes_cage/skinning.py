@@ -1,11 +1,13 @@
-"""Skinning for game engines: linear blend skinning weights that reproduce the cage deformer with one
-translation-only bone per cage vertex (glTF, FBX, Unreal, Unity and Godot take at most 4 or 8 non-negative
-weights per vertex).
+"""Skinning for game engines: linear blend skinning weights that reproduce the cage deformer, with one
+translation-only bone per cage vertex or, within a bone budget, rigid bones (glTF, FBX, Unreal, Unity and
+Godot take at most 4 or 8 non-negative weights per vertex, and budget tens of bones per mesh).
 
     >>> b = sc.bind(cage_v, cage_f, mesh_v)
     >>> idx, s, report = sc.fit_skinning(b.weights, poses, cage_v, max_influences=4)   # poses (F, C, 3)
     >>> frames = sc.skin(mesh_v, idx, s, poses, cage_v)                                # (F, N, 3)
     >>> report["rms_all"], report["max_all"]                                           # over the diagonal
+    >>> fit = sc.fit_skinning(b.weights, poses, cage_v, max_bones=32, rest_points=mesh_v)
+    >>> frames = sc.skin_bones(mesh_v, *fit[:2], fit.transforms)                      # 32 rigid bones
 """
 from __future__ import annotations
 
@@ -29,9 +31,25 @@ def _frames(cage_frames, c: int) -> np.ndarray:
     return np.ascontiguousarray(f)
 
 
+class SkinningFit(tuple):
+    """``(indices (N, k) int32, skin_weights (N, k), report)`` from :func:`fit_skinning`, with
+    ``.transforms`` (F, B, 4, 3) and ``.heads`` (B, 3) when it fitted a bone budget (else None): bone j maps a
+    rest point x to ``x @ transforms[f, j, :3].T + transforms[f, j, 3]`` in frame f, and ``heads[j]`` is where
+    its weight sits at rest (a rig's bone position)."""
+
+    def __new__(cls, indices, weights, report, transforms=None, heads=None):
+        t = super().__new__(cls, (indices, weights, report))
+        t.transforms, t.heads = transforms, heads
+        return t
+
+    @property
+    def report(self) -> dict:
+        return self[2]
+
+
 def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, static_bone: bool = False,
-                 regularization: float = 0.03, rest_points=None,
-                 progress: Optional[Callable[[float], Optional[bool]]] = None):
+                 regularization: float = 0.03, rest_points=None, max_bones: Optional[int] = None,
+                 progress: Optional[Callable[[float], Optional[bool]]] = None) -> SkinningFit:
     """Fits at most ``max_influences`` non-negative weights per vertex, summing to 1, to bones that translate
     with the cage vertices: min over s of sum_f |sum_j s_j (c'_fj - c_j) - (W (c'_f - c))_i|^2 per vertex, over
     the given frames (include poses the rig must hold; the rest pose adds nothing).
@@ -44,9 +62,16 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
     1e-6 overfits to 7.4e-3; 0 is not allowed (the fit would be singular). ``rest_points``
     (N, 3) only sets the diagonal the errors are measured against (default: W times the rest cage).
 
-    Returns ``(indices (N, k) int32, skin_weights (N, k) float64, report)``; rows are sorted largest first and
-    unused slots repeat the first index with weight 0. The report has the error per frame (``rms``, ``max``) and
-    overall (``rms_all``, ``max_all``) as fractions of the diagonal, and the time in ``seconds``.
+    ``max_bones=B``: a rig within a bone budget instead: at most B bones (the static bone among them), each a
+    rotation and a translation per frame, fitted to the deformed points p_i + (W (c'_f - c))_i by smooth
+    skinning decomposition with rigid bones (Le and Deng 2012; EA's Dem Bones); ``rest_points`` are then the
+    rest positions p (default W times the rest cage) and ``regularization`` does not apply. The result's
+    ``transforms`` and ``heads`` give the bones.
+
+    Returns a :class:`SkinningFit`, ``(indices (N, k) int32, skin_weights (N, k) float64, report)``; rows are
+    sorted largest first and unused slots repeat the first index with weight 0. The report has the error per
+    frame (``rms``, ``max``) and overall (``rms_all``, ``max_all``) as fractions of the diagonal, ``bones``,
+    and the time in ``seconds``.
     """
     w = np.ascontiguousarray(weights, dtype=np.float64)
     if w.ndim != 2:
@@ -55,9 +80,13 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
     if rc.shape[0] != w.shape[1]:
         raise StokesCageError(f"rest_cage has {rc.shape[0]} vertices but the weights have {w.shape[1]} columns")
     rp = None if rest_points is None else points3(rest_points, "rest_points")
-    idx, s, rep = _native.fit_skinning(w, _frames(cage_frames, rc.shape[0]), rc, int(max_influences),
-                                       bool(static_bone), float(regularization), rp, progress)
-    return np.asarray(idx), np.asarray(s), json.loads(rep)
+    if max_bones is not None and int(max_bones) < 1:
+        raise StokesCageError(f"max_bones must be at least 1 (engines budget 50 to 150 per mesh); got {max_bones}")
+    idx, s, rep, bones = _native.fit_skinning(w, _frames(cage_frames, rc.shape[0]), rc, int(max_influences),
+                                              bool(static_bone), float(regularization), rp, progress,
+                                              None if max_bones is None else int(max_bones))
+    transforms, heads = (None, None) if bones is None else (np.asarray(bones[0]), np.asarray(bones[1]))
+    return SkinningFit(np.asarray(idx), np.asarray(s), json.loads(rep), transforms, heads)
 
 
 def skin(rest_points, indices, skin_weights, cage_frames, rest_cage) -> np.ndarray:
@@ -70,3 +99,19 @@ def skin(rest_points, indices, skin_weights, cage_frames, rest_cage) -> np.ndarr
     idx = np.asarray(indices, dtype=np.int64)
     s = np.asarray(skin_weights, dtype=np.float64)
     return p[None] + np.einsum("nk,fnkd->fnd", s, t[:, idx])
+
+
+def skin_bones(rest_points, indices, skin_weights, transforms) -> np.ndarray:
+    """Linear blend skinning with rigid bones: sum_k s_ik (R_f,idx_ik p_i + T_f,idx_ik) for each frame, (F, N, 3);
+    ``transforms`` (F, B, 4, 3) as :func:`fit_skinning` returns them with a bone budget."""
+    p = points3(rest_points, "rest_points")
+    t = np.asarray(transforms, dtype=np.float64)
+    if t.ndim != 4 or t.shape[2:] != (4, 3):
+        raise StokesCageError(f"transforms must have shape (F, B, 4, 3); got {t.shape}")
+    idx = np.asarray(indices, dtype=np.int64)
+    s = np.asarray(skin_weights, dtype=np.float64)
+    out = np.zeros((t.shape[0], len(p), 3))
+    for k in range(idx.shape[1]):
+        tk = t[:, idx[:, k]]                                    # (F, N, 4, 3)
+        out += s[None, :, k, None] * (np.einsum("nd,fned->fne", p, tk[:, :, :3]) + tk[:, :, 3])
+    return out

@@ -51,11 +51,14 @@ pub struct SkinningOptions {
     pub static_bone: bool,
     /// λ over tr(G)/B: a gentle pull towards the dense weights, so unseen poses deform sensibly; positive.
     pub regularization: f64,
+    /// A bone budget: at most this many bones (the static bone included), each a rotation and a
+    /// translation per frame ([`super::rigid_bones`]). None: one translation-only bone per cage vertex.
+    pub max_bones: Option<usize>,
 }
 
 impl Default for SkinningOptions {
     fn default() -> Self {
-        SkinningOptions { max_influences: 4, static_bone: false, regularization: DEFAULT_REGULARIZATION }
+        SkinningOptions { max_influences: 4, static_bone: false, regularization: DEFAULT_REGULARIZATION, max_bones: None }
     }
 }
 
@@ -88,6 +91,8 @@ pub struct Skinning {
     pub weights: Vec<f64>,
     pub influences: usize,
     pub report: SkinningReport,
+    /// With a bone budget: F x B x 12 per-frame bone transforms (R row-major, then T) and B x 3 bone heads.
+    pub bones: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// What to fit: the dense weights and the cage motion.
@@ -117,6 +122,9 @@ pub fn fit_skinning(input: &SkinningInput, opts: &SkinningOptions, progress: &Pr
     let t0 = std::time::Instant::now();
     let (n, c) = (input.vertices, input.cage_vertices);
     let nf = check(input, opts)?;
+    if let Some(budget) = opts.max_bones {
+        return fit_with_budget(input, opts, budget, nf, t0, progress);
+    }
     let b = c + opts.static_bone as usize;
     let k = opts.max_influences.min(b);
     // Bone translations t_fj (F x B x 3); the static bone's stay zero.
@@ -200,6 +208,55 @@ pub fn fit_skinning(input: &SkinningInput, opts: &SkinningOptions, progress: &Pr
             progress.report(finished as f64 / n as f64)
         })?;
 
+    let report = report(input, opts, b, k, &sq_err, &max_err, &counts, nf, t0);
+    Ok(Skinning { indices, weights, influences: k, report, bones: None })
+}
+
+/// The rigid fit under a bone budget: targets p_i + (W t_f)_i, with p the rest points (given, or W c).
+fn fit_with_budget(input: &SkinningInput, opts: &SkinningOptions, budget: usize, nf: usize, t0: std::time::Instant,
+                   progress: &Progress) -> Result<Skinning> {
+    let (n, c) = (input.vertices, input.cage_vertices);
+    let k = opts.max_influences.min(budget);
+    let rest: Vec<f64> = match input.rest_points {
+        Some(p) => p.to_vec(),
+        None => (0..n * 3).map(|e| (0..c).map(|j| input.weights[(e / 3) * c + j] * input.rest_cage[j * 3 + e % 3]).sum()).collect(),
+    };
+    let mut targets = vec![0.0; nf * n * 3];
+    targets.par_chunks_mut(n * 3).enumerate().for_each(|(f, frame)| {
+        for i in 0..n {
+            let w = &input.weights[i * c..(i + 1) * c];
+            for d in 0..3 {
+                let offset: f64 = (0..c).map(|j| w[j] * (input.cage_frames[(f * c + j) * 3 + d] - input.rest_cage[j * 3 + d])).sum();
+                frame[i * 3 + d] = rest[i * 3 + d] + offset;
+            }
+        }
+    });
+    let fit = super::rigid_bones::fit_rigid_bones(&rest, &targets, nf, budget, opts.static_bone, k, progress)?;
+    let (mut sq_err, mut max_err) = (vec![0.0; n * nf], vec![0.0; n * nf]);
+    for f in 0..nf {
+        for i in 0..n {
+            let e2: f64 = (0..3).map(|d| (fit.skinned[(f * n + i) * 3 + d] - targets[(f * n + i) * 3 + d]).powi(2)).sum();
+            sq_err[i * nf + f] = e2;
+            max_err[i * nf + f] = e2.sqrt();
+        }
+    }
+    let counts: Vec<(usize, bool)> = (0..n)
+        .map(|i| {
+            let row = &fit.weights[i * k..(i + 1) * k];
+            let used = row.iter().filter(|&&w| w > 0.0).count();
+            let on_static = opts.static_bone && (0..k).any(|s| row[s] > 0.0 && fit.indices[i * k + s] as usize == budget - 1);
+            (used, on_static)
+        })
+        .collect();
+    let report = report(input, opts, budget, k, &sq_err, &max_err, &counts, nf, t0);
+    Ok(Skinning { indices: fit.indices, weights: fit.weights, influences: k, report, bones: Some((fit.transforms, fit.heads)) })
+}
+
+/// The report from each vertex's squared and largest error per frame (N x F) and its influence counts.
+#[allow(clippy::too_many_arguments)]
+fn report(input: &SkinningInput, opts: &SkinningOptions, bones: usize, k: usize, sq_err: &[f64], max_err: &[f64],
+          counts: &[(usize, bool)], nf: usize, t0: std::time::Instant) -> SkinningReport {
+    let n = input.vertices;
     let diagonal = diagonal(input);
     let mut rms = vec![0.0; nf];
     let mut max = vec![0.0f64; nf];
@@ -214,10 +271,10 @@ pub fn fit_skinning(input: &SkinningInput, opts: &SkinningOptions, progress: &Pr
         rms[f] = (rms[f] / n as f64).sqrt() / diagonal;
         max[f] /= diagonal;
     }
-    let report = SkinningReport {
+    SkinningReport {
         frames: nf,
         vertices: n,
-        bones: b,
+        bones,
         max_influences: k,
         mean_influences: counts.iter().map(|x| x.0 as f64).sum::<f64>() / n as f64,
         static_vertices: counts.iter().filter(|x| x.1).count(),
@@ -228,14 +285,13 @@ pub fn fit_skinning(input: &SkinningInput, opts: &SkinningOptions, progress: &Pr
         max,
         rms_all,
         seconds: t0.elapsed().as_secs_f64(),
-    };
-    Ok(Skinning { indices, weights, influences: k, report })
+    }
 }
 
 /// The simplex fit without a limit, then backward elimination down to `k` non-zeros; if the fit on the
 /// `k` largest prior weights (the support truncation would keep) is better, that one, so the result is
 /// never worse than truncating the dense weights.
-fn sparse_fit(q_mat: &[f64], b: usize, q: &[f64], prior: &[f64], k: usize) -> Vec<(usize, f64)> {
+pub(super) fn sparse_fit(q_mat: &[f64], b: usize, q: &[f64], prior: &[f64], k: usize) -> Vec<(usize, f64)> {
     let all: Vec<usize> = (0..b).collect();
     let unlimited = simplex_lsq(q_mat, b, q, &all);
     if unlimited.len() <= k {
@@ -319,6 +375,9 @@ fn check(input: &SkinningInput, opts: &SkinningOptions) -> Result<usize> {
         if let Some(i) = values.iter().position(|x| !x.is_finite()) {
             return Err(Error::NonFinite { what, index: i });
         }
+    }
+    if opts.max_bones == Some(0) {
+        return Err(Error::BadOption("max_bones must be at least 1 (engines budget 50 to 150 per mesh)".into()));
     }
     if opts.max_influences == 0 {
         return Err(Error::BadOption("max_influences must be at least 1 (engines take 4 or 8)".into()));
