@@ -7,7 +7,11 @@ pose and every shipped cage pose with 4 and 8 influences, against cutting the de
 largest (renormalised), the naive export. Errors are |skinned - live deformer| over the bounding-box
 diagonal, RMS and max over vertices and poses. On the armadillo (10 poses) the fit is also made on the rest
 and the first 5 poses and measured on the other 5 (held out): how it does on poses it never saw.
-Writes bench_out/skinning.{json,md}; --update-docs rewrites the table in docs/skinning.md.
+Then the bone budget (the default bind, projected harmonic at the same resolution; rest and every pose; 4
+influences and a static root, as the armature bake fits): one translation bone per cage vertex against
+32 and 64 rigid bones and as many rigid bones as cage vertices (`max_bones`), the figures being the fit
+report's rms_all and max_all (against the cage deformation) and its bone count.
+Writes bench_out/skinning.{json,md}; --update-docs rewrites both tables in docs/skinning.md.
 """
 from __future__ import annotations
 
@@ -23,6 +27,7 @@ import stokes_cage as sc
 
 ROOT = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- skinning:begin -->", "<!-- skinning:end -->"
+BUDGET_BEGIN, BUDGET_END = "<!-- skinning-budget:begin -->", "<!-- skinning-budget:end -->"
 
 
 def errors(w, skinned, live, diag):
@@ -79,6 +84,37 @@ def markdown(rows, resolution):
     return "\n".join(L) + "\n"
 
 
+def budget_rows(folder: Path, resolution: int, k=4, budgets=(32, 64)):
+    mv, _ = sc.load_obj(folder / "mesh.obj")
+    cv, cf = sc.load_obj(folder / "cage.obj")
+    poses = np.array([sc.load_obj(p)[0] for p in sorted(folder.glob("cage_deformed_*.obj"))])
+    frames = np.concatenate([cv[None], poses])
+    w = sc.bind(cv, cf, mv, resolution=resolution).weights          # the add-on's default
+    rows = []
+    for bones in (None, *[b for b in budgets if b < len(cv)], len(cv)):
+        fit = sc.fit_skinning(w, frames, cv, max_influences=k, static_bone=True, rest_points=mv, max_bones=bones)
+        rep = fit.report
+        row = dict(model=folder.name, vertices=len(mv), cage=len(cv), poses=len(poses), k=k,
+                   rig="translation" if bones is None else "rigid", bones=rep["bones"], rms=rep["rms_all"],
+                   max=rep["max_all"], seconds=rep["seconds"])
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
+def budget_markdown(rows, resolution):
+    L = ["| model | vertices | cage | poses | rig | bones | RMS | max | fit s |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        what = "one translation bone per cage vertex" if r["rig"] == "translation" else "rigid, `max_bones`"
+        L.append(f"| {r['model']} | {r['vertices']:,} | {r['cage']} | {r['poses']} | {what} | {r['bones']} | "
+                 f"{r['rms']:.1e} | {r['max']:.1e} | {r['seconds']:.1f} |")
+    L.append("")
+    L.append(f"(The fit report's `rms_all` and `max_all` over the bounding-box diagonal, against the cage deformation, "
+             f"over the rest pose and every shipped pose; the default bind at resolution {resolution}, 4 influences, "
+             "the bones counting the static root; `.venv/bin/python scripts/bench_skinning.py --update-docs`.)")
+    return "\n".join(L) + "\n"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
@@ -89,15 +125,17 @@ def main():
     a = ap.parse_args()
     models = sorted(p for p in a.data.iterdir() if (p / "cage.obj").exists())
     rows = [r for m in models for r in model_rows(m, a.resolution)]
-    md = markdown(rows, a.resolution)
+    budget = [r for m in models for r in budget_rows(m, a.resolution)]
+    md, budget_md = markdown(rows, a.resolution), budget_markdown(budget, a.resolution)
     a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / "skinning.json").write_text(json.dumps(rows, indent=1))
-    (a.out / "skinning.md").write_text(md)
-    print(md)
+    (a.out / "skinning.json").write_text(json.dumps({"influences": rows, "budget": budget}, indent=1))
+    (a.out / "skinning.md").write_text(md + "\n" + budget_md)
+    print(md + "\n" + budget_md)
     if a.update_docs:
         sys.path.insert(0, str(ROOT / "scripts"))
         from readme_section import update_section
         update_section(BEGIN, END, md, ROOT / "docs" / "skinning.md")
+        update_section(BUDGET_BEGIN, BUDGET_END, budget_md, ROOT / "docs" / "skinning.md")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ Generate Cage, Bind, Fit Cage to Sequence, Squash and Stretch (keyed), Exaggerat
 
 Writes out/capture/sheet.png (top row: the capture; bottom row: edited), cage.png (the generated cage
 around the rest pose), the frames, capture.blend, the edited capture for game engines as rig.glb (baked
-to an armature, 4 influences) and shapekeys.glb (a shape-key bake of the same frames), and report.json
+to an armature within a budget of 64 bones, 4 influences) and shapekeys.glb (a shape-key bake of the same frames), and report.json
 (fit error, times, the volume of the mesh per frame, captured and edited, and both exports' error and size).
 """
 import argparse
@@ -63,8 +63,12 @@ def cage_pose_capture(data, mv, frames, seed=0):
     return np.einsum("nc,fcd->fnd", w, poses) + 2e-4 * diag * np.random.default_rng(seed).standard_normal((frames, len(mv), 3))
 
 
+BONE_BUDGET = 64   # bones per skinned mesh, the root included: what game pipelines allow a character
+
+
 def export_for_engines(scene, mesh, frames: int, out: Path) -> dict:
-    """The edited capture for a game engine: baked to a rig (4 influences per vertex) and written as rig.glb,
+    """The edited capture for a game engine: baked to a rig (at most BONE_BUDGET rigid bones, 4 influences
+    per vertex) and written as rig.glb,
     beside a shape-key bake of the same frames written as shapekeys.glb. Errors are against the live edited
     result over the diagonal; the rig carries the cage's motion only (the capture's per-frame detail, the
     residual shape keys, stays behind), the shape-key bake everything."""
@@ -99,7 +103,8 @@ def export_for_engines(scene, mesh, frames: int, out: Path) -> dict:
     mesh.select_set(True)
     bpy.context.view_layer.objects.active = mesh
     t = time.perf_counter()
-    assert bpy.ops.object.stokes_cage_bake(target="ARMATURE", frame_start=1, frame_end=frames, max_influences=4) == {"FINISHED"}
+    assert bpy.ops.object.stokes_cage_bake(target="ARMATURE", frame_start=1, frame_end=frames, max_influences=4,
+                                           max_bones=BONE_BUDGET) == {"FINISHED"}
     bake_s = time.perf_counter() - t
     baked = dict(mesh["stokes_cage"]["rig"])
     rig = bpy.data.objects[baked["rig"]]
@@ -120,7 +125,7 @@ def export_for_engines(scene, mesh, frames: int, out: Path) -> dict:
     keys_only = errors(play(copy))
     keys_bytes = export([copy], out / "shapekeys.glb")
     bpy.data.objects.remove(copy)
-    return {"bake_s": bake_s, "influences": 4, "bones": len(rig.data.bones),
+    return {"bake_s": bake_s, "influences": 4, "bones": len(rig.data.bones), "bone_budget": BONE_BUDGET,
             "rig_fit": {"rms": baked["rms"], "max": baked["max"]},   # the rig against the cage deformation
             "rig_glb": {"bytes": rig_bytes, **rig_only}, "shapekeys_glb": {"bytes": keys_bytes, **keys_only}}
 
@@ -251,7 +256,7 @@ def main():
           f"{100 * report['volume_change_squash_stretch_max']:.2f}% (exaggerated: "
           f"{100 * report['volume_change_with_exaggeration_max']:.2f}%; mesh closed: {report['mesh_closed']}); wrote {a.out / 'sheet.png'} in {report['total_s']:.1f} s")
     r, k = engine["rig_glb"], engine["shapekeys_glb"]
-    print(f"for engines: rig.glb ({engine['bones']} bones, 4 per vertex) {r['bytes'] / 1e6:.2f} MB, RMS {r['rms']:.1e} / "
+    print(f"for engines: rig.glb ({engine['bones']} bones within a budget of {engine['bone_budget']}, 4 per vertex) {r['bytes'] / 1e6:.2f} MB, RMS {r['rms']:.1e} / "
           f"max {r['max']:.1e} of the diagonal (the rig against the cage deformation alone: RMS {engine['rig_fit']['rms']:.1e}); "
           f"shapekeys.glb {k['bytes'] / 1e6:.2f} MB, max {k['max']:.1e}")
 

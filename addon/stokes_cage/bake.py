@@ -28,16 +28,18 @@ def bake_shape_keys(obj, frames: np.ndarray, start: int) -> list:
     return shapekeys.write_frame_keys(obj, names.BAKE_KEYS, frames, start)
 
 
-def install_rig(context, obj, meta, mod, cage_name, rest, cages, start, end, idx, skin, influences, report) -> dict:
-    """Builds the rig for a binding from fitted skin weights (replacing an earlier one), puts its Armature
-    modifier right after the live deformer and switches that off; records the bake in the metadata."""
+def install_rig(context, obj, meta, mod, cage_name, rest, cages, start, end, fit, influences) -> dict:
+    """Builds the rig for a binding from a stokes_cage.fit_skinning result (replacing an earlier rig), puts
+    its Armature modifier right after the live deformer and switches that off; records the bake in the
+    metadata."""
     if meta.get("rig") is not None:
         remove_rig(obj, meta)
-    baked = rig.build_rig(context, obj, cage_name, rest, cages, start, idx, skin)
+    idx, skin, report = fit
+    baked = rig.build_rig(context, obj, cage_name, rest, cages, start, idx, skin, fit.transforms, fit.heads)
     # Right after the live deformer, where its offsets were added: later modifiers still apply on top.
     scene_io.move_modifier(obj, obj.modifiers[baked["modifier"]], list(obj.modifiers).index(mod) + 1)
     mod.show_viewport = mod.show_render = False  # the binding stays; the rig plays instead
     baked.update(frame_start=start, frame_end=end, influences=influences, rms=report["rms_all"],
-                 max=report["max_all"])
+                 max=report["max_all"], bones=report["bones"])
     obj[meta["key"]]["rig"] = baked
     return baked

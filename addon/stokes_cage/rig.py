@@ -1,5 +1,6 @@
-"""The armature bake's scene side: a rig of one translation-only bone per cage vertex, keyed per frame, and
-vertex groups with fitted skin weights, read by an ordinary Armature modifier (glTF and FBX carry them).
+"""The armature bake's scene side: a rig of one translation-only bone per cage vertex, keyed per frame, or
+(with a bone budget) a few rigid bones keyed with a rotation and a location per frame, and vertex groups
+with fitted skin weights, read by an ordinary Armature modifier (glTF and FBX carry them).
 
 Bones live in the mesh's local space: the rig takes the mesh's parent and world transform, and the mesh
 becomes the rig's child (its own transform kept through the parent inverse), the hierarchy glTF, FBX and
@@ -7,7 +8,10 @@ engines expect of a skinned mesh. The Armature modifier then sees the space the 
 mesh's parent back. Bone j
 points along +Z from the rest cage vertex j; its pose location in frame f is the cage vertex's offset
 t_fj = c'_fj − c_j, expressed in the bone's own axes. Bone C ("<cage>.root") never moves: it is the rig's
-root (engines want a single root joint) and holds the weight the fit leaves at rest.
+root (engines want a single root joint) and holds the weight the fit leaves at rest. A budget rig's bone j
+has its head where its weight sits at rest and is named by where that is on the model (height band and
+side, Blender's .L/.R for mirroring); its fitted motion x -> R x + T becomes the pose M⁻¹ X M in the bone's
+own space (M its rest matrix, X the motion), keyed as a quaternion and a location.
 """
 import bpy
 import numpy as np
@@ -20,6 +24,26 @@ from .scene_io import naming
 def bone_names(cage_name: str, cage_vertices: int) -> list:
     """Names of the cage-vertex bones (and vertex groups), then the root's."""
     return [f"{cage_name}.{j:03d}" for j in range(cage_vertices)] + [f"{cage_name}.root"]
+
+
+BANDS = ("foot", "low", "mid", "high", "top")
+
+
+def budget_bone_names(cage_name: str, heads_world: np.ndarray) -> list:
+    """Names an animator can read for budget bones, from their rest heads in world space (Z up): the
+    height band, a number within it (bottom to top) and .L/.R for the side of X they are on, then the
+    root's. E.g. "Cage.high.02.L"."""
+    lo, hi = heads_world.min(0), heads_world.max(0)
+    span = np.maximum(hi - lo, 1e-12)
+    band = np.minimum((len(BANDS) * (heads_world[:, 2] - lo[2]) / span[2]).astype(int), len(BANDS) - 1)
+    side_x = (heads_world[:, 0] - (lo[0] + hi[0]) / 2) / span[0]
+    names, counts = [None] * len(heads_world), {}
+    for j in np.lexsort((heads_world[:, 2], band)):
+        suffix = ".L" if side_x[j] > 0.05 else ".R" if side_x[j] < -0.05 else ""
+        key = (band[j], suffix)
+        counts[key] = counts.get(key, 0) + 1
+        names[j] = f"{cage_name}.{BANDS[band[j]]}.{counts[key]:02d}{suffix}"
+    return names + [f"{cage_name}.root"]
 
 
 def remove_rig(obj, bake: dict) -> None:
@@ -51,12 +75,20 @@ def remove_rig(obj, bake: dict) -> None:
 
 
 def build_rig(context, obj, cage_name: str, rest_cage: np.ndarray, cage_frames: np.ndarray, frame_start: int,
-              indices: np.ndarray, weights: np.ndarray):
+              indices: np.ndarray, weights: np.ndarray, transforms=None, heads=None):
     """Creates the rig, its animation, the vertex groups and the Armature modifier on obj; returns what
-    :func:`remove_rig` needs to take it all away again (names, and obj's parent before). rest_cage (C, 3) and cage_frames (F, C, 3) are in obj's local
-    space; indices and weights (N, k) come from stokes_cage.fit_skinning with static_bone=True."""
-    c = len(rest_cage)
-    names = bone_names(cage_name, c)
+    :func:`remove_rig` needs to take it all away again (names, and obj's parent before). rest_cage (C, 3)
+    and cage_frames (F, C, 3) are in obj's local space; indices and weights (N, k) come from
+    stokes_cage.fit_skinning with static_bone=True, and with a bone budget so do transforms (F, B, 4, 3)
+    and heads (B, 3), the root (static) bone last."""
+    if transforms is None:
+        c = len(rest_cage)
+        names, bone_heads = bone_names(cage_name, c), rest_cage
+    else:
+        c = len(heads) - 1
+        m = np.array(obj.matrix_world)
+        names = budget_bone_names(cage_name, heads[:c] @ m[:3, :3].T + m[:3, 3])
+        bone_heads = heads[:c]
     lo, hi = rest_cage.min(0), rest_cage.max(0)
     length = max(0.03 * float(np.linalg.norm(hi - lo)), 1e-6)
 
@@ -72,8 +104,11 @@ def build_rig(context, obj, cage_name: str, rest_cage: np.ndarray, cage_frames: 
     context.view_layer.update()
     obj.parent = rig
     obj.matrix_parent_inverse = rig.matrix_world.inverted()
-    _add_bones(context, rig, names, rest_cage, length)
-    _animate(rig, names[:c], rest_cage, cage_frames, frame_start)
+    _add_bones(context, rig, names, bone_heads, length, centre=rest_cage.mean(0))
+    if transforms is None:
+        _animate(rig, names[:c], rest_cage, cage_frames, frame_start)
+    else:
+        _animate_rigid(rig, names[:c], transforms[:, :c], frame_start)
     groups = _vertex_groups(obj, names, indices, weights)
     mod = obj.modifiers.new(f"{RIG_MODIFIER} {cage_name}", "ARMATURE")
     mod.object = rig
@@ -83,7 +118,7 @@ def build_rig(context, obj, cage_name: str, rest_cage: np.ndarray, cage_frames: 
     return bake
 
 
-def _add_bones(context, rig, names, rest_cage, length):
+def _add_bones(context, rig, names, heads, length, centre):
     """Edit bones need Edit Mode on the rig: entered and left through an override that names the rig, so a
     script's override (naming the mesh) or the selection cannot send it to another object, and neither the
     selection nor the active object changes."""
@@ -92,9 +127,8 @@ def _add_bones(context, rig, names, rest_cage, length):
         try:
             eb = rig.data.edit_bones
             root = eb.new(names[-1])
-            centre = rest_cage.mean(0)
             root.head, root.tail = tuple(centre), tuple(centre + (0.0, 0.0, 2 * length))
-            for name, head in zip(names[:-1], rest_cage):
+            for name, head in zip(names[:-1], heads):
                 b = eb.new(name)
                 b.head, b.tail = tuple(head), tuple(head + (0.0, 0.0, length))
                 b.parent = root
@@ -134,6 +168,40 @@ def _animate(rig, names, rest_cage, cage_frames, frame_start):
             for p in kp:
                 p.interpolation = "LINEAR"
             fc.update()
+
+
+def _animate_rigid(rig, names, transforms, frame_start):
+    """Linear keys per frame on each bone's quaternion and location: its fitted motion X (x -> R x + T, the
+    mesh's local space) as the pose L = M⁻¹ X M in the bone's rest space M; quaternions kept on one side,
+    so the keys interpolate the short way."""
+    rig.animation_data_create()
+    action = bpy.data.actions.new(rig.name + " Action")
+    rig.animation_data.action = action
+    fcurves = _fcurve_collection(rig, action)
+    f = len(transforms)
+    times = np.arange(frame_start, frame_start + f, dtype=np.float32)
+    for j, name in enumerate(names):
+        m = np.array(rig.data.bones[name].matrix_local)
+        m_inv = np.linalg.inv(m)
+        locs, quats = np.empty((f, 3)), np.empty((f, 4))
+        for k in range(f):
+            x = np.eye(4)
+            x[:3, :3], x[:3, 3] = transforms[k, j, :3], transforms[k, j, 3]
+            pose = m_inv @ x @ m
+            q = np.array(Matrix(pose[:3, :3].tolist()).to_quaternion())
+            if k and q @ quats[k - 1] < 0:
+                q = -q
+            locs[k], quats[k] = pose[:3, 3], q
+        rig.pose.bones[name].rotation_mode = "QUATERNION"
+        for path, values in ((f'pose.bones["{name}"].location', locs), (f'pose.bones["{name}"].rotation_quaternion', quats)):
+            for axis in range(values.shape[1]):
+                fc = fcurves.new(path, index=axis)
+                kp = fc.keyframe_points
+                kp.add(f)
+                kp.foreach_set("co", np.column_stack([times, values[:, axis]]).astype(np.float32).ravel())
+                for p in kp:
+                    p.interpolation = "LINEAR"
+                fc.update()
 
 
 def _vertex_groups(obj, names, indices, weights) -> list:

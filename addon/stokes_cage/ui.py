@@ -49,7 +49,8 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
                        f"{meta.get('outside', 'DEFORM').lower()}")
         baked = meta.get("rig")
         if baked is not None:
-            box.label(text=f"Rig {baked['rig']}: {baked['influences']} bones per vertex, error max "
+            bones = f" of {baked['bones']}" if "bones" in baked else ""   # rigs baked before budgets lack it
+            box.label(text=f"Rig {baked['rig']}: {baked['influences']} bones per vertex{bones}, error max "
                            f"{baked['max']:.1e} of the size", icon="ARMATURE_DATA")
         op = box.operator(OBJECT_OT_stokes_cage_bake.bl_idname, text="Bake to Armature", icon="ARMATURE_DATA")
         op.target, op.cage = "ARMATURE", meta.get("cage", "")

@@ -30,12 +30,12 @@ def our_groups(mesh, prefix):
     return [{names[g.group]: g.weight for g in v.groups if g.group in names} for v in mesh.data.vertices]
 
 
-def bake_rig(mesh, start, end, k):
+def bake_rig(mesh, start, end, k, max_bones=0):
     bpy.ops.object.select_all(action="DESELECT")
     mesh.select_set(True)
     bpy.context.view_layer.objects.active = mesh
     assert bpy.ops.object.stokes_cage_bake(target="ARMATURE", frame_start=start, frame_end=end,
-                                           max_influences=k) == {"FINISHED"}
+                                           max_influences=k, max_bones=max_bones) == {"FINISHED"}
     return bpy.data.objects[mesh["stokes_cage"]["rig"]["rig"]]
 
 
@@ -86,11 +86,42 @@ def test_armature_bake_on_a_primitive_reproduces_the_live_deformer(blob):
     assert np.sqrt((err ** 2).mean()) < 0.7 * np.sqrt((truncated ** 2).mean()), (err, truncated)
 
 
-def test_armature_bake_survives_gltf_and_fbx_round_trips(blob, tmp_path):
+def test_a_rig_within_a_bone_budget_rotates_its_bones_and_reproduces_its_fit(blob):
+    """max_bones=6: six bones (the root among them), each keyed with a rotation and a location, readable
+    names; the rig plays exactly the fit's linear blend skinning, within the fit's reported error of the
+    live deformer, and the rest frame is exact."""
     mesh, cage = blob
     select_for_bind(mesh, cage)
     assert bpy.ops.object.stokes_cage_bind(resolution=24) == {"FINISHED"}
-    rig = bake_rig(mesh, 1, 4, k=4)
+    frames = [1, 2, 3, 4]
+    live = frames_of(mesh, frames, world=False)
+    rig = bake_rig(mesh, 1, 4, k=3, max_bones=6)
+    assert len(rig.data.bones) == 6 and "Box.root" in rig.data.bones
+    from bl_ext.user_default.stokes_cage.rig import BANDS
+    for b in [b for b in rig.data.bones if b.name != "Box.root"]:
+        cage_name, band, number, *side = b.name.split(".")
+        assert cage_name == "Box" and band in BANDS and number.isdigit() and side in ([], ["L"], ["R"]), b.name
+    bpy.context.scene.frame_set(3)
+    turned = [pb for pb in rig.pose.bones if abs(pb.rotation_quaternion.angle) > 1e-3]
+    assert turned, "a rigid rig's bones rotate"
+    baked = frames_of(mesh, frames, world=False)
+    diag = np.linalg.norm(live[0].max(0) - live[0].min(0))
+    err = np.linalg.norm(baked - live, axis=2) / diag
+    meta = mesh["stokes_cage"]["rig"]
+    assert meta["bones"] == 6
+    assert abs(np.sqrt((err ** 2).mean()) - meta["rms"]) < 1e-4 and abs(err.max() - meta["max"]) < 1e-4
+    assert err[0].max() < 1e-5 and meta["rms"] < 2e-2
+    groups = our_groups(mesh, "Box.")
+    assert all(0 < len(g) <= 3 for g in groups) and min(min(g.values()) for g in groups) > 0
+    assert np.abs(np.array([sum(g.values()) for g in groups]) - 1).max() < 1e-5
+
+
+@pytest.mark.parametrize("max_bones", [0, 6])
+def test_armature_bake_survives_gltf_and_fbx_round_trips(blob, tmp_path, max_bones):
+    mesh, cage = blob
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=24) == {"FINISHED"}
+    rig = bake_rig(mesh, 1, 4, k=4, max_bones=max_bones)
     frames = [1, 2, 3, 4]
     baked = frames_of(mesh, frames)
     diag = np.linalg.norm(baked[0].max(0) - baked[0].min(0))

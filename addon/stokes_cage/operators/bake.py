@@ -27,6 +27,9 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
                          "empty: the first). Shape keys and caches bake what the mesh shows, every binding")
     max_influences: IntProperty(name="Influences", description="Bones per vertex for the armature bake "
                                 "(game engines take 4, some 8)", default=4, min=1, max=16)
+    max_bones: IntProperty(name="Bone Budget", description="Armature target: at most this many bones, the root "
+                           "included, each rotating and moving (rigid bones fitted to the deformation); 0: one "
+                           "translating bone per cage vertex", default=0, min=0, max=1024)
 
     def draw(self, context):
         layout = self.layout
@@ -38,6 +41,7 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
             layout.prop(self, "filepath")
         elif self.target == "ARMATURE":
             layout.prop(self, "max_influences")
+            layout.prop(self, "max_bones")
 
     @classmethod
     def poll(cls, context):
@@ -87,7 +91,8 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
             return  # shape keys and caches were read in prepare; writing them is apply's
         import stokes_cage as sc
         self._fit = sc.fit_skinning(self._scaled, self._cages, self._rest, max_influences=self.max_influences,
-                                    static_bone=True, rest_points=self._points, progress=progress)
+                                    static_bone=True, rest_points=self._points, progress=progress,
+                                    max_bones=self.max_bones or None)
 
     def report_failure(self, error):
         self.report({"ERROR"}, f"{self._obj.name}: {error}")
@@ -95,9 +100,9 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
     def apply(self, context):
         obj = self._obj
         if self.target == "ARMATURE":
-            idx, skin, report = self._fit
             baked = bake.install_rig(context, obj, self._meta, self._mod, self._meta["cage"], self._rest, self._cages,
-                                     self.frame_start, self.frame_end, idx, skin, self.max_influences, report)
+                                     self.frame_start, self.frame_end, self._fit, self.max_influences)
+            report = self._fit.report
             self.report({"INFO"}, f"Baked {len(self._cages)} frames of {obj.name} to {baked['rig']} "
                                   f"({len(baked['groups'])} bones, {self.max_influences} per vertex): RMS "
                                   f"{report['rms_all']:.1e}, max {report['max_all']:.1e} of the diagonal")
