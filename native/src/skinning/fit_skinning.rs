@@ -187,7 +187,7 @@ pub fn fit_skinning(input: &SkinningInput, opts: &SkinningOptions, progress: &Pr
                     let data: f64 = (0..nf).map(|f| (0..3).map(|d| t[(f * b + j) * 3 + d] * target[f * 3 + d]).sum::<f64>()).sum();
                     *qj = data + lambda * prior[j];
                 }
-                let sol = sparse_fit(&q_mat, b, &q, &prior, k);
+                let sol = sparse_fit(&q_mat, b, &q, &prior, k, SWAP_ROUNDS);
                 let row = &mut idx[local * k..(local + 1) * k];
                 let wrow = &mut wts[local * k..(local + 1) * k];
                 for s in 0..k {
@@ -290,8 +290,8 @@ fn report(input: &SkinningInput, opts: &SkinningOptions, bones: usize, k: usize,
 
 /// The simplex fit without a limit, then backward elimination down to `k` non-zeros; if the fit on the
 /// `k` largest prior weights (the support truncation would keep) is better, that one, so the result is
-/// never worse than truncating the dense weights.
-pub(super) fn sparse_fit(q_mat: &[f64], b: usize, q: &[f64], prior: &[f64], k: usize) -> Vec<(usize, f64)> {
+/// never worse than truncating the dense weights; then `swap_rounds` rounds of best-improvement swaps.
+pub(super) fn sparse_fit(q_mat: &[f64], b: usize, q: &[f64], prior: &[f64], k: usize, swap_rounds: usize) -> Vec<(usize, f64)> {
     let all: Vec<usize> = (0..b).collect();
     let unlimited = simplex_lsq(q_mat, b, q, &all);
     if unlimited.len() <= k {
@@ -318,7 +318,7 @@ pub(super) fn sparse_fit(q_mat: &[f64], b: usize, q: &[f64], prior: &[f64], k: u
     let mut sol = if value(&truncated) < value(&sol) { truncated } else { sol };
     // Swaps: elimination is greedy, so try trading each kept bone for one the unlimited fit used.
     let mut best = value(&sol);
-    for _ in 0..SWAP_ROUNDS {
+    for _ in 0..swap_rounds {
         let kept: Vec<usize> = sol.iter().map(|x| x.0).collect();
         let mut improved = None;
         for &out in &kept {

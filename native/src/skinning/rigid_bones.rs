@@ -12,7 +12,7 @@
 //! motion. Then the two blocks alternate, each solved exactly with the other fixed:
 //! - **weights**, vertex by vertex: the simplex least squares of [`super::simplex_lsq`] on the vertex's own
 //!   Gram matrix over the `CANDIDATES` bones that fit it best alone, pruned to k ([`super::fit_skinning`]'s
-//!   backward elimination and swaps), with a tiny ridge towards the current weights;
+//!   backward elimination), with a tiny ridge towards the current weights;
 //! - **transforms**, bone by bone and frame by frame with the other bones fixed: the weighted Procrustes
 //!   problem min Σ_i |s_ij (R p_i + T) − r_fi|², r_fi the target less the other bones' share, in closed
 //!   form (Kabsch: T = q* − R p*, R from the SVD of Σ_i s_ij (p_i − p*) (r_fi − s_ij q*)ᵀ).
@@ -281,7 +281,9 @@ fn fit_weights(
             g[u * mc + u] += ridge;
             q[u] += ridge * prior[u];
         }
-        let sol = sparse_fit(&g, mc, &q, &prior, k);
+        // No swaps: the next round's transforms move the supports anyway, and on the armadillo swaps cost
+        // 40% of the fit's time for 0.5% of its RMS.
+        let sol = sparse_fit(&g, mc, &q, &prior, k, 0);
         for s in 0..k {
             let (u, v) = sol.get(s).copied().unwrap_or((sol[0].0, 0.0));
             row[s] = cand[u] as i32;
