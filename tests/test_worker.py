@@ -140,3 +140,65 @@ def test_blocking_run_keeps_the_main_thread_updating_progress():
     assert op.execute(ctx) == {"FINISHED"} and op.applied == 1
     assert seen and seen[0] != main                      # the work ran in the worker thread
     assert ctx.window_manager.calls == ["begin", "end"] and ctx.window_manager.progress[-1] == 100
+
+
+class BindAfterReading(Bind):
+    """A stand-in whose main-thread phase reads 20 "frames" (as the bake does) before the bind."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.read_frames, self.restored, self.worked = [], False, False
+
+    def read(self, context):
+        def frames():
+            try:
+                for f in range(20):
+                    time.sleep(0.01)
+                    self.read_frames.append(f)
+                    yield (f + 1) / 20
+            finally:
+                self.restored = True      # the bake puts the scene's frame back here
+        return frames()
+
+    def work(self, progress):
+        self.worked = True
+        super().work(progress)
+
+
+def test_a_main_thread_reading_phase_runs_first_and_escape_during_it_cancels_cleanly():
+    op, ctx = BindAfterReading(resolution=16), context()
+    assert run_modal(op, ctx) == {"FINISHED"} and op.applied == 1
+    assert op.read_frames == list(range(20)) and op.restored and op.worked
+    # The bar: the reading fills its first half, the work the rest.
+    progress = ctx.window_manager.progress
+    assert progress == sorted(progress) and any(0 < p <= 50 for p in progress)
+    op, ctx = BindAfterReading(), context()
+    assert run_modal(op, ctx, esc_after=0.1) == {"CANCELLED"}
+    assert 0 < len(op.read_frames) < 20 and op.restored and not op.worked and op.applied == 0
+    assert op.reports == [("WARNING", "Bind cancelled; nothing was changed")]
+    assert ctx.window_manager.calls[-2:] == ["timer_remove", "end"]
+    # From a script the reading runs to the end, then the work; a failure while reading is reported.
+    op = BindAfterReading(resolution=16)
+    assert op.execute(context()) == {"FINISHED"} and op.read_frames == list(range(20)) and op.applied == 1
+    op = BindAfterReading()
+
+    def failing(context):
+        yield 0.5
+        raise ValueError("frame 2 has 7 vertices, the template 8")
+    op.read = failing
+    assert op.execute(context()) == {"CANCELLED"} and not op.worked
+    assert op.reports == [("ERROR", "frame 2 has 7 vertices, the template 8")]
+
+
+def test_after_an_options_dialog_the_work_runs_modal():
+    op, ctx = Bind(resolution=16), context()
+    ctx.window_manager.invoke_props_dialog = lambda operator: {"RUNNING_MODAL"}
+    assert op.invoke_dialog(ctx) == {"RUNNING_MODAL"}
+    assert op.execute(ctx) == {"RUNNING_MODAL"}            # the dialog's OK: modal, so Esc can cancel it
+    assert ctx.window_manager.calls[:2] == ["timer_add", "modal"]
+    result = {"RUNNING_MODAL"}
+    while result == {"RUNNING_MODAL"}:
+        time.sleep(0.02)
+        result = op.modal(ctx, SimpleNamespace(type="TIMER"))
+    assert result == {"FINISHED"} and op.applied == 1
+    assert op.execute(context()) == {"FINISHED"}            # a script's call afterwards blocks, as before

@@ -77,27 +77,37 @@ def cage_to_mesh_matrix(mesh_obj, cage_obj) -> np.ndarray:
     return np.array(mesh_obj.matrix_world.inverted() @ cage_obj.matrix_world)
 
 
-def read_frames(context, frame_start: int, frame_end: int, read) -> list:
-    """[read(frame) for every frame in the range], with progress; the current frame is restored."""
-    scene, wm = context.scene, context.window_manager
+def frames_read(context, frame_start: int, frame_end: int, read, out: list):
+    """Appends read(frame) to `out` for every frame in the range, one frame per step of this generator,
+    which yields the fraction done: the worker's main-thread phase runs it between Esc checks. The current
+    frame is restored when it ends, fails or is closed (a cancel)."""
+    scene = context.scene
     keep = scene.frame_current
-    out = []
     frames = frame_utils.frame_range(frame_start, frame_end)
-    wm.progress_begin(0, len(frames))
     try:
         for k, f in enumerate(frames):
             scene.frame_set(f)
             out.append(read(f))
-            wm.progress_update(k)
+            yield (k + 1) / len(frames)
+    finally:
+        scene.frame_set(keep)
+
+
+def read_frames(context, frame_start: int, frame_end: int, read) -> list:
+    """[read(frame) for every frame in the range], with progress; the current frame is restored."""
+    wm, out = context.window_manager, []
+    wm.progress_begin(0, 100)
+    try:
+        for fraction in frames_read(context, frame_start, frame_end, read, out):
+            wm.progress_update(int(100 * fraction))
     finally:
         wm.progress_end()
-        scene.frame_set(keep)
     return out
 
 
-def evaluated_frames(context, obj, frame_start: int, frame_end: int) -> np.ndarray:
-    """obj's evaluated vertex positions (its local space) for each frame, (F, N, 3) float32; the current
-    frame is restored. Raises ValueError naming the first frame whose vertex count is not the mesh's."""
+def evaluated_positions_reader(context, obj):
+    """read(frame) for frames_read: obj's evaluated vertex positions (its local space), (N, 3) float32;
+    ValueError naming the frame whose vertex count is not the mesh's."""
     n = len(obj.data.vertices)
 
     def read(f):
@@ -107,7 +117,14 @@ def evaluated_frames(context, obj, frame_start: int, frame_end: int) -> np.ndarr
         ev.attributes["position"].data.foreach_get("vector", co.reshape(-1))
         return co
 
-    return np.array(read_frames(context, frame_start, frame_end, read), dtype=np.float32).reshape(-1, n, 3)
+    return read
+
+
+def evaluated_frames(context, obj, frame_start: int, frame_end: int) -> np.ndarray:
+    """obj's evaluated vertex positions (its local space) for each frame, (F, N, 3) float32; the current
+    frame is restored. Raises ValueError naming the first frame whose vertex count is not the mesh's."""
+    frames = read_frames(context, frame_start, frame_end, evaluated_positions_reader(context, obj))
+    return np.array(frames, dtype=np.float32).reshape(-1, len(obj.data.vertices), 3)
 
 
 def read_sequence_from_modifiers(context, obj, frame_start, frame_end) -> np.ndarray:

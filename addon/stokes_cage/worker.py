@@ -6,11 +6,14 @@ An operator using it defines
 - ``work(progress)``: the computation, in the worker thread, touching no bpy data; ``progress(fraction)``
   returns False once the user cancelled, and the native calls then raise ``Cancelled``;
 - ``apply(context)``: writes the result on the main thread and returns the operator's result set;
-and may override ``status()`` (the status-bar text) and ``report_failure(error)``.
+and may override ``read(context)`` (main-thread reading too long to do at once, such as the scene frame by
+frame: a generator yielding the fraction read, run between prepare and work with Esc checked between
+steps), ``status()`` (the status-bar text) and ``report_failure(error)``.
 
 Invoked from the UI it runs modal: a timer polls the thread, the progress shows in the status bar, the
-cursor and the panel, and Esc or the panel's Cancel (``request_cancel``) stops it. Run from a script
-(``execute``) or after a dialog, the same work runs in the thread while the main thread shows its progress.
+cursor and the panel, and Esc or the panel's Cancel (``request_cancel``) stops it; an operator that asks
+for its options first (``invoke_dialog``) runs modal the same way once the dialog is confirmed. Run from a
+script (``execute``), the same work runs in the thread while the main thread shows its progress.
 Either way ``apply`` runs only when ``work`` finished: a cancelled or failed run writes nothing.
 
 Scripts call it as Blender documents, with the objects named in ``context.temp_override(...)``: every read
@@ -18,6 +21,7 @@ and write goes through the context it is given, never the view layer's selection
 ``apply`` run in Object Mode (scene_io.object_mode), whatever mode each object was in, which is restored.
 """
 import threading
+import time
 
 _cancel_requested = False
 
@@ -41,6 +45,9 @@ class Worker:
     def prepare(self, context):
         return None
 
+    def read(self, context):
+        return None
+
     def work(self, progress):
         raise NotImplementedError
 
@@ -59,8 +66,11 @@ class Worker:
         return scene_io.object_mode(context)
 
     # -- the machinery -------------------------------------------------------------------------------------
+    # With a reader, the first READ_SHARE of the progress bar is the reading, the rest the work.
+    READ_SHARE = 0.5
+
     def _progress(self, fraction) -> bool:
-        self._fraction = fraction
+        self._fraction = self._share + (1.0 - self._share) * fraction
         return not (self._cancel or _cancel_requested)
 
     def _run(self):
@@ -72,14 +82,48 @@ class Worker:
     def _start(self, context):
         global _cancel_requested
         _cancel_requested = False
-        self._error, self._cancel, self._fraction = None, False, 0.0
+        self._error, self._cancel, self._fraction, self._thread = None, False, 0.0, None
         with self.object_mode(context):
             problem = self.prepare(context)
         if problem:
             self.report({"ERROR"}, problem)
             return False
+        self._reader = self.read(context)
+        self._share = self.READ_SHARE if self._reader is not None else 0.0
+        if self._reader is None:
+            self._launch()
+        return True
+
+    def _launch(self):
+        self._reader = None
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
+
+    def _read_some(self, context, seconds):
+        """Advances the reader for about `seconds` (at least one step); launches the work when it is done.
+        A failure while reading ends the run as a failure of the work would."""
+        t0 = time.monotonic()
+        try:
+            with self.object_mode(context):
+                for fraction in self._reader:
+                    self._fraction = self._share * fraction
+                    if time.monotonic() - t0 >= seconds:
+                        return
+        except Exception as e:
+            self._reader, self._error = None, e
+            return
+        self._launch()
+
+    def _busy(self) -> bool:
+        return self._reader is not None or (self._thread is not None and self._thread.is_alive())
+
+    def _cancel_reading(self) -> bool:
+        """Closes the reader if the user cancelled while it ran (its finally blocks restore the scene)."""
+        if self._reader is None or not (self._cancel or _cancel_requested):
+            return False
+        self._reader.close()
+        self._reader = None
+        self.report({"WARNING"}, f"{self.bl_label} cancelled; nothing was changed")
         return True
 
     def _finish(self, context):
@@ -92,13 +136,27 @@ class Worker:
         with self.object_mode(context):
             return self.apply(context)
 
+    def invoke_dialog(self, context):
+        """For an ``invoke`` that asks for the options first: the dialog's OK then runs the work modal (Esc
+        cancels), instead of the blocking ``execute`` Blender would call."""
+        self._after_dialog = True
+        return context.window_manager.invoke_props_dialog(self)
+
     def execute(self, context):
+        if getattr(self, "_after_dialog", False):
+            self._after_dialog = False
+            return self._invoke_modal(context)
         if not self._start(context):
             return {"CANCELLED"}
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:
-            while self._thread.is_alive():
+            while self._reader is not None:
+                if self._cancel_reading():
+                    return {"CANCELLED"}
+                self._read_some(context, 0.05)
+                wm.progress_update(int(100 * self._fraction))
+            while self._thread is not None and self._thread.is_alive():
                 self._thread.join(0.05)
                 wm.progress_update(int(100 * self._fraction))
             wm.progress_update(int(100 * self._fraction))
@@ -107,6 +165,9 @@ class Worker:
         return self._finish(context)
 
     def invoke(self, context, event):
+        return self._invoke_modal(context)
+
+    def _invoke_modal(self, context):
         if not self._start(context):
             return {"CANCELLED"}
         wm = context.window_manager
@@ -121,7 +182,10 @@ class Worker:
         if event.type != "TIMER":
             return {"RUNNING_MODAL"}
         wm = context.window_manager
-        if self._thread.is_alive():
+        cancelled = self._cancel_reading()
+        if not cancelled and self._reader is not None:
+            self._read_some(context, 0.1)   # a tenth of a second of reading per tick keeps Blender responsive
+        if not cancelled and self._busy():
             wm.progress_update(int(100 * self._fraction))
             wm.stokes_cage_progress = max(self._fraction, 1e-3)
             for area in context.screen.areas if context.screen else []:
@@ -135,4 +199,4 @@ class Worker:
         wm.stokes_cage_progress = 0.0
         if context.workspace is not None:
             context.workspace.status_text_set(None)
-        return self._finish(context)
+        return {"CANCELLED"} if cancelled else self._finish(context)

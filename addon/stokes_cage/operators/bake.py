@@ -20,8 +20,9 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
     target: EnumProperty(name="Target", items=[
         ("SHAPE_KEYS", "Shape Keys", "One shape key per frame, keyed"),
         ("CACHE", "Point Cache", "A PC2 file played by a Mesh Cache modifier"),
-        ("ARMATURE", "Armature", "A rig with one bone per cage vertex, keyed per frame, and fitted skin weights "
-         "(vertex groups): exports to glTF and FBX for game engines")], default="SHAPE_KEYS")
+        ("ARMATURE", "Armature", "A rig (one bone per cage vertex, or rigid bones within a bone budget), keyed per "
+         "frame, and fitted skin weights (vertex groups): exports to glTF and FBX for game engines")],
+        default="SHAPE_KEYS")
     filepath: StringProperty(name="Cache File", subtype="FILE_PATH", default="//stokes_cage.pc2")
     cage: StringProperty(name="Cage", description="Armature target: the binding to bake (its cage's name; "
                          "empty: the first). Shape keys and caches bake what the mesh shows, every binding")
@@ -50,7 +51,7 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
 
     def invoke(self, context, event):
         self.frame_start, self.frame_end = context.scene.frame_start, context.scene.frame_end
-        return context.window_manager.invoke_props_dialog(self)
+        return self.invoke_dialog(context)
 
     def prepare(self, context):
         obj = self._obj = context.active_object
@@ -64,37 +65,46 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
             return "The Stokes Cage modifier is missing: rebind first"
         self._fit = None
         if self.target == "ARMATURE":
-            return self._prepare_armature(context, obj, meta, mod)
-        # Read every frame first, then write: adding shape keys inside the loop slows every frame_set.
-        try:
-            self._frames = scene_io.evaluated_frames(context, obj, self.frame_start, self.frame_end)
-        except ValueError:
-            return "A modifier changes the vertex count; only deformations can be baked"
+            return self._prepare_armature(obj, meta, mod)
         return None
 
-    def _prepare_armature(self, context, obj, meta, mod):
+    def _prepare_armature(self, obj, meta, mod):
         problem = storage.binding_problem(obj, meta)
         if problem:
             return f"{obj.name}: {problem}"
-        cage = bpy.data.objects[meta["cage"]]
+        self._cage = bpy.data.objects[meta["cage"]]
         weights = storage.read_dense_weights(obj.data, meta)
         self._rest = rig.bind_rest_cage(obj, meta, weights)
         # The deformer's Strength and Mask scale its offsets: scaled rows put the rest on the static bone.
         self._scaled = weights * rig.deformer_gain(obj, mod)[:, None]
-        self._cages = np.array(scene_io.read_frames(context, self.frame_start, self.frame_end,
-                                                    lambda f: scene_io.evaluated_cage_points(context, obj, cage)))
         self._points = scene_io.mesh_points(obj)
         return None
 
+    def read(self, context):
+        # Frame by frame between Esc checks: every frame evaluates the deformer. The armature bake reads the
+        # cage; the others what the mesh shows. Everything is read before anything is written: adding shape
+        # keys inside the loop would slow every frame_set.
+        obj = self._obj
+        if self.target == "ARMATURE":
+            frame = lambda f: scene_io.evaluated_cage_points(context, obj, self._cage)  # noqa: E731
+        else:
+            frame = scene_io.evaluated_positions_reader(context, obj)
+        self._read = []
+        return scene_io.frames_read(context, self.frame_start, self.frame_end, frame, self._read)
+
     def work(self, progress):
         if self.target != "ARMATURE":
-            return  # shape keys and caches were read in prepare; writing them is apply's
+            self._frames = np.array(self._read, dtype=np.float32)   # writing them is apply's
+            return
         import stokes_cage as sc
+        self._cages = np.array(self._read)
         self._fit = sc.fit_skinning(self._scaled, self._cages, self._rest, max_influences=self.max_influences,
                                     static_bone=True, rest_points=self._points, progress=progress,
                                     max_bones=self.max_bones or None)
 
     def report_failure(self, error):
+        if isinstance(error, ValueError):   # a frame whose vertex count differs: a modifier adds or removes some
+            error = f"{error}; only deformations can be baked"
         self.report({"ERROR"}, f"{self._obj.name}: {error}")
 
     def apply(self, context):

@@ -79,7 +79,7 @@ class OBJECT_OT_stokes_cage_fit_sequence(worker.Worker, bpy.types.Operator):
 
     def invoke(self, context, event):
         self.frame_start, self.frame_end = context.scene.frame_start, context.scene.frame_end
-        return context.window_manager.invoke_props_dialog(self)
+        return self.invoke_dialog(context)
 
     def prepare(self, context):
         obj = context.active_object
