@@ -147,39 +147,41 @@ def _fcurve_collection(rig, action):
     return strip.channelbag(slot, ensure=True).fcurves
 
 
-def _animate(rig, names, rest_cage, cage_frames, frame_start):
-    """One linear key per frame on each bone's location: the offset of its cage vertex in the bone's axes."""
+def _new_action(rig, frames: int, frame_start: int):
+    """A new action on the rig; returns where its F-curves go and the frame of each key."""
     rig.animation_data_create()
     action = bpy.data.actions.new(rig.name + " Action")
     rig.animation_data.action = action
-    fcurves = _fcurve_collection(rig, action)
-    f = len(cage_frames)
-    times = np.arange(frame_start, frame_start + f, dtype=np.float32)
+    return _fcurve_collection(rig, action), np.arange(frame_start, frame_start + frames, dtype=np.float32)
+
+
+def _key_linear(fcurves, path: str, times: np.ndarray, values: np.ndarray) -> None:
+    """One F-curve per column of values (frames, channels) on the data path, a linear key per frame."""
+    for axis in range(values.shape[1]):
+        fc = fcurves.new(path, index=axis)
+        kp = fc.keyframe_points
+        kp.add(len(times))
+        kp.foreach_set("co", np.column_stack([times, values[:, axis]]).astype(np.float32).ravel())
+        for p in kp:
+            p.interpolation = "LINEAR"
+        fc.update()
+
+
+def _animate(rig, names, rest_cage, cage_frames, frame_start):
+    """One linear key per frame on each bone's location: the offset of its cage vertex in the bone's axes."""
+    fcurves, times = _new_action(rig, len(cage_frames), frame_start)
     offsets = cage_frames - rest_cage[None]
     for j, name in enumerate(names):
         rot = np.array(rig.data.bones[name].matrix_local.to_3x3())
-        local = offsets[:, j] @ rot  # R^T t for every frame at once
-        path = f'pose.bones["{name}"].location'
-        for axis in range(3):
-            fc = fcurves.new(path, index=axis)
-            kp = fc.keyframe_points
-            kp.add(f)
-            kp.foreach_set("co", np.column_stack([times, local[:, axis]]).astype(np.float32).ravel())
-            for p in kp:
-                p.interpolation = "LINEAR"
-            fc.update()
+        _key_linear(fcurves, f'pose.bones["{name}"].location', times, offsets[:, j] @ rot)  # R^T t, every frame
 
 
 def _animate_rigid(rig, names, transforms, frame_start):
     """Linear keys per frame on each bone's quaternion and location: its fitted motion X (x -> R x + T, the
     mesh's local space) as the pose L = M⁻¹ X M in the bone's rest space M; quaternions kept on one side,
     so the keys interpolate the short way."""
-    rig.animation_data_create()
-    action = bpy.data.actions.new(rig.name + " Action")
-    rig.animation_data.action = action
-    fcurves = _fcurve_collection(rig, action)
     f = len(transforms)
-    times = np.arange(frame_start, frame_start + f, dtype=np.float32)
+    fcurves, times = _new_action(rig, f, frame_start)
     for j, name in enumerate(names):
         m = np.array(rig.data.bones[name].matrix_local)
         m_inv = np.linalg.inv(m)
@@ -193,15 +195,8 @@ def _animate_rigid(rig, names, transforms, frame_start):
                 q = -q
             locs[k], quats[k] = pose[:3, 3], q
         rig.pose.bones[name].rotation_mode = "QUATERNION"
-        for path, values in ((f'pose.bones["{name}"].location', locs), (f'pose.bones["{name}"].rotation_quaternion', quats)):
-            for axis in range(values.shape[1]):
-                fc = fcurves.new(path, index=axis)
-                kp = fc.keyframe_points
-                kp.add(f)
-                kp.foreach_set("co", np.column_stack([times, values[:, axis]]).astype(np.float32).ravel())
-                for p in kp:
-                    p.interpolation = "LINEAR"
-                fc.update()
+        _key_linear(fcurves, f'pose.bones["{name}"].location', times, locs)
+        _key_linear(fcurves, f'pose.bones["{name}"].rotation_quaternion', times, quats)
 
 
 def _vertex_groups(obj, names, indices, weights) -> list:
