@@ -177,7 +177,7 @@ def main():
     install_extension()
     # The operator's own options, so the demo offers every method the add-on has and binds with its defaults.
     bind_options = {k: v for k, v in (("method", a.method), ("resolution", a.resolution)) if v is not None}
-    methods = bpy.types.OBJECT_OT_stokes_cage_bind.bl_rna.properties["method"].enum_items.keys()
+    methods = bpy.ops.object.stokes_cage_bind.get_rna_type().properties["method"].enum_items.keys()
     if a.method is not None and a.method not in methods:
         raise SystemExit(f"--method {a.method} is not one the bind operator offers: use one of {', '.join(methods)}")
     bpy.ops.wm.read_homefile(use_empty=True)
