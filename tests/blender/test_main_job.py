@@ -1,6 +1,7 @@
 """The main job (scripts/render_demo.py, what scripts/demo.sh runs) end to end at a small size: it binds
 with the add-on's defaults, keeps every pose in frame, writes what the README says, leaves no sandbox
-behind, and refuses a method the bind operator does not offer with a sentence."""
+behind, and refuses a method the bind operator does not offer with a sentence. On 5.0 and 4.2 LTS alike (the
+run's Blender is this test's)."""
 import json
 import os
 import subprocess
@@ -13,9 +14,6 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 ROOT = Path(__file__).resolve().parents[2]
-
-pytestmark = pytest.mark.skipif(bpy.app.version < (5, 0, 0), reason="the main job runs on Blender 5.0 "
-                                "(scripts/demo.sh installs bpy==5.0.1); 4.2 runs the extension's own tests")
 
 
 def run_demo(*args):
