@@ -64,12 +64,15 @@ def test_the_stub_lists_every_function_with_its_parameters():
     for name, node in funcs.items():
         params = [a.arg for a in node.args.args]
         assert params == list(inspect.signature(getattr(sc._native, name)).parameters), name
-    for name in ("StokesCageError", "Cancelled", "MIN_RESOLUTION", "MAX_RESOLUTION"):
+    for name in ("StokesCageError", "Cancelled", "MIN_RESOLUTION", "MAX_RESOLUTION", "OPTION_NAMES"):
         assert name in STUB.read_text() and hasattr(sc._native, name)
 
 
 def test_the_stub_literals_are_what_the_core_accepts():
     _, tree = _stub_functions()
+    # Both ways: a name the core's parser accepts that the stub lacks fails, and so does the reverse.
+    for literal, option in (("Method", "method"), ("Boundary", "boundary"), ("Solver", "solver"), ("Outside", "outside")):
+        assert sorted(_literal(tree, literal)) == sorted(sc._native.OPTION_NAMES[option]), literal
     v, f = cube()
     for method in _literal(tree, "Method"):
         assert sc.bind(v, f, [[0.5, 0.5, 0.5]], method=method, resolution=16).weights.shape == (1, 8)

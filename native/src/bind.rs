@@ -38,6 +38,16 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every name the parser accepts: Python's `OPTION_NAMES["method"]`, which the typed stub is checked
+    /// against.
+    pub const NAMES: &'static [(&'static str, Method)] = &[
+        ("projected_harmonic", Method::ProjectedHarmonic),
+        ("stokes", Method::Stokes),
+        ("harmonic", Method::Harmonic),
+        ("mvc", Method::Mvc),
+        ("mean_value", Method::Mvc),
+    ];
+
     /// Whether the weights solve the Laplace equation (harmonic coordinates, projected or not).
     pub fn is_harmonic(self) -> bool {
         matches!(self, Method::Harmonic | Method::ProjectedHarmonic)
@@ -47,12 +57,9 @@ impl Method {
 impl std::str::FromStr for Method {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "stokes" => Ok(Method::Stokes),
-            "harmonic" => Ok(Method::Harmonic),
-            "projected_harmonic" => Ok(Method::ProjectedHarmonic),
-            "mvc" | "mean_value" => Ok(Method::Mvc),
-            _ => Err(Error::BadOption(format!(
+        match Self::NAMES.iter().find(|(name, _)| *name == s) {
+            Some(&(_, method)) => Ok(method),
+            None => Err(Error::BadOption(format!(
                 "unknown method '{s}'; use \"stokes\" (biharmonic), \"projected_harmonic\" (harmonic made exact), \"harmonic\" (like Mesh Deform) or \"mvc\" (mean value, no grid)"
             ))),
         }
@@ -91,14 +98,19 @@ pub enum Outside {
     Refuse,
 }
 
+impl Outside {
+    /// Every name the parser accepts: Python's `OPTION_NAMES["outside"]`, which the typed stub is checked
+    /// against.
+    pub const NAMES: &'static [(&'static str, Outside)] =
+        &[("deform", Outside::Deform), ("fixed", Outside::Fixed), ("refuse", Outside::Refuse)];
+}
+
 impl std::str::FromStr for Outside {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "deform" => Ok(Outside::Deform),
-            "fixed" => Ok(Outside::Fixed),
-            "refuse" => Ok(Outside::Refuse),
-            _ => Err(Error::BadOption(format!(
+        match Self::NAMES.iter().find(|(name, _)| *name == s) {
+            Some(&(_, rule)) => Ok(rule),
+            None => Err(Error::BadOption(format!(
                 "unknown outside rule '{s}'; use \"deform\" (extend the weights), \"fixed\" (leave those points in place) or \"refuse\""
             ))),
         }

@@ -317,5 +317,13 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MIN_RESOLUTION", crate::bind::MIN_RESOLUTION)?;
     m.add("MAX_RESOLUTION", crate::bind::MAX_RESOLUTION)?;
     m.add("DEFAULT_TOL", crate::bind::DEFAULT_TOL)?;
+    // The names each option accepts, from the parsers' own tables (the stub's Literals are checked against
+    // them both ways, tests/test_errors_and_stub.py).
+    let names = pyo3::types::PyDict::new(m.py());
+    names.set_item("method", crate::Method::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
+    names.set_item("boundary", crate::boundary::BoundaryKind::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
+    names.set_item("solver", crate::solve::SolverKind::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
+    names.set_item("outside", crate::bind::Outside::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
+    m.add("OPTION_NAMES", names)?;
     Ok(())
 }

@@ -6,7 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 Method = Literal["projected_harmonic", "stokes", "harmonic", "mvc", "mean_value"]
-Boundary = Literal["mvc", "clamped"]
+Boundary = Literal["mvc", "clamped", "free"]
 Solver = Literal["multigrid", "mg", "auto", "direct", "cholesky", "jacobi"]
 Outside = Literal["deform", "fixed", "refuse"]
 ErrorKind = Literal["bad_input", "non_finite", "index_out_of_range", "too_small", "degenerate_face", "open_edge",
@@ -18,6 +18,7 @@ F64 = npt.NDArray[np.float64]
 MIN_RESOLUTION: int
 MAX_RESOLUTION: int
 DEFAULT_TOL: float
+OPTION_NAMES: dict[str, list[str]]   # per option ("method", "boundary", "solver", "outside"): every name accepted
 
 
 class StokesCageError(ValueError):

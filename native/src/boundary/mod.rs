@@ -35,14 +35,19 @@ pub enum BoundaryKind {
     Free,
 }
 
+impl BoundaryKind {
+    /// Every name the parser accepts: Python's `OPTION_NAMES["boundary"]`, which the typed stub is
+    /// checked against.
+    pub const NAMES: &'static [(&'static str, BoundaryKind)] =
+        &[("mvc", BoundaryKind::Mvc), ("clamped", BoundaryKind::Clamped), ("free", BoundaryKind::Free)];
+}
+
 impl std::str::FromStr for BoundaryKind {
     type Err = crate::Error;
     fn from_str(s: &str) -> crate::Result<Self> {
-        match s {
-            "mvc" => Ok(BoundaryKind::Mvc),
-            "clamped" => Ok(BoundaryKind::Clamped),
-            "free" => Ok(BoundaryKind::Free),
-            _ => Err(crate::Error::BadOption(format!(
+        match Self::NAMES.iter().find(|(name, _)| *name == s) {
+            Some(&(_, kind)) => Ok(kind),
+            None => Err(crate::Error::BadOption(format!(
                 "unknown boundary data '{s}'; use \"mvc\" (mean value slopes, exactly linearly precise), \"clamped\" (zero slope) or \"free\" (only the cage vertices constrained)"
             ))),
         }

@@ -25,14 +25,25 @@ pub enum SolverKind {
     Direct,
 }
 
+impl SolverKind {
+    /// Every name the parser accepts: Python's `OPTION_NAMES["solver"]`, which the typed stub is checked
+    /// against.
+    pub const NAMES: &'static [(&'static str, SolverKind)] = &[
+        ("multigrid", SolverKind::Multigrid),
+        ("mg", SolverKind::Multigrid),
+        ("auto", SolverKind::Multigrid),
+        ("direct", SolverKind::Direct),
+        ("cholesky", SolverKind::Direct),
+        ("jacobi", SolverKind::Jacobi),
+    ];
+}
+
 impl std::str::FromStr for SolverKind {
     type Err = crate::Error;
     fn from_str(s: &str) -> crate::Result<Self> {
-        match s {
-            "multigrid" | "mg" | "auto" => Ok(SolverKind::Multigrid),
-            "jacobi" => Ok(SolverKind::Jacobi),
-            "direct" | "cholesky" => Ok(SolverKind::Direct),
-            _ => Err(crate::Error::BadOption(format!(
+        match Self::NAMES.iter().find(|(name, _)| *name == s) {
+            Some(&(_, kind)) => Ok(kind),
+            None => Err(crate::Error::BadOption(format!(
                 "unknown solver '{s}'; use \"multigrid\" (fast, default), \"direct\" (sparse Cholesky, small grids) or \"jacobi\" (damped, reference on tiny grids)"
             ))),
         }
