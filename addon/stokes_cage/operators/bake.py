@@ -5,9 +5,10 @@ import numpy as np
 from bpy.props import EnumProperty, IntProperty, StringProperty
 
 from .. import bake, rig, scene_io, storage, worker
+from .frame_range import BoundMeshFrameRange
 
 
-class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
+class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.Operator):
     """Bake the live cage deformation of the active mesh over a frame range (shape keys or a PC2 cache)"""
 
     bl_idname = "object.stokes_cage_bake"
@@ -15,8 +16,6 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
     verb = "fitting skin weights"
 
-    frame_start: IntProperty(name="Start", default=1)
-    frame_end: IntProperty(name="End", default=250)
     target: EnumProperty(name="Target", items=[
         ("SHAPE_KEYS", "Shape Keys", "One shape key per frame, keyed"),
         ("CACHE", "Point Cache", "A PC2 file played by a Mesh Cache modifier"),
@@ -43,15 +42,6 @@ class OBJECT_OT_stokes_cage_bake(worker.Worker, bpy.types.Operator):
         elif self.target == "ARMATURE":
             layout.prop(self, "max_influences")
             layout.prop(self, "max_bones")
-
-    @classmethod
-    def poll(cls, context):
-        o = context.active_object
-        return o is not None and storage.is_bound(o)
-
-    def invoke(self, context, event):
-        self.frame_start, self.frame_end = context.scene.frame_start, context.scene.frame_end
-        return self.invoke_dialog(context)
 
     def prepare(self, context):
         obj = self._obj = context.active_object

@@ -6,6 +6,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from .. import capture, names, nodes, scene_io, shapekeys, storage, worker
 from ..utils.frames import diagonal
+from .frame_range import BoundMeshFrameRange
 
 
 class OBJECT_OT_stokes_cage_generate(worker.Worker, bpy.types.Operator):
@@ -52,7 +53,7 @@ class OBJECT_OT_stokes_cage_generate(worker.Worker, bpy.types.Operator):
         return {"FINISHED"}
 
 
-class OBJECT_OT_stokes_cage_fit_sequence(worker.Worker, bpy.types.Operator):
+class OBJECT_OT_stokes_cage_fit_sequence(BoundMeshFrameRange, worker.Worker, bpy.types.Operator):
     """Fit a keyframed cage animation to the captured sequence of the active (bound) mesh; editing the cage
     then edits the capture"""
 
@@ -66,20 +67,9 @@ class OBJECT_OT_stokes_cage_fit_sequence(worker.Worker, bpy.types.Operator):
          "(Mesh Cache with PC2 or MDD, Mesh Sequence Cache with Alembic)"),
         ("OBJ_FOLDER", "OBJ Folder", "One OBJ file per frame, same vertex order, sorted by file name")])
     directory: StringProperty(name="Folder", subtype="DIR_PATH")
-    frame_start: IntProperty(name="Start", default=1)
-    frame_end: IntProperty(name="End", default=250)
     regularization: FloatProperty(name="Regularization", description="Pull of each cage pose towards the rest "
                                   "cage's shape (relative; 0 = a pure least-squares fit)",
                                   default=1e-4, min=0.0, max=1.0, precision=6)
-
-    @classmethod
-    def poll(cls, context):
-        o = context.active_object
-        return o is not None and storage.is_bound(o)
-
-    def invoke(self, context, event):
-        self.frame_start, self.frame_end = context.scene.frame_start, context.scene.frame_end
-        return self.invoke_dialog(context)
 
     def prepare(self, context):
         obj = context.active_object
