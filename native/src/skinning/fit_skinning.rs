@@ -21,6 +21,9 @@
 //! Strength below 1, zero rows of vertices left fixed outside the cage): it takes the missing 1 − Σ w_i,
 //! in the fit's pull too, so such a vertex rests on it instead of on a mix that merely cancels.
 //!
+//! With `max_bones` the fit is a rig within that budget instead, rigid bones fitted to the deformed points
+//! ([`super::rigid_bones`]); the report is the same, against the same targets.
+//!
 //! Shapes: weights N x C (row-major), cage frames F x C x 3, rest cage C x 3, rest points
 //! N x 3 (only for the diagonal the errors are measured against; default W times the rest cage). Output:
 //! indices and weights N x k (largest first; unused slots repeat the first index with weight 0) and a
