@@ -104,7 +104,7 @@ def build_rig(context, obj, cage_name: str, rest_cage: np.ndarray, cage_frames: 
     context.view_layer.update()
     obj.parent = rig
     obj.matrix_parent_inverse = rig.matrix_world.inverted()
-    _add_bones(context, rig, names, bone_heads, length, centre=rest_cage.mean(0))
+    _add_bones(rig, names, bone_heads, length, centre=rest_cage.mean(0))
     if transforms is None:
         _animate(rig, names[:c], rest_cage, cage_frames, frame_start)
     else:
@@ -118,7 +118,7 @@ def build_rig(context, obj, cage_name: str, rest_cage: np.ndarray, cage_frames: 
     return bake
 
 
-def _add_bones(context, rig, names, heads, length, centre):
+def _add_bones(rig, names, heads, length, centre):
     """Edit bones need Edit Mode on the rig: entered and left through an override that names the rig, so a
     script's override (naming the mesh) or the selection cannot send it to another object, and neither the
     selection nor the active object changes."""
