@@ -123,13 +123,16 @@ class Worker:
             return False
         self._reader.close()
         self._reader = None
-        self.report({"WARNING"}, f"{self.bl_label} cancelled; nothing was changed")
+        self._report_cancelled()
         return True
+
+    def _report_cancelled(self):
+        self.report({"WARNING"}, f"{self.bl_label} cancelled; nothing was changed")
 
     def _finish(self, context):
         if self._error is not None:
             if isinstance(self._error, _native().Cancelled):
-                self.report({"WARNING"}, f"{self.bl_label} cancelled; nothing was changed")
+                self._report_cancelled()
             else:
                 self.report_failure(self._error)
             return {"CANCELLED"}
