@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.paths import ARMADILLO
 
 ONE_BIND = r'''
 import sys, time, stokes_cage as sc
@@ -27,7 +27,7 @@ print(f"bind {wall:.2f} s, solve {solve:.2f} s, {b.report['iterations_max']} CG 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--old", type=Path, required=True, help="folder holding the other build's stokes_cage package")
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "armadillo")
+    ap.add_argument("--data", type=Path, default=ARMADILLO)
     ap.add_argument("--resolutions", type=int, nargs="+", default=[64, 128])
     ap.add_argument("--repeats", type=int, default=2)
     a = ap.parse_args()

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import stokes_cage as sc
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.paths import BENCH_OUT, DATA
 
 
 def rss_mb() -> float:
@@ -24,9 +24,9 @@ def rss_mb() -> float:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--resolutions", type=int, nargs="+", default=[32, 48, 64, 96, 128])
-    ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "batch_bind.json")
+    ap.add_argument("--json", type=Path, default=BENCH_OUT / "batch_bind.json")
     a = ap.parse_args()
     models = sorted(p.parent for p in a.data.glob("*/cage.obj"))
     rows = []

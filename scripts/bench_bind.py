@@ -31,7 +31,7 @@ import numpy as np
 
 import stokes_cage as sc
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.paths import ARMADILLO, BENCH_OUT, SCRIPTS
 R90 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
 
 
@@ -59,7 +59,7 @@ def run(cage_v, cage_f, mesh_v, **kw):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "armadillo")
+    ap.add_argument("--data", type=Path, default=ARMADILLO)
     ap.add_argument("--resolutions", type=int, nargs="+", default=[32, 48, 64, 96, 128])
     ap.add_argument("--jacobi-resolution", type=int, default=24)
     ap.add_argument("--jacobi-sweeps", type=int, default=20000)
@@ -69,7 +69,7 @@ def main():
     ap.add_argument("--million-points", type=int, default=1_000_000, help="points of the many-point bind (0: skip)")
     ap.add_argument("--tolerance-check", type=int, nargs="*", default=[], metavar="RES",
                     help="resolutions at which every model's default-tolerance weights are compared with tol=1e-13")
-    ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_bind.json")
+    ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_bind.json")
     a = ap.parse_args()
 
     cage_v, cage_f = sc.load_obj(a.data / "cage.obj")
@@ -150,7 +150,7 @@ def main():
 
     md = []
     if a.blender_python:
-        out = subprocess.run([a.blender_python, str(ROOT / "scripts" / "bench_meshdeform.py"), str(a.data / "mesh.obj"),
+        out = subprocess.run([a.blender_python, str(SCRIPTS / "bench_meshdeform.py"), str(a.data / "mesh.obj"),
                               str(a.data / "cage.obj"), *map(str, a.md_precisions)], capture_output=True, text=True)
         md = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
         if not md:

@@ -17,7 +17,7 @@ import numpy as np
 
 import stokes_cage as sc
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.paths import BENCH_OUT, DATA
 
 
 def bumpy_sphere(n, seed=0):
@@ -32,9 +32,9 @@ def bumpy_sphere(n, seed=0):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--frames", type=int, default=150)
-    ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_capture.json")
+    ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_capture.json")
     a = ap.parse_args()
     gen = []
     shapes = [("bumpy sphere 50k (points only)", bumpy_sphere(50000), None)]

@@ -10,19 +10,16 @@ bench_out/bench_live.json.
 """
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
 
-sys.path.insert(0, str(ROOT / "scripts"))
-from demo import box_cage  # noqa: E402
-from blender_sandbox import install_extension  # noqa: E402
-from scene_data import mesh_object, set_positions  # noqa: E402
+from demo import box_cage
+from harness.blender import bpy
+from harness.paths import ARMADILLO, BENCH_OUT
+from harness.sandbox import install_extension
+from harness.scene_data import mesh_object, set_positions
 
 
 def exec_time(ob, cage, co, n=20):
@@ -89,8 +86,8 @@ def case(name, mv, mf, cv, cf, resolution, storage="DENSE"):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "armadillo")
-    ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_live.json")
+    ap.add_argument("--data", type=Path, default=ARMADILLO)
+    ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_live.json")
     a = ap.parse_args()
     install_extension()
     import stokes_cage as sc

@@ -27,16 +27,14 @@ import time
 import types
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
-import bpy  # noqa: E402
+from harness.blender import bpy
 import bmesh  # noqa: E402  (after bpy, which provides it)
-import numpy as np  # noqa: E402
+import numpy as np
 
-import stokes_cage as sc  # noqa: E402
+import stokes_cage as sc
 
-sys.path.insert(0, str(ROOT / "scripts"))
-from scene_data import evaluated_positions, mesh_object, set_positions  # noqa: E402
+from harness.paths import ARMADILLO, BENCH_OUT, ROOT
+from harness.scene_data import evaluated_positions, mesh_object, set_positions
 
 # The add-on's modules without installing it (its package name is taken by the native module).
 _pkg = types.ModuleType("stokes_cage_addon")
@@ -204,10 +202,10 @@ def timed(ob, edit, reps=20):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "armadillo")
+    ap.add_argument("--data", type=Path, default=ARMADILLO)
     ap.add_argument("--resolution", type=int, default=48)
     ap.add_argument("--rounds", type=int, default=3, help="timing rounds over all variants (the median is kept)")
-    ap.add_argument("--json", type=Path, default=ROOT / "bench_out" / "bench_live_variants.json")
+    ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_live_variants.json")
     a = ap.parse_args()
     mv, mf = sc.load_obj(a.data / "mesh.obj")
     cv, cf = sc.load_obj(a.data / "cage.obj")

@@ -7,10 +7,10 @@ import json
 import sys
 import time
 
-import bpy
 import numpy as np
 
-from obj_text import read_obj as load_obj
+from harness.blender import bpy
+from harness.obj_text import read_obj as load_obj
 
 
 def make(name, v, f):

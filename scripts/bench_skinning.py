@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -25,7 +24,8 @@ import numpy as np
 
 import stokes_cage as sc
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.doc_section import update_section
+from harness.paths import BENCH_OUT, DATA, DOCS
 BEGIN, END = "<!-- skinning:begin -->", "<!-- skinning:end -->"
 BUDGET_BEGIN, BUDGET_END = "<!-- skinning-budget:begin -->", "<!-- skinning-budget:end -->"
 
@@ -117,9 +117,9 @@ def budget_markdown(rows, resolution):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--resolution", type=int, default=64)
-    ap.add_argument("--out", type=Path, default=ROOT / "bench_out")
+    ap.add_argument("--out", type=Path, default=BENCH_OUT)
     ap.add_argument("--update-docs", "--update-docs", dest="update_docs", action="store_true",
                     help="rewrite the table in docs/skinning.md")
     a = ap.parse_args()
@@ -132,10 +132,8 @@ def main():
     (a.out / "skinning.md").write_text(md + "\n" + budget_md)
     print(md + "\n" + budget_md)
     if a.update_docs:
-        sys.path.insert(0, str(ROOT / "scripts"))
-        from readme_section import update_section
-        update_section(BEGIN, END, md, ROOT / "docs" / "skinning.md")
-        update_section(BUDGET_BEGIN, BUDGET_END, budget_md, ROOT / "docs" / "skinning.md")
+        update_section(BEGIN, END, md, DOCS / "skinning.md")
+        update_section(BUDGET_BEGIN, BUDGET_END, budget_md, DOCS / "skinning.md")
 
 
 if __name__ == "__main__":

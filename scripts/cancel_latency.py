@@ -11,12 +11,12 @@ from pathlib import Path
 
 import stokes_cage as sc
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.paths import ARMADILLO
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "armadillo")
+    ap.add_argument("--data", type=Path, default=ARMADILLO)
     ap.add_argument("--resolution", type=int, default=128)
     ap.add_argument("--at", type=float, nargs="+", default=[0.0, 0.02, 0.1, 0.149, 0.16, 0.5, 0.9])
     a = ap.parse_args()

@@ -17,19 +17,16 @@ to an armature within a budget of 64 bones, 4 influences) and shapekeys.glb (a s
 """
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
+from harness.blender import bpy
+import numpy as np
 
-sys.path.insert(0, str(ROOT / "scripts"))
-from blender_sandbox import install_extension  # noqa: E402
-from render_demo import contact_sheet, stage, suzanne  # noqa: E402
-from scene_data import evaluated_positions, mesh_object  # noqa: E402
+from harness.paths import OUT
+from harness.sandbox import install_extension
+from harness.scene_data import evaluated_positions, mesh_object
+from render_demo import contact_sheet, stage, suzanne
 
 
 def procedural_capture(v, frames, seed=0):
@@ -138,7 +135,7 @@ def main():
     ap.add_argument("--stretch", type=float, default=1.45)
     ap.add_argument("--resolution", type=int, default=40)
     ap.add_argument("--size", type=int, nargs=2, default=[240, 240])
-    ap.add_argument("--out", type=Path, default=ROOT / "out" / "capture")
+    ap.add_argument("--out", type=Path, default=OUT / "capture")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

@@ -45,8 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-DATA = ROOT.parent / "shared" / "data"
+from harness.paths import BENCH_OUT, DATA, DOCS, ROOT, SCRIPTS
+
 R_AFFINE = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
 OURS = (("projected_harmonic", "mvc"), ("stokes", "mvc"), ("stokes", "clamped"), ("stokes", "free"), ("harmonic", "mvc"))
 NAMES = {"stokes": "Stokes", "harmonic": "Harmonic", "projected_harmonic": "Projected Harmonic", "mvc": "Mean Value"}
@@ -149,7 +149,7 @@ def pose_metrics(rest, deformed, tris, edges, diag):
 def worker(task: dict, timeout: float):
     """Runs one task in a fresh process of this Python; returns its JSON result (or an error entry)."""
     try:
-        out = subprocess.run([sys.executable, __file__, "--worker", json.dumps(task)], capture_output=True,
+        out = subprocess.run([sys.executable, str(SCRIPTS / "compare.py"), "--worker", json.dumps(task)], capture_output=True,
                              text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"error": f"over the {timeout:.0f} s time limit"}
@@ -178,14 +178,14 @@ def work_ours(t):
 
 
 def _blender_objects(mv, mf, cv, cf):
-    import bpy
-    from scene_data import mesh_object
+    from harness.blender import bpy
+    from harness.scene_data import mesh_object
     bpy.ops.wm.read_homefile(use_empty=True)
     return mesh_object("mesh", mv, mf), mesh_object("cage", cv, cf)
 
 
 def _md_bind(mesh, cage, precision):
-    import bpy
+    from harness.blender import bpy
     mod = mesh.modifiers.new("md", "MESH_DEFORM")
     mod.object = cage
     mod.precision = precision
@@ -197,7 +197,7 @@ def _md_bind(mesh, cage, precision):
 
 
 def work_md(t):
-    from scene_data import evaluated_positions, set_positions
+    from harness.scene_data import evaluated_positions, set_positions
     mv, mf, cv, cf, poses = load_model(Path(t["model"]))
     mesh, cage = _blender_objects(mv, mf, cv, cf)
     before = rss_mb()
@@ -228,8 +228,8 @@ def work_md(t):
 
 def _exec_ms(ob, cage, cv, n=30):
     """Median execution time (ms) of ob's first modifier over n cage edits."""
-    import bpy
-    from scene_data import set_positions
+    from harness.blender import bpy
+    from harness.scene_data import set_positions
     times = []
     for k in range(n):
         c = cv.copy()
@@ -244,9 +244,8 @@ def _exec_ms(ob, cage, cv, n=30):
 
 def work_live(t):
     """Live evaluation of our deformer (dense and top-16) and Mesh Deform, same process, same mesh/cage."""
-    import bpy
-    sys.path.insert(0, str(ROOT / "scripts"))
-    from blender_sandbox import install_extension
+    from harness.blender import bpy
+    from harness.sandbox import install_extension
     install_extension()
     mv, mf, cv, cf, _ = load_model(Path(t["model"]))
     out = {}
@@ -328,7 +327,7 @@ def run(a):
         if a.libigl:
             row = libigl_row(folder, scratch, a, mv, cv, poses, tris, edges, diag, keep[name])
             entry["rows"].append(row)
-            print(f"  libigl biharmonic: " + (f"{row['bind_s']:7.2f} s, {row['nodes']} nodes" if "error" not in row
+            print("  libigl biharmonic: " + (f"{row['bind_s']:7.2f} s, {row['nodes']} nodes" if "error" not in row
                                              else "ERROR " + row["error"][-300:]), flush=True)
         precisions = list(a.md_precisions) + ([7] if name in a.md7 and 7 not in a.md_precisions else [])
         for p in precisions:
@@ -385,7 +384,7 @@ def libigl_row(folder, scratch, a, mv, cv, poses, tris, edges, diag, keep):
     wpath = scratch / f"{folder.name}_libigl.npy"
     row = {"deformer": "libigl biharmonic", "boundary": None, "grid": None}
     try:
-        out = subprocess.run([str(peer_python()), str(ROOT / "scripts" / "peer_libigl.py"), str(folder), str(wpath),
+        out = subprocess.run([str(peer_python()), str(SCRIPTS / "peer_libigl.py"), str(folder), str(wpath),
                               "--nodes", str(a.libigl_nodes)], capture_output=True, text=True, timeout=a.timeout)
     except (subprocess.SubprocessError, OSError) as e:
         return {**row, "error": f"libigl peer failed: {e}"}
@@ -597,10 +596,9 @@ def markdown(result, a):
 
 def update_docs(md, section="compare"):
     """Rewrites the block between <!-- SECTION:begin --> and <!-- SECTION:end --> in docs/comparison.md."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    from readme_section import update_section
+    from harness.doc_section import update_section
     begin, end = (DOCS_BEGIN, DOCS_END) if section == "compare" else (f"<!-- {section}:begin -->", f"<!-- {section}:end -->")
-    update_section(begin, end, md, ROOT / "docs" / "comparison.md")
+    update_section(begin, end, md, DOCS / "comparison.md")
 
 
 def main():
@@ -624,8 +622,8 @@ def main():
     ap.add_argument("--picture-models", nargs="+", default=["armadillo", "cactus", "botijo"])
     ap.add_argument("--pictures-only", action="store_true", help="redraw the pictures from the last run in --out")
     ap.add_argument("--from-json", action="store_true", help="rewrite the Markdown (and docs/comparison.md) from the last run")
-    ap.add_argument("--out", type=Path, default=ROOT / "bench_out" / "compare")
-    ap.add_argument("--docs", type=Path, default=ROOT / "docs", help="where the pictures go")
+    ap.add_argument("--out", type=Path, default=BENCH_OUT / "compare")
+    ap.add_argument("--docs", type=Path, default=DOCS, help="where the pictures go")
     ap.add_argument("--update-docs", "--update-docs", dest="update_docs", action="store_true",
                     help="rewrite the tables in docs/comparison.md")
     ap.add_argument("--section", default="compare",
@@ -634,9 +632,6 @@ def main():
     a = ap.parse_args()
     if a.worker:
         t = json.loads(a.worker)
-        if t["kind"] != "ours":
-            sys.path.insert(0, str(ROOT / "scripts"))
-            import blender_sandbox  # noqa: F401  (a throwaway Blender user folder, before bpy)
         r = {"ours": work_ours, "md": work_md, "live": work_live}[t["kind"]](t)
         print("RESULT " + json.dumps(r), flush=True)
         return
@@ -646,7 +641,6 @@ def main():
         a.picture_md = a.md_precisions[-1]
     if not (a.data / "MANIFEST.json").exists() and not a.models:
         raise SystemExit(f"no data at {a.data}: pass --data (the models of ../shared/data)")
-    sys.path.insert(0, str(ROOT / "scripts"))
     if a.from_json:
         result = json.loads((a.out / "compare.json").read_text())
         md = markdown(result, a)

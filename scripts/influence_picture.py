@@ -9,19 +9,16 @@ along, white: no effect, blue: it pushes the other way), the cage drawn as a wir
 cage vertices as dots.
 """
 import argparse
-import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
+from harness.blender import bpy
+import numpy as np
 
-sys.path.insert(0, str(ROOT / "scripts"))
-from blender_sandbox import install_extension  # noqa: E402
-from render_demo import contact_sheet, stage  # noqa: E402
-from scene_data import mesh_object  # noqa: E402
+from harness.paths import ARMADILLO, DOCS
+from harness.sandbox import install_extension
+from harness.scene_data import mesh_object
+from render_demo import contact_sheet, stage
 
 
 def wire_copy(cage, thickness):
@@ -44,8 +41,8 @@ def dots(cage, vertices, radius):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data" / "armadillo")
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "influence.png")
+    ap.add_argument("--data", type=Path, default=ARMADILLO)
+    ap.add_argument("--out", type=Path, default=DOCS / "influence.png")
     ap.add_argument("--size", type=int, nargs=2, default=[340, 380])
     a = ap.parse_args()
     install_extension()

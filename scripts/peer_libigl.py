@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-import obj_text
+from harness import obj_text
 
 
 def read_obj(path):

@@ -30,9 +30,7 @@ class Renderer:
     """One scene per model: camera and light framed on the rest mesh; meshes swapped in per render."""
 
     def __init__(self, name, rest, faces, size):
-        import bpy
-        import sys
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from harness.blender import bpy
         from render_demo import stage
         bpy.ops.wm.read_homefile(use_empty=True)
         self.bpy, self.faces, self.size = bpy, [tuple(f) for f in faces], size
@@ -49,7 +47,7 @@ class Renderer:
         self.count = 0
 
     def _object(self, verts):
-        from scene_data import mesh_object
+        from harness.scene_data import mesh_object
         ob = mesh_object("model", verts, self.faces)
         ob.data.shade_smooth()
         ob.scale, ob.rotation_euler = self.transform["scale"], self.transform["rotation_euler"]

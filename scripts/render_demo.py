@@ -10,20 +10,16 @@ needed) and out/render_report.json.
 """
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-import blender_sandbox  # noqa: E402,F401  (a throwaway Blender user folder: before bpy)
+from harness.blender import bpy
+import numpy as np
 
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
-
-sys.path.insert(0, str(ROOT / "scripts"))
-from blender_sandbox import install_extension  # noqa: E402
-from demo import box_cage, procedural_poses  # noqa: E402  (the same generated cage and poses)
-from scene_data import mesh_object  # noqa: E402,F401  (also used by the other scripts through here)
+from demo import box_cage, procedural_poses  # (the same generated cage and poses)
+from harness.paths import OUT
+from harness.sandbox import install_extension
+from harness.scene_data import mesh_object
 
 
 def suzanne():
@@ -169,7 +165,7 @@ def main():
     ap.add_argument("--up-axis", default="Y", choices=AXES, help="the model's up axis (OBJ's default: Y)")
     ap.add_argument("--forward-axis", choices=AXES,
                     help="the way the model faces (OBJ's default: -Z; with --up-axis Z alone: -Y)")
-    ap.add_argument("--out", type=Path, default=ROOT / "out")
+    ap.add_argument("--out", type=Path, default=OUT)
     a = ap.parse_args()
     a.forward_axis = forward_for(a.up_axis, a.forward_axis)
     a.out.mkdir(parents=True, exist_ok=True)

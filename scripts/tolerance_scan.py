@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import stokes_cage as sc
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.paths import DATA
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--resolutions", type=int, nargs="+", default=[64, 128])
     ap.add_argument("--tolerances", type=float, nargs="+", default=[1e-8, 3e-8, 1e-7, 3e-7])
     a = ap.parse_args()

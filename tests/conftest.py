@@ -1,15 +1,19 @@
 """Where the models come from: ../shared/data when it is there (CI requires it: STOKES_REQUIRE_DATA=1), else
 the stand-ins the project makes itself (tests/standin.py, same layout), so a user's clone runs the tests
 too. STOKES_STANDIN=1 uses the stand-ins even where the data is (to see what a user's clone runs). Checks of
-the shipped models' own figures ask for ``shipped`` instead, which skips with its reason on a clone."""
+the shipped models' own figures ask for ``shipped`` instead, which skips with its reason on a clone.
+
+The one place the tests' import path is set: tests/ (standin, blender/helpers) and scripts/ (the scripts'
+shared harness, build_extension), so every test imports them by name, however pytest was started."""
 import os
 import sys
 from pathlib import Path
 
 import pytest
 
-DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+TESTS = Path(__file__).resolve().parent
+sys.path[:0] = [str(TESTS), str(TESTS.parent / "scripts")]
+DATA = TESTS.parent.parent / "shared" / "data"
 
 
 def _real() -> bool:

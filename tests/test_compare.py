@@ -1,28 +1,28 @@
 """The comparison script (scripts/compare.py) in a reduced run: one small model, a coarse grid, Mesh Deform
 at precision 3, small pictures. Checks that every measure is there and means what it says."""
+import importlib
 import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.paths import SCRIPTS
 
 
 @pytest.fixture(scope="module")
 def reduced(data, tmp_path_factory):
     try:
-        import bpy  # noqa: F401
-        import matplotlib  # noqa: F401
+        importlib.import_module("bpy")
+        importlib.import_module("matplotlib")
     except ImportError as e:
         if os.environ.get("STOKES_REQUIRE_BPY") == "1":
             pytest.fail(f"the comparison needs bpy and matplotlib: {e}")
         pytest.skip(f"the comparison needs bpy and matplotlib: {e}")
     out = tmp_path_factory.mktemp("compare")
-    cmd = [sys.executable, str(ROOT / "scripts" / "compare.py"), "--data", str(data), "--models", "sphere",
+    cmd = [sys.executable, str(SCRIPTS / "compare.py"), "--data", str(data), "--models", "sphere",
            "--resolutions", "16", "--md-precisions", "3", "--md7", "--live-resolution", "16",
            "--picture-size", "64", "--picture-models", "sphere", "--no-libigl", "--out", str(out), "--docs", str(out / "docs")]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
@@ -62,7 +62,6 @@ def test_reproduction_measures_separate_the_boundary_data(reduced):
 
 
 def test_smoothness_is_zero_for_no_motion_and_positive_for_a_pose(reduced, data):
-    sys.path.insert(0, str(ROOT / "scripts"))
     import numpy as np
     import compare
     import stokes_cage as sc
@@ -95,7 +94,6 @@ def test_live_timings_tables_and_pictures_are_written(reduced):
 
 
 def test_conformal_distortion_is_zero_for_similarities_and_the_stretch_for_a_stretch():
-    sys.path.insert(0, str(ROOT / "scripts"))
     from compare import conformal_distortion
     rng = np.random.default_rng(1)
     rest = rng.normal(size=(30, 3))

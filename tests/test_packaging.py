@@ -11,9 +11,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "scripts"))
-from build_extension import choose, glibc, platforms  # noqa: E402
+from build_extension import choose, glibc, platforms
+from harness.paths import ROOT
 
 
 @pytest.fixture(scope="module")

@@ -1,19 +1,16 @@
 """Headless Blender (the bpy module) in a sandboxed user folder, with the built extension installed."""
 import os
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts"))
-import blender_sandbox  # noqa: E402  (the sandboxed user folder, removed at exit: before the first bpy import)
+from harness import sandbox  # the sandboxed user folder, removed at exit: before the first bpy import
 
 try:
-    import bpy  # noqa: F401
-    HAVE_BPY = True
+    import bpy
 except ImportError:
-    HAVE_BPY = False
+    bpy = None
+HAVE_BPY = bpy is not None
 
 
 def pytest_collection_modifyitems(config, items):
@@ -31,8 +28,7 @@ def pytest_collection_modifyitems(config, items):
 def extension():
     """Builds the extension zip with Blender's CLI into the sandbox (dist/ is the user's), installs and enables
     it; returns the module name."""
-    import bpy
-    name = blender_sandbox.install_extension()
+    name = sandbox.install_extension()
     assert hasattr(bpy.types, "OBJECT_OT_stokes_cage_bind")
     return name
 
@@ -49,9 +45,8 @@ def pytest_unconfigure(config):
     Python class after the interpreter is gone (PyGILState_Ensure on a null interpreter; 5.0 is fine). The
     results are all reported by now, so leave without the C++ static destructors, keeping pytest's status."""
     if HAVE_BPY and "status" in _exit_status:
-        import bpy
         if bpy.app.version < (4, 3, 0):
-            blender_sandbox.cleanup()  # os._exit skips the exit handler that would remove it
+            sandbox.cleanup()  # os._exit skips the exit handler that would remove it
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(_exit_status["status"])

@@ -1,19 +1,11 @@
-"""Small helpers shared by the Blender tests; the scene I/O is the scripts' own (scripts/scene_data.py)."""
-import sys
-from pathlib import Path
-
+"""Small helpers shared by the Blender tests; the scene I/O is the scripts' own (scripts/harness/scene_data.py)."""
 import bpy
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
-from scene_data import evaluated_positions, mesh_object, set_positions as set_cage  # noqa: E402,F401
+from harness.scene_data import evaluated_positions, mesh_object, select_for_bind, set_positions as set_cage
 
-
-def select_for_bind(mesh, cage):
-    bpy.ops.object.select_all(action="DESELECT")
-    mesh.select_set(True)
-    cage.select_set(True)
-    bpy.context.view_layer.objects.active = cage
+__all__ = ["blob_scene", "box_cage", "clean_scene", "draw_panel", "evaluated_positions", "key_cage_poses", "mesh_object",
+           "procedural_poses", "select_for_bind", "set_cage", "undo_context"]
 
 
 def clean_scene():

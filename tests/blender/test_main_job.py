@@ -12,12 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from harness.paths import SCRIPTS
+
 bpy = pytest.importorskip("bpy")
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def run_demo(*args):
-    return subprocess.run([sys.executable, str(ROOT / "scripts" / "render_demo.py"), *args], capture_output=True,
+    return subprocess.run([sys.executable, str(SCRIPTS / "render_demo.py"), *args], capture_output=True,
                           text=True, env={k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"})
 
 

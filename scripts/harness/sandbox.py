@@ -1,8 +1,10 @@
 """A throwaway Blender user folder for a script that runs bpy, and the extension built and installed there.
 
-    import blender_sandbox          # before the first `import bpy`
-    import bpy
-    blender_sandbox.install_extension()
+    from harness.blender import bpy      # bpy, with this module imported first
+    from harness import sandbox
+    sandbox.install_extension()
+
+(A script that imports bpy itself must import this module before it: Blender reads the folder as it starts.)
 
 The folder (BLENDER_USER_RESOURCES, so the user's own Blender settings and extensions are never touched) and
 the extension zip built for it are removed when the process exits; dist/ is left alone. A folder the caller
@@ -16,8 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-
+from harness.paths import SCRIPTS
 
 _made = []
 
@@ -44,7 +45,7 @@ FOLDER = _folder()
 
 def build_extension(out: Path) -> Path:
     """Builds the extension zip into `out` with this interpreter's bpy (scripts/build_extension.py)."""
-    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--blender-python",
+    run = subprocess.run([sys.executable, str(SCRIPTS / "build_extension.py"), "--blender-python",
                           sys.executable, "--out", str(out)], capture_output=True, text=True)
     if run.returncode != 0:
         raise SystemExit(f"building the extension failed:\n{run.stdout}{run.stderr}")

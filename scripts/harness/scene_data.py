@@ -1,6 +1,7 @@
 """Meshes into and out of a Blender scene as NumPy arrays; shared by the scripts and the Blender tests."""
-import bpy
 import numpy as np
+
+from harness.blender import bpy
 
 
 def mesh_object(name, verts, faces):
@@ -11,6 +12,14 @@ def mesh_object(name, verts, faces):
     ob = bpy.data.objects.new(name, me)
     bpy.context.scene.collection.objects.link(ob)
     return ob
+
+
+def select_for_bind(mesh, cage):
+    """Selects the mesh and the cage, the cage active: what the bind operator binds."""
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    cage.select_set(True)
+    bpy.context.view_layer.objects.active = cage
 
 
 def set_positions(ob, co):

@@ -2,7 +2,7 @@
 benchmark scripts keep their tables current without touching the prose around them."""
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from harness.paths import ROOT
 
 
 def update_section(begin: str, end: str, md: str, path: Path = ROOT / "README.md") -> None:
