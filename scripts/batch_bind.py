@@ -12,14 +12,7 @@ from pathlib import Path
 import stokes_cage as sc
 
 from harness.paths import BENCH_OUT, DATA
-
-
-def rss_mb() -> float:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
+from harness.timing import rss_mb
 
 
 def main():

@@ -15,24 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from demo import box_cage
 from harness.blender import bpy
 from harness.paths import ARMADILLO, BENCH_OUT
 from harness.sandbox import install_extension
-from harness.scene_data import mesh_object, set_positions
+from harness.scene_data import mesh_object, select_for_bind, set_positions
+from harness.shapes import box_cage
+from harness.timing import cage_stretch, modifier_times
 
 
 def exec_time(ob, cage, co, n=20):
     """Mean execution time (s) of ob's first modifier over n edits of the cage."""
-    times = []
-    for k in range(n):
-        c = co.copy()
-        c[:, 2] *= 1.0 + 0.01 * (k % 5)
-        set_positions(cage, c)
-        dg = bpy.context.evaluated_depsgraph_get()
-        dg.update()
-        ev = ob.evaluated_get(dg)
-        times.append(ev.modifiers[0].execution_time)
+    times = modifier_times(ob, cage_stretch(cage, co), n)
     set_positions(cage, co)
     return float(np.mean(times[2:]))
 
@@ -42,10 +35,7 @@ def case(name, mv, mf, cv, cf, resolution, storage="DENSE"):
     mesh = mesh_object(name, mv, mf)
     twin = mesh_object(name + " (Mesh Deform)", mv, mf)
     cage = mesh_object("Cage", cv, cf)
-    bpy.ops.object.select_all(action="DESELECT")
-    mesh.select_set(True)
-    cage.select_set(True)
-    bpy.context.view_layer.objects.active = cage
+    select_for_bind(mesh, cage)
     t = time.perf_counter()
     assert bpy.ops.object.stokes_cage_bind(resolution=resolution, storage=storage, top_k=16) == {"FINISHED"}
     bind_s = time.perf_counter() - t

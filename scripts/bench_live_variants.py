@@ -35,6 +35,7 @@ import stokes_cage as sc
 
 from harness.paths import ARMADILLO, BENCH_OUT, ROOT
 from harness.scene_data import evaluated_positions, mesh_object, set_positions
+from harness.timing import cage_stretch, modifier_times
 
 # The add-on's modules without installing it (its package name is taken by the native module).
 _pkg = types.ModuleType("stokes_cage_addon")
@@ -191,13 +192,7 @@ def armature_rig(ob, cage_v, W):
 
 
 def timed(ob, edit, reps=20):
-    times = []
-    for k in range(reps):
-        edit(k)
-        dg = bpy.context.evaluated_depsgraph_get()
-        dg.update()
-        times.append(ob.evaluated_get(dg).modifiers[0].execution_time)
-    return 1e3 * float(np.median(times[3:]))
+    return 1e3 * float(np.median(modifier_times(ob, edit, reps)[3:]))
 
 
 def main():
@@ -257,10 +252,7 @@ def main():
     errors["Mesh Deform p6"] = float(np.abs(evaluated_positions(md) - W @ pose).max() / diag)
     set_positions(cage, cv)
 
-    def cage_edit(k):
-        c = cv.copy()
-        c[:, 2] *= 1.0 + 0.01 * (k % 5)
-        set_positions(cage, c)
+    cage_edit = cage_stretch(cage, cv)
 
     def bone_edit(k):
         for j, pb in enumerate(rig.pose.bones[:L]):

@@ -11,6 +11,7 @@ import numpy as np
 
 from harness.blender import bpy
 from harness.obj_text import read_obj as load_obj
+from harness.timing import rss_mb
 
 
 def make(name, v, f):
@@ -19,14 +20,6 @@ def make(name, v, f):
     ob = bpy.data.objects.new(name, me)
     bpy.context.scene.collection.objects.link(ob)
     return ob
-
-
-def rss_mb():
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS"):
-                return int(line.split()[1]) / 1024
-    return 0.0
 
 
 def main():

@@ -25,6 +25,7 @@ import numpy as np
 import stokes_cage as sc
 
 from harness.doc_section import update_section
+from harness.models import load_model
 from harness.paths import BENCH_OUT, DATA, DOCS
 BEGIN, END = "<!-- skinning:begin -->", "<!-- skinning:end -->"
 BUDGET_BEGIN, BUDGET_END = "<!-- skinning-budget:begin -->", "<!-- skinning-budget:end -->"
@@ -41,11 +42,15 @@ def truncated(w, k):
     return idx, s / s.sum(1, keepdims=True)
 
 
+def frames_of(folder: Path):
+    """The model's mesh vertices, cage, its shipped poses and the frames fitted over (rest, then every pose)."""
+    mv, _, cv, cf, poses = load_model(folder)
+    poses = np.array([p for _, p in poses])
+    return mv, cv, cf, poses, np.concatenate([cv[None], poses])
+
+
 def model_rows(folder: Path, resolution: int, ks=(4, 8)):
-    mv, _ = sc.load_obj(folder / "mesh.obj")
-    cv, cf = sc.load_obj(folder / "cage.obj")
-    poses = np.array([sc.load_obj(p)[0] for p in sorted(folder.glob("cage_deformed_*.obj"))])
-    frames = np.concatenate([cv[None], poses])
+    mv, cv, cf, poses, frames = frames_of(folder)
     w = sc.bind(cv, cf, mv, method="stokes", resolution=resolution).weights   # the figures in docs/skinning.md
     diag = float(np.linalg.norm(mv.max(0) - mv.min(0)))
     live = sc.deform(w, frames, rest_points=mv, rest_cage=cv)
@@ -85,10 +90,7 @@ def markdown(rows, resolution):
 
 
 def budget_rows(folder: Path, resolution: int, k=4, budgets=(32, 64)):
-    mv, _ = sc.load_obj(folder / "mesh.obj")
-    cv, cf = sc.load_obj(folder / "cage.obj")
-    poses = np.array([sc.load_obj(p)[0] for p in sorted(folder.glob("cage_deformed_*.obj"))])
-    frames = np.concatenate([cv[None], poses])
+    mv, cv, cf, poses, frames = frames_of(folder)
     w = sc.bind(cv, cf, mv, resolution=resolution).weights          # the add-on's default
     rows = []
     for bones in (None, *[b for b in budgets if b < len(cv)], len(cv)):

@@ -20,13 +20,13 @@ import json
 import time
 from pathlib import Path
 
-from harness.blender import bpy
 import numpy as np
 
+from harness.blender import bpy
 from harness.paths import OUT
-from harness.sandbox import install_extension
+from harness.render import contact_sheet, stage, suzanne
+from harness.sandbox import scene_with_extension
 from harness.scene_data import evaluated_positions, mesh_object
-from render_demo import contact_sheet, stage, suzanne
 
 
 def procedural_capture(v, frames, seed=0):
@@ -139,11 +139,9 @@ def main():
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    install_extension()
+    scene = scene_with_extension()
     import stokes_cage as sc
     from bl_ext.user_default.stokes_cage.utils.pc2 import write_pc2
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
     if a.data:
         mv, mf = sc.load_obj(a.data / "mesh.obj")
         frames = cage_pose_capture(a.data, mv, a.frames)

@@ -45,7 +45,9 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.models import load_model
 from harness.paths import BENCH_OUT, DATA, DOCS, ROOT, SCRIPTS
+from harness.timing import Cost, cage_stretch, modifier_times
 
 R_AFFINE = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
 OURS = (("projected_harmonic", "mvc"), ("stokes", "mvc"), ("stokes", "clamped"), ("stokes", "free"), ("harmonic", "mvc"))
@@ -61,22 +63,6 @@ DOCS_BEGIN, DOCS_END = "<!-- compare:begin -->", "<!-- compare:end -->"
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-
-def rss_mb(field="VmRSS"):
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith(field):
-                return int(line.split()[1]) / 1024
-    return float("nan")
-
-
-def load_model(folder: Path):
-    import stokes_cage as sc
-    mv, mf = sc.load_obj(folder / "mesh.obj")
-    cv, cf = sc.load_obj(folder / "cage.obj")
-    poses = [(p.stem, sc.load_obj(p)[0]) for p in sorted(folder.glob("cage_deformed_*.obj"))]
-    return mv, mf, cv, cf, poses
-
 
 def diagonal(v):
     return float(np.linalg.norm(v.max(0) - v.min(0)))
@@ -164,15 +150,12 @@ def worker(task: dict, timeout: float):
 def work_ours(t):
     import stokes_cage as sc
     mv, mf, cv, cf, _ = load_model(Path(t["model"]))
-    before = rss_mb()
-    t0 = time.perf_counter()
-    b = sc.bind(cv, cf, mv, method=t["method"], resolution=t.get("resolution") or 64,
-                boundary=t.get("boundary") or "mvc")
-    seconds = time.perf_counter() - t0
-    peak = rss_mb("VmHWM") - before
+    with Cost() as cost:
+        b = sc.bind(cv, cf, mv, method=t["method"], resolution=t.get("resolution") or 64,
+                    boundary=t.get("boundary") or "mvc")
     np.save(t["weights"], np.asarray(b.weights))
     r = b.report
-    return {"bind_s": seconds, "peak_rss_mb": peak, "heap_peak_mb": r.get("peak_bytes", 0) / 2 ** 20,
+    return {"bind_s": cost.seconds, "peak_rss_mb": cost.peak_mb, "heap_peak_mb": r.get("peak_bytes", 0) / 2 ** 20,
             "unknowns": r.get("unknowns"), "iterations": r.get("iterations_max"),
             "outside": int(np.asarray(b.outside).sum())}
 
@@ -200,11 +183,8 @@ def work_md(t):
     from harness.scene_data import evaluated_positions, set_positions
     mv, mf, cv, cf, poses = load_model(Path(t["model"]))
     mesh, cage = _blender_objects(mv, mf, cv, cf)
-    before = rss_mb()
-    t0 = time.perf_counter()
-    _md_bind(mesh, cage, t["precision"])
-    seconds = time.perf_counter() - t0
-    peak = rss_mb("VmHWM") - before
+    with Cost() as cost:
+        _md_bind(mesh, cage, t["precision"])
     diag = diagonal(mv)
     rest = evaluated_positions(mesh)
     set_positions(cage, cv @ R_AFFINE.T)
@@ -222,22 +202,14 @@ def work_md(t):
         moved.append(float((np.linalg.norm(evaluated_positions(mesh) - rest, axis=1) > MOVED * diag).mean()))
     set_positions(cage, cv)
     np.savez(t["poses"], poses=np.array(posed) if posed else np.zeros((0,) + mv.shape), affine=affine_co)
-    return {"bind_s": seconds, "peak_rss_mb": peak, "rest_max": float(np.linalg.norm(rest - mv, axis=1).max() / diag),
+    return {"bind_s": cost.seconds, "peak_rss_mb": cost.peak_mb, "rest_max": float(np.linalg.norm(rest - mv, axis=1).max() / diag),
             "affine": stats(affine), "locality": moved}
 
 
 def _exec_ms(ob, cage, cv, n=30):
     """Median execution time (ms) of ob's first modifier over n cage edits."""
-    from harness.blender import bpy
     from harness.scene_data import set_positions
-    times = []
-    for k in range(n):
-        c = cv.copy()
-        c[:, 2] *= 1.0 + 0.01 * (k % 5)
-        set_positions(cage, c)
-        dg = bpy.context.evaluated_depsgraph_get()
-        dg.update()
-        times.append(ob.evaluated_get(dg).modifiers[0].execution_time)
+    times = modifier_times(ob, cage_stretch(cage, cv), n)
     set_positions(cage, cv)
     return 1e3 * float(np.median(times[3:]))
 
@@ -246,15 +218,13 @@ def work_live(t):
     """Live evaluation of our deformer (dense and top-16) and Mesh Deform, same process, same mesh/cage."""
     from harness.blender import bpy
     from harness.sandbox import install_extension
+    from harness.scene_data import select_for_bind
     install_extension()
     mv, mf, cv, cf, _ = load_model(Path(t["model"]))
     out = {}
     for storage in ("DENSE", "TOPK"):
         mesh, cage = _blender_objects(mv, mf, cv, cf)
-        bpy.ops.object.select_all(action="DESELECT")
-        mesh.select_set(True)
-        cage.select_set(True)
-        bpy.context.view_layer.objects.active = cage
+        select_for_bind(mesh, cage)
         res = bpy.ops.object.stokes_cage_bind(resolution=t["resolution"], storage=storage, top_k=16)
         if res != {"FINISHED"}:
             return {"error": f"bind {storage} failed"}

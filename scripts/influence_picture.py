@@ -12,13 +12,14 @@ import argparse
 import tempfile
 from pathlib import Path
 
-from harness.blender import bpy
 import numpy as np
 
+from harness.blender import bpy
+from harness.models import load_model
 from harness.paths import ARMADILLO, DOCS
-from harness.sandbox import install_extension
-from harness.scene_data import mesh_object
-from render_demo import contact_sheet, stage
+from harness.render import contact_sheet, look_at, stage
+from harness.sandbox import scene_with_extension
+from harness.scene_data import mesh_object, select_for_bind
 
 
 def wire_copy(cage, thickness):
@@ -45,30 +46,22 @@ def main():
     ap.add_argument("--out", type=Path, default=DOCS / "influence.png")
     ap.add_argument("--size", type=int, nargs=2, default=[340, 380])
     a = ap.parse_args()
-    install_extension()
-    import stokes_cage as sc
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    mv, mf = sc.load_obj(a.data / "mesh.obj")
-    cv, cf = sc.load_obj(a.data / "cage.obj")
+    scene = scene_with_extension()
+    mv, mf, cv, cf, _ = load_model(a.data)
     mesh, cage = mesh_object("Armadillo", mv, mf), mesh_object("Cage", cv, cf)
     s = 2.0 / np.linalg.norm(mv.max(0) - mv.min(0))
     for ob in (mesh, cage):
         ob.scale = (s, s, s)
         ob.rotation_euler = (1.5708, 0.0, 3.14159)   # y-up data, facing the camera
     bpy.context.view_layer.update()
-    bpy.ops.object.select_all(action="DESELECT")
-    mesh.select_set(True)
-    cage.select_set(True)
-    bpy.context.view_layer.objects.active = cage
+    select_for_bind(mesh, cage)
     assert bpy.ops.object.stokes_cage_bind(resolution=48) == {"FINISHED"}
     stage(scene, mesh, tuple(a.size))
     bpy.data.objects.remove(bpy.data.objects["Floor"])
     co = np.array([mesh.matrix_world @ v.co for v in mesh.data.vertices])
     centre, radius = (co.min(0) + co.max(0)) / 2, np.linalg.norm(co.max(0) - co.min(0)) / 2
     scene.camera.location = centre + np.array([0.0, -2.6, 0.5]) * radius      # closer than the demo's framing
-    from mathutils import Vector
-    scene.camera.rotation_euler = Vector(centre - np.array(scene.camera.location)).to_track_quat("-Z", "Y").to_euler()
+    scene.camera.rotation_euler = look_at(centre - np.array(scene.camera.location))
     scene.display.shading.background_type = "VIEWPORT"
     scene.display.shading.background_color = (0.92, 0.92, 0.94)
     scene.render.engine = "BLENDER_WORKBENCH"

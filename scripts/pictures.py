@@ -31,7 +31,7 @@ class Renderer:
 
     def __init__(self, name, rest, faces, size):
         from harness.blender import bpy
-        from render_demo import stage
+        from harness.render import stage
         bpy.ops.wm.read_homefile(use_empty=True)
         self.bpy, self.faces, self.size = bpy, [tuple(f) for f in faces], size
         s = 2.0 / np.linalg.norm(rest.max(0) - rest.min(0))

@@ -13,86 +13,15 @@ import json
 import time
 from pathlib import Path
 
-from harness.blender import bpy
 import numpy as np
 
-from demo import box_cage, procedural_poses  # (the same generated cage and poses)
+from harness.blender import bpy
+from harness.models import load_model
 from harness.paths import OUT
-from harness.sandbox import install_extension
-from harness.scene_data import mesh_object
-
-
-def suzanne():
-    bpy.ops.mesh.primitive_monkey_add(size=2.0)
-    ob = bpy.context.active_object
-    ob.name = "Suzanne"
-    mod = ob.modifiers.new("sub", "SUBSURF")
-    mod.levels = 2
-    bpy.ops.object.modifier_apply(modifier=mod.name)
-    ob.rotation_euler = (0.0, 0.0, 0.0)
-    bpy.ops.object.shade_smooth()
-    return ob
-
-
-def world_box(obj, frames=None):
-    """The world-space bounding box (lo, hi) of obj as evaluated at each of `frames` (its rest shape if
-    None), so that a camera framed on it sees every pose, not only the first."""
-    scene = bpy.context.scene
-    keep = scene.frame_current
-    boxes = []
-    for f in frames or [None]:
-        if f is not None:
-            scene.frame_set(f)
-        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()) if f is not None else obj
-        co = np.empty(3 * len(ev.data.vertices), dtype=np.float32)
-        ev.data.vertices.foreach_get("co", co)
-        m = np.array(obj.matrix_world)
-        w = co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-        boxes.append((w.min(0), w.max(0)))
-    scene.frame_set(keep)
-    return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
-
-
-def stage(scene, target, size, frames=None):
-    """A floor under the model, a sun, and a camera framing it in every one of `frames` (default: as it is)."""
-    lo, hi = world_box(target, frames)
-    centre, radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
-    bpy.ops.mesh.primitive_plane_add(size=radius * 12, location=(centre[0], centre[1], lo[2] - 0.02 * radius))
-    floor = bpy.context.active_object
-    floor.name = "Floor"
-    mat = bpy.data.materials.new("Floor")
-    mat.diffuse_color = (0.6, 0.6, 0.62, 1.0)
-    floor.data.materials.append(mat)
-    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-    sun.data.energy = 3.0
-    sun.rotation_euler = (0.7, 0.2, 0.8)
-    scene.collection.objects.link(sun)
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    scene.render.resolution_x, scene.render.resolution_y = size
-    frame_camera(cam, lo, hi, size)
-    scene.camera = cam
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = 16
-    scene.cycles.seed = 1
-    scene.render.resolution_percentage = 100
-    scene.world = bpy.data.worlds.new("World")
-    scene.world.color = (0.35, 0.4, 0.5)
-
-
-def frame_camera(cam, lo, hi, size, elevation=0.35, margin=1.4):
-    """Points the camera at the box lo..hi from the front (-Y), a little above, at the distance where the
-    box's own width and height fill the picture (with a margin), whatever the model's proportions."""
-    centre, ext = (lo + hi) / 2, hi - lo
-    aspect = size[0] / size[1]
-    half = np.arctan(cam.data.sensor_width / 2 / cam.data.lens)          # the wider side sees the sensor width
-    half_w, half_h = (half, np.arctan(np.tan(half) / aspect)) if aspect >= 1 else (np.arctan(np.tan(half) * aspect), half)
-    d = margin * max(ext[0] / 2 / np.tan(half_w), ext[2] / 2 / np.tan(half_h)) + ext[1] / 2
-    d = d / np.cos(np.arctan(elevation))
-    cam.location = (centre[0], centre[1] - d, centre[2] + elevation * d)
-    cam.rotation_euler = _look_at(centre - np.array(cam.location))
-
+from harness.render import contact_sheet, stage, suzanne
+from harness.sandbox import scene_with_extension
+from harness.scene_data import mesh_object, select_for_bind
+from harness.shapes import box_cage, procedural_poses
 
 AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 
@@ -116,11 +45,6 @@ def data_to_scene(up: str = "Y", forward: str = "-Z"):
     return axis_conversion(from_forward=forward, from_up=up, to_forward="-Y", to_up="Z").to_4x4()
 
 
-def _look_at(direction):
-    from mathutils import Vector
-    return Vector(direction).to_track_quat("-Z", "Y").to_euler()
-
-
 def key_cage_poses(cage, poses):
     """One shape key per pose, keyed so frame k shows pose k."""
     cage.shape_key_add(name="Basis")
@@ -130,28 +54,6 @@ def key_cage_poses(cage, poses):
         for f in range(1, len(poses) + 1):
             kb.value = 1.0 if f == k + 1 else 0.0
             kb.keyframe_insert("value", frame=f)
-
-
-def contact_sheet(paths, out, cols=4):
-    imgs = []
-    for p in paths:
-        im = bpy.data.images.load(str(p))
-        w, h = im.size
-        px = np.array(im.pixels[:], dtype=np.float32).reshape(h, w, 4)
-        imgs.append(px)
-        bpy.data.images.remove(im)
-    h, w, _ = imgs[0].shape
-    rows = (len(imgs) + cols - 1) // cols
-    sheet = np.ones((rows * h, cols * w, 4), dtype=np.float32)
-    for i, px in enumerate(imgs):
-        r, c = divmod(i, cols)
-        # Image rows run bottom-up: the first frame goes to the top-left.
-        sheet[(rows - 1 - r) * h:(rows - r) * h, c * w:(c + 1) * w] = px
-    im = bpy.data.images.new("sheet", cols * w, rows * h, alpha=True)
-    im.pixels[:] = sheet.ravel()
-    im.filepath_raw = str(out)
-    im.file_format = "PNG"
-    im.save()
 
 
 def main():
@@ -170,18 +72,14 @@ def main():
     a.forward_axis = forward_for(a.up_axis, a.forward_axis)
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    install_extension()
+    scene = scene_with_extension()
     # The operator's own options, so the demo offers every method the add-on has and binds with its defaults.
     bind_options = {k: v for k, v in (("method", a.method), ("resolution", a.resolution)) if v is not None}
     methods = bpy.ops.object.stokes_cage_bind.get_rna_type().properties["method"].enum_items.keys()
     if a.method is not None and a.method not in methods:
         raise SystemExit(f"--method {a.method} is not one the bind operator offers: use one of {', '.join(methods)}")
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    import stokes_cage as sc
     if a.data:
-        mv, mf = sc.load_obj(a.data / "mesh.obj")
-        cv, cf = sc.load_obj(a.data / "cage.obj")
+        mv, mf, cv, cf, shipped = load_model(a.data)
         mesh = mesh_object("Model", mv, mf)
         cage = mesh_object("Cage", cv, cf)
         from mathutils import Matrix
@@ -189,7 +87,7 @@ def main():
         place = Matrix.Scale(s, 4) @ data_to_scene(a.up_axis, a.forward_axis)   # a Blender-sized scene, Z up
         for ob in (mesh, cage):
             ob.matrix_world = place
-        poses = [("rest", cv)] + [(p.stem, sc.load_obj(p)[0]) for p in sorted(a.data.glob("cage_deformed_*.obj"))]
+        poses = [("rest", cv)] + shipped
     else:
         mesh = suzanne()
         co = np.array([v.co[:] for v in mesh.data.vertices])
@@ -202,10 +100,7 @@ def main():
     bpy.context.view_layer.update()
     cage.display_type = "WIRE"
     cage.hide_render = True
-    bpy.ops.object.select_all(action="DESELECT")
-    mesh.select_set(True)
-    cage.select_set(True)
-    bpy.context.view_layer.objects.active = cage
+    select_for_bind(mesh, cage)
     tb = time.perf_counter()
     if bpy.ops.object.stokes_cage_bind(**bind_options) != {"FINISHED"}:
         raise SystemExit("bind failed")

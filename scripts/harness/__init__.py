@@ -1,11 +1,16 @@
 """What the scripts share, one module a job; importing the package imports nothing.
 
-    paths        ROOT (the repository), SCRIPTS, DATA (../shared/data), OUT, BENCH_OUT, DOCS
-    sandbox      a throwaway Blender user folder and the extension built and installed there (import it before bpy)
-    scene_data   meshes into and out of a Blender scene as NumPy arrays
+    paths        ROOT (the repository), SCRIPTS, DATA (../shared/data), ARMADILLO, OUT, BENCH_OUT, DOCS
+    sandbox      a throwaway Blender user folder, the extension built and installed there, an empty scene
+    blender      bpy, imported after the sandbox: `from harness.blender import bpy`
+    scene_data   meshes into and out of a Blender scene as NumPy arrays, the selection the bind operator reads
+    render       the demos' stage (floor, sun, camera framed on a model), Suzanne, contact sheets
+    shapes       generated shapes: a box cage and its procedural poses (NumPy only)
+    models       a model folder of the shipped data (mesh.obj, cage.obj, cage_deformed_NN.obj)
+    timing       wall time, peak resident memory, a modifier's execution time over cage edits
     obj_text     a standard-library OBJ reader, for Pythons without stokes_cage
     doc_section  rewrite one marked section of a Markdown page
 
-The commands in scripts/ (`python scripts/NAME.py`) have scripts/ on sys.path by themselves, and the tests
-through tests/conftest.py, so `from harness import ...` needs no path set-up.
+A command run as `python scripts/NAME.py` has scripts/ on sys.path by itself, and the tests have it through
+tests/conftest.py, so `from harness import ...` needs no path set-up.
 """

@@ -62,3 +62,12 @@ def install_extension() -> str:
     if addon_utils.check(name) != (True, True):
         raise SystemExit("the Stokes Cage extension did not enable")
     return name
+
+
+def scene_with_extension():
+    """How every demo starts: the extension installed and enabled (install_extension), then an empty scene,
+    which it returns."""
+    import bpy
+    install_extension()
+    bpy.ops.wm.read_homefile(use_empty=True)
+    return bpy.context.scene
