@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mesh_measures import R_AFFINE, conformal_distortion, diagonal, triangles
+
 ROTATION_Z = {"armadillo": np.pi}   # turns the model to face the camera (the models are y-up)
 
 
@@ -138,7 +140,7 @@ def make_all(result, keep, a):
         return made
     m = models[0]
     mv, mf, cv, poses = keep[m]["model"]
-    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    diag = diagonal(mv)
     # 2. The weight of the handle that moves most in the pictured pose.
     k = _pick_pose(m, poses)
     handle = int(np.argmax(np.linalg.norm(poses[k][1] - cv, axis=1))) if k is not None else 0
@@ -159,12 +161,11 @@ def make_all(result, keep, a):
                                "(log scale both ways; blue: negative)"))
     # 3. Error, colour-coded (log scale): the paper's identity measure and the affine test.
     r = Renderer(m, mv, mf, size)
-    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
     ident_clamped = np.linalg.norm(keep[m][("stokes", "clamped")][0] @ cv - mv, axis=1) / diag
     ident_mvc = np.linalg.norm(keep[m][("stokes", "mvc")][0] @ cv - mv, axis=1) / diag
-    aff_md = np.linalg.norm(keep[m]["mesh_deform"][0] - mv @ R.T, axis=1) / diag
+    aff_md = np.linalg.norm(keep[m]["mesh_deform"][0] - mv @ R_AFFINE.T, axis=1) / diag
     w = keep[m][("stokes", "mvc")][0]
-    aff_ours = np.linalg.norm(mv + w @ (cv @ R.T - cv) - mv @ R.T, axis=1) / diag
+    aff_ours = np.linalg.norm(mv + w @ (cv @ R_AFFINE.T - cv) - mv @ R_AFFINE.T, axis=1) / diag
     enorm = matplotlib.colors.LogNorm(vmin=1e-6, vmax=max(3e-2, ident_clamped.max()))
     ecmap = matplotlib.colormaps["inferno"]
     errs = [ident_clamped, ident_mvc, aff_md, aff_ours]
@@ -178,7 +179,6 @@ def make_all(result, keep, a):
                       suptitle=f"{m}: per-vertex error (like the paper's Figures 4 and 7)"))
     # 4. Where each deformer shears: per-vertex mean of its triangles' conformal distortion in the pose.
     if k is not None:
-        from compare import conformal_distortion, triangles
         tris = triangles(mf)
         keys = [(("projected_harmonic", "mvc"), f"Projected Harmonic ({res}³)"), (("stokes", "mvc"), f"Stokes ({res}³)"),
                 (("stokes", "free"), f"Stokes, free ({res}³)"), (("libigl", None), "libigl biharmonic"),

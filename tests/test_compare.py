@@ -63,18 +63,18 @@ def test_reproduction_measures_separate_the_boundary_data(reduced):
 
 def test_smoothness_is_zero_for_no_motion_and_positive_for_a_pose(reduced, data):
     import numpy as np
-    import compare
+    import mesh_measures as m
     import stokes_cage as sc
     _, result = reduced
     v, f = sc.load_obj(data / "sphere" / "mesh.obj")
-    tris = compare.triangles(f)
-    edges = compare.interior_edges(tris)
+    tris = m.triangles(f)
+    edges = m.interior_edges(tris)
     assert len(edges) == 3 * len(tris) // 2       # a closed triangle mesh: every edge has two triangles
-    diag = compare.diagonal(v)
-    R = compare.R_AFFINE
-    still = compare.pose_metrics(v, v @ R.T, tris, edges, diag)   # rotation and uniform scale: no bending
+    diag = m.diagonal(v)
+    R = m.R_AFFINE
+    still = m.pose_metrics(v, v @ R.T, tris, edges, diag)   # rotation and uniform scale: no bending
     assert still["dihedral_rms_deg"] < 1e-6
-    squashed = compare.pose_metrics(v, v * np.array([1.0, 1.0, 0.3]), tris, edges, diag)
+    squashed = m.pose_metrics(v, v * np.array([1.0, 1.0, 0.3]), tris, edges, diag)
     assert squashed["dihedral_rms_deg"] > 1.0
     assert all(r["poses"][0]["dihedral_rms_deg"] > 0 for r in result["models"]["sphere"]["rows"])
 
@@ -94,7 +94,7 @@ def test_live_timings_tables_and_pictures_are_written(reduced):
 
 
 def test_conformal_distortion_is_zero_for_similarities_and_the_stretch_for_a_stretch():
-    from compare import conformal_distortion
+    from mesh_measures import conformal_distortion
     rng = np.random.default_rng(1)
     rest = rng.normal(size=(30, 3))
     tris = np.array([(i, i + 1, i + 2) for i in range(0, 27, 3)])
