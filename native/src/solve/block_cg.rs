@@ -18,7 +18,7 @@
 //! Lanes are coupled, so a converged lane is not frozen: it keeps improving until the last lane meets the
 //! tolerance.
 
-use super::cg::{recompute_residual, relative, CgStats};
+use super::cg::{recompute_residual, relative, start, CgStats, Until};
 use crate::stencil::{dot, zeros, zeros32, Row, Row32, LANES};
 use multiversion::multiversion;
 
@@ -34,29 +34,20 @@ const DEPENDENT_PIVOT: f64 = 1e-10;
 const RESTARTS: usize = 3;
 
 /// Solves A X = B for every lane from X = 0 (same contract as [`super::cg::pcg`]): `op` applies A,
-/// `pre` the preconditioner, `on_iter(iteration, worst relative residual)` may cancel by returning an error.
+/// `pre` the preconditioner, and `until` says when to stop.
 ///
 /// Z is stored in single precision: it is the single-precision V-cycles' output, so nothing is lost,
 /// and two of the passes each iteration makes over memory read half the bytes. (P cannot follow: with
 /// single-precision directions, a solve to 1e-12 stalled above its tolerance.)
-pub fn block_pcg<A, P, F>(
-    b: &[Row],
-    x: &mut [Row],
-    mut op: A,
-    mut pre: P,
-    tol: f64,
-    max_iter: usize,
-    mut on_iter: F,
-) -> crate::Result<CgStats>
+pub fn block_pcg<A, P, F>(b: &[Row], x: &mut [Row], mut op: A, mut pre: P, until: Until<F>) -> crate::Result<CgStats>
 where
     A: FnMut(&[Row], &mut [Row]),
     P: FnMut(&[Row], &mut [Row32]),
     F: FnMut(usize, f64) -> crate::Result<()>,
 {
+    let Until { tol, max_iter, mut on_iter } = until;
     let n = b.len() - 1;
-    let bnorm = dot(b, b).map(f64::sqrt);
-    x.iter_mut().for_each(|v| *v = [0.0; LANES]);
-    let mut r = b.to_vec();
+    let (mut r, bnorm) = start(b, x);
     let mut z = zeros32(n);
     let mut q = zeros(n);
     let mut p = zeros(n);
@@ -333,7 +324,7 @@ mod tests {
                 *zi = ri.map(|v| v as f32);
             }
         };
-        let st = block_pcg(&b, &mut x, op, pre, 1e-12, 500, |_, _| Ok(())).unwrap();
+        let st = block_pcg(&b, &mut x, op, pre, Until { tol: 1e-12, max_iter: 500, on_iter: |_, _| Ok(()) }).unwrap();
         assert!(st.iterations < 60, "{} iterations", st.iterations);
         for l in 0..LANES {
             let col: Vec<f64> = (0..n).map(|i| b[i][l]).collect();

@@ -12,26 +12,31 @@ pub struct CgStats {
     pub rel_residual: Row,
 }
 
-/// Solves A x = b lane by lane from x = 0. `on_iter(iteration, worst relative residual)` may stop the
-/// solve by returning an error (cancellation).
-pub fn pcg<A, P, F>(
-    b: &[Row],
-    x: &mut [Row],
-    mut op: A,
-    mut pre: P,
-    tol: f64,
-    max_iter: usize,
-    mut on_iter: F,
-) -> crate::Result<CgStats>
+/// When a CG solve stops: every lane at relative residual `tol`, or after `max_iter` iterations; and
+/// `on_iter(iteration, worst relative residual)`, called after each iteration, which may stop it by
+/// returning an error (cancellation).
+pub struct Until<F> {
+    pub tol: f64,
+    pub max_iter: usize,
+    pub on_iter: F,
+}
+
+/// The start both CGs share: x = 0, r = b, and ‖b‖ per lane.
+pub(super) fn start(b: &[Row], x: &mut [Row]) -> (Vec<Row>, Row) {
+    x.iter_mut().for_each(|v| *v = [0.0; LANES]);
+    (b.to_vec(), dot(b, b).map(f64::sqrt))
+}
+
+/// Solves A x = b lane by lane from x = 0.
+pub fn pcg<A, P, F>(b: &[Row], x: &mut [Row], mut op: A, mut pre: P, until: Until<F>) -> crate::Result<CgStats>
 where
     A: FnMut(&[Row], &mut [Row]),
     P: FnMut(&[Row], &mut [Row]),
     F: FnMut(usize, f64) -> crate::Result<()>,
 {
+    let Until { tol, max_iter, mut on_iter } = until;
     let n = b.len() - 1;
-    let bnorm = dot(b, b).map(f64::sqrt);
-    x.iter_mut().for_each(|v| *v = [0.0; LANES]);
-    let mut r = b.to_vec();
+    let (mut r, bnorm) = start(b, x);
     let mut z = zeros(n);
     let mut q = zeros(n);
     pre(&r, &mut z);

@@ -101,9 +101,7 @@ pub fn schur_pcg_rhs(
         &mut x,
         |p, q| stokes::apply_schur(dom, p, q, &mut lines.borrow_mut()),
         |r, z| mg.vcycle_twice(r, z, mws),
-        tol,
-        max_iter,
-        on_iter,
+        cg::Until { tol, max_iter, on_iter },
     )?;
     Ok((x, st))
 }
