@@ -90,3 +90,56 @@ def test_the_stub_literals_are_what_the_core_accepts():
     cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "StokesCageError")
     for field in (s.target.id for s in cls.body if isinstance(s, ast.AnnAssign)):
         assert hasattr(e, field), field
+
+
+def _typed_dict_keys(tree, name):
+    cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == name)
+    return {s.target.id for s in cls.body if isinstance(s, ast.AnnAssign)}
+
+
+def test_the_stub_reports_are_the_dicts_the_core_returns():
+    """Every report crosses as a dict; its TypedDict in the stub names exactly its keys, both ways."""
+    _, tree = _stub_functions()
+    v, f = cube()
+    b = sc.bind(v, f, [[0.5, 0.5, 0.5], [0.2, 0.3, 0.4]], resolution=16)
+    assert isinstance(b.report, dict) and set(b.report) == _typed_dict_keys(tree, "BindReport")
+    assert set(b.report["grid"]) == _typed_dict_keys(tree, "Grid")
+    assert set(b.report["stages"][0]) == _typed_dict_keys(tree, "StageInfo")
+    assert set(b.report["blocks"][0]) == _typed_dict_keys(tree, "BlockInfo")
+    assert b.report["method"] == "projected_harmonic" and b.report["points"] == 2
+    assert sc.bind(v, f, [[0.5, 0.5, 0.5]], method="mvc").report["grid"] is None   # no grid: None, as the stub says
+    sphere_v = np.array(v, float) * 2 - 0.5
+    _, _, rep = sc.generate_cage(sphere_v, f, target_vertices=12, report=True)
+    assert set(rep) == _typed_dict_keys(tree, "CageReport") and isinstance(rep["grid"], list)
+    w = sc.bind(v, f, sphere_v * 0.2 + 0.4).weights
+    poses = np.stack([np.array(v, float) * s for s in (1.0, 1.1)])
+    fit = sc.fit_cage_sequence(w, np.einsum("nc,fcd->fnd", w, poses), rest_cage=np.array(v, float), cage_faces=f)
+    assert set(fit.report) == _typed_dict_keys(tree, "FitReport")
+    skin = sc.fit_skinning(w, poses, np.array(v, float), max_influences=2)
+    assert set(skin.report) == _typed_dict_keys(tree, "SkinningReport")
+
+
+def test_the_method_and_option_tables_describe_what_bind_accepts():
+    _, tree = _stub_functions()
+    assert [m["name"] for m in sc.METHODS][0] == "projected_harmonic"      # the default first
+    names = [m["name"] for m in sc.METHODS] + [a for m in sc.METHODS for a in m["aliases"]]
+    assert sorted(names) == sorted(sc._native.OPTION_NAMES["method"])
+    options = {o["name"]: o for o in sc.OPTIONS}
+    for m in sc.METHODS:
+        assert set(m) == _typed_dict_keys(tree, "MethodInfo")
+        assert set(m["options"]) <= set(options), m["name"]
+        assert m["grid"] == ("resolution" in m["options"]), m["name"]
+        if m["grid"]:   # a grid method either fixes its boundary data or takes the option
+            assert (m["boundary"] is None) == ("boundary" in m["options"]), m["name"]
+    assert options["resolution"]["default"] == 64 and options["resolution"]["min"] == sc.MIN_RESOLUTION
+    assert options["resolution"]["max"] == sc.MAX_RESOLUTION and options["tol"]["default"] == sc.DEFAULT_TOL
+    for o in sc.OPTIONS:
+        assert set(o) <= _typed_dict_keys(tree, "OptionInfo"), o["name"]
+        if o["type"] == "choice":   # every choice shown is a name the core accepts
+            assert {c["name"] for c in o["choices"]} <= set(sc._native.OPTION_NAMES[o["name"]]), o["name"]
+    # What the table says a method ignores, it ignores: Stokes is the only one whose weights the boundary moves.
+    pts = [[0.5, 0.5, 0.5], [0.2, 0.3, 0.7]]
+    for m in sc.METHODS:
+        ws = [sc.bind(v, f, pts, method=m["name"], boundary=bd, resolution=16).weights for bd in ("mvc", "clamped")
+              for v, f in [cube()]]
+        assert np.array_equal(ws[0], ws[1]) == ("boundary" not in m["options"]), m["name"]

@@ -17,6 +17,7 @@ _spec = importlib.util.spec_from_file_location(
     "stokes_cage_worker", Path(__file__).resolve().parents[1] / "addon" / "stokes_cage" / "worker.py")
 worker = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(worker)
+worker._core = lambda: sc   # in Blender, the add-on's core module; here the wheel it forwards to
 
 
 class WindowManager:

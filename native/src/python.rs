@@ -1,12 +1,15 @@
 //! PyO3 layer only: NumPy arrays in and out, the GIL released during the bind, progress and cancel, and
 //! every Rust error (or panic) turned into a Python exception with the same message.
 
-use crate::bind::{bind as core_bind, Options};
+use crate::bind::bind as core_bind;
+use crate::options::Options;
 use crate::progress::Progress;
 use crate::Error;
 use numpy::{PyArray2, PyArray3, PyArray4, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
+use pythonize::pythonize;
+use serde::Serialize;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::Mutex;
 
@@ -42,6 +45,14 @@ fn to_py(e: Error) -> PyErr {
         set("max_resolution", or_none(at.max_resolution));
     });
     err
+}
+
+/// A report (or any serde value) as the Python dict, lists and numbers it serialises to, through its JSON
+/// value so that Python sees exactly what the JSON form says (fixed-size arrays as lists, NaN as None).
+fn to_dict<'py, T: Serialize>(py: Python<'py>, value: &T) -> PyResult<Bound<'py, PyAny>> {
+    let fail = |e: String| StokesCageError::new_err(format!("internal error: a report did not convert ({e})"));
+    let value = serde_json::to_value(value).map_err(|e| fail(e.to_string()))?;
+    pythonize(py, &value).map_err(|e| fail(e.to_string()))
 }
 
 /// Runs `f`, turning a panic into an error rather than unwinding into Python.
@@ -89,7 +100,7 @@ fn bind<'py>(
     progress: Option<Py<PyAny>>,
     outside: &str,
     memory_budget: Option<usize>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<bool>, String)> {
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<bool>, Bound<'py, PyAny>)> {
     let opts = Options {
         method: method.parse().map_err(to_py)?,
         resolution,
@@ -115,8 +126,8 @@ fn bind<'py>(
         return Err(e);
     }
     let b = result.map_err(to_py)?;
-    let json = b.report.to_json();
-    Ok((PyArray2::from_owned_array(py, b.weights), b.outside, json))
+    let report = to_dict(py, &b.report)?;
+    Ok((PyArray2::from_owned_array(py, b.weights), b.outside, report))
 }
 
 #[pyfunction]
@@ -182,7 +193,7 @@ fn generate_cage<'py>(
     target_vertices: usize,
     offset: Option<f64>,
     progress: Option<Py<PyAny>>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<u32>>, String)> {
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<u32>>, Bound<'py, PyAny>)> {
     use crate::capture::generate_cage::{generate_cage as core, CageOptions};
     let pts = points3(&points, "vertices")?;
     let raised = Mutex::new(None);
@@ -197,8 +208,8 @@ fn generate_cage<'py>(
     let nf = g.faces.len();
     let v = ndarray::Array2::from_shape_vec((nv, 3), g.vertices.into_iter().flatten().collect()).expect("shape");
     let f = ndarray::Array2::from_shape_vec((nf, 3), g.faces.into_iter().flatten().collect()).expect("shape");
-    let json = serde_json::to_string(&g.report).expect("report serializes");
-    Ok((PyArray2::from_owned_array(py, v), PyArray2::from_owned_array(py, f), json))
+    let report = to_dict(py, &g.report)?;
+    Ok((PyArray2::from_owned_array(py, v), PyArray2::from_owned_array(py, f), report))
 }
 
 #[pyfunction]
@@ -210,7 +221,7 @@ fn fit_cage_sequence<'py>(
     rest_cage: PyReadonlyArray2<'py, f64>,
     cage_edges: Vec<[u32; 2]>,
     regularization: f64,
-) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>, String)> {
+) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>, Bound<'py, PyAny>)> {
     let shape = weights.as_array().shape().to_vec();
     let (n, c) = (shape[0], shape[1]);
     let fshape = frames.as_array().shape().to_vec();
@@ -228,8 +239,8 @@ fn fit_cage_sequence<'py>(
     let nf = fit.report.frames;
     let cages = ndarray::Array3::from_shape_vec((nf, c, 3), fit.cages).expect("shape");
     let res = ndarray::Array3::from_shape_vec((nf, n, 3), fit.residuals).expect("shape");
-    let json = serde_json::to_string(&fit.report).expect("report serializes");
-    Ok((PyArray3::from_owned_array(py, cages), PyArray3::from_owned_array(py, res), json))
+    let report = to_dict(py, &fit.report)?;
+    Ok((PyArray3::from_owned_array(py, cages), PyArray3::from_owned_array(py, res), report))
 }
 
 #[pyfunction]
@@ -273,7 +284,7 @@ fn fit_skinning<'py>(
     let k = fit.influences;
     let idx = ndarray::Array2::from_shape_vec((n, k), fit.indices).expect("shape");
     let w = ndarray::Array2::from_shape_vec((n, k), fit.weights).expect("shape");
-    let json = serde_json::to_string(&fit.report).expect("report serializes");
+    let report = to_dict(py, &fit.report)?;
     let bones = fit.bones.map(|(transforms, heads)| {
         let nf = cage_frames.as_array().shape()[0];
         let b = heads.len() / 3;
@@ -281,15 +292,15 @@ fn fit_skinning<'py>(
         let h = ndarray::Array2::from_shape_vec((b, 3), heads).expect("shape");
         (PyArray4::from_owned_array(py, t), PyArray2::from_owned_array(py, h))
     });
-    Ok((PyArray2::from_owned_array(py, idx), PyArray2::from_owned_array(py, w), json, bones))
+    Ok((PyArray2::from_owned_array(py, idx), PyArray2::from_owned_array(py, w), report, bones))
 }
 
-/// Indices, weights, the report (JSON) and, with a bone budget, (transforms (F, B, 4, 3): R's rows then T;
+/// Indices, weights, the report (a dict) and, with a bone budget, (transforms (F, B, 4, 3): R's rows then T;
 /// heads (B, 3)).
 type SkinningResult<'py> = (
     Bound<'py, PyArray2<i32>>,
     Bound<'py, PyArray2<f64>>,
-    String,
+    Bound<'py, PyAny>,
     Option<(Bound<'py, PyArray4<f64>>, Bound<'py, PyArray2<f64>>)>,
 );
 
@@ -314,16 +325,74 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     err_type.setattr("vertices", pyo3::types::PyTuple::empty(m.py()))?;
     m.add("StokesCageError", err_type)?;
     m.add("Cancelled", m.py().get_type::<Cancelled>())?;
-    m.add("MIN_RESOLUTION", crate::bind::MIN_RESOLUTION)?;
-    m.add("MAX_RESOLUTION", crate::bind::MAX_RESOLUTION)?;
-    m.add("DEFAULT_TOL", crate::bind::DEFAULT_TOL)?;
+    m.add("MIN_RESOLUTION", crate::options::MIN_RESOLUTION)?;
+    m.add("MAX_RESOLUTION", crate::options::MAX_RESOLUTION)?;
+    m.add("DEFAULT_TOL", crate::options::DEFAULT_TOL)?;
     // The names each option accepts, from the parsers' own tables (the stub's Literals are checked against
     // them both ways, tests/test_errors_and_stub.py).
     let names = pyo3::types::PyDict::new(m.py());
-    names.set_item("method", crate::Method::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
-    names.set_item("boundary", crate::boundary::BoundaryKind::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
-    names.set_item("solver", crate::solve::SolverKind::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
-    names.set_item("outside", crate::bind::Outside::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
+    names.set_item("method", crate::Method::names().collect::<Vec<_>>())?;
+    names.set_item("boundary", crate::BoundaryKind::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
+    names.set_item("solver", crate::SolverKind::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
+    names.set_item("outside", crate::Outside::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
     m.add("OPTION_NAMES", names)?;
+    // Every method's description and every option's (default, range or choices): the add-on builds its
+    // properties and panel from these.
+    m.add("METHODS", to_dict(m.py(), &crate::METHODS.iter().map(MethodRow::from).collect::<Vec<_>>())?)?;
+    m.add("OPTIONS", to_dict(m.py(), &crate::OPTIONS)?)?;
     Ok(())
+}
+
+/// A method's description as Python sees it (`_native.pyi`'s `MethodInfo`).
+#[derive(Serialize)]
+struct MethodRow {
+    name: &'static str,
+    aliases: &'static [&'static str],
+    label: &'static str,
+    description: &'static str,
+    /// Whether it solves on the voxel grid (and so takes `resolution`).
+    grid: bool,
+    /// "laplace", "biharmonic" or None (closed form).
+    equation: Option<&'static str>,
+    /// The boundary data it always uses, or None where the `boundary` option chooses.
+    boundary: Option<&'static str>,
+    /// "always", "never", or the boundary data with which rows are projected onto the identities.
+    polish: &'static str,
+    options: &'static [&'static str],
+}
+
+impl From<&crate::MethodSpec> for MethodRow {
+    fn from(s: &crate::MethodSpec) -> MethodRow {
+        use crate::method::{BoundarySource, Needs, Polish};
+        let boundary_name = |k: crate::BoundaryKind| crate::BoundaryKind::NAMES.iter().find(|x| x.1 == k).map(|x| x.0).unwrap_or("?");
+        let (equation, boundary, polish) = match s.needs {
+            Needs::ClosedForm => (None, None, "never"),
+            Needs::Grid { equation, boundary, polish } => (
+                Some(match equation {
+                    crate::Equation::Laplace => "laplace",
+                    crate::Equation::Biharmonic => "biharmonic",
+                }),
+                match boundary {
+                    BoundarySource::Fixed(k) => Some(boundary_name(k)),
+                    BoundarySource::Chosen => None,
+                },
+                match polish {
+                    Polish::Never => "never",
+                    Polish::Always => "always",
+                    Polish::With(k) => boundary_name(k),
+                },
+            ),
+        };
+        MethodRow {
+            name: s.name,
+            aliases: s.aliases,
+            label: s.label,
+            description: s.description,
+            grid: s.needs_grid(),
+            equation,
+            boundary,
+            polish,
+            options: s.options,
+        }
+    }
 }

@@ -7,8 +7,8 @@
 //! that vary continuously and, with mean value data, stay exactly linearly precise. Exterior corners are
 //! never dropped and renormalised away: that would break linear precision.
 
-use crate::boundary::{values_into, BoundaryData, BoundaryKind};
-use crate::coords::mvc;
+use crate::boundary::BoundaryData;
+use crate::kernels::mvc;
 use crate::mesh::Cage;
 use crate::stencil::domain::{Domain, EXT, NONE};
 use glam::DVec3;
@@ -81,17 +81,6 @@ impl SamplePlan {
             }
         }
         SamplePlan { corners, extra, all_interior: all_int, none_interior: none_int }
-    }
-
-    /// Boundary values at the extra corners (φ only), for all handles.
-    pub fn extra_values(&self, kind: BoundaryKind, cage: &Cage, dom: &Domain) -> Vec<f64> {
-        let h = cage.vertices.len();
-        let mut out = vec![0.0; self.extra.len() * h];
-        out.par_chunks_mut(h.max(1)).zip(self.extra.par_iter()).for_each_init(
-            || vec![(0.0, DVec3::ZERO); h],
-            |s, (row, q)| values_into(kind, cage, dom.grid.position(q[0], q[1], q[2]), row, s),
-        );
-        out
     }
 
     /// Every point's weights in one pass over the points (in parallel): each row is the trilinear sum over

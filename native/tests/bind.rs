@@ -7,9 +7,9 @@
 mod common;
 
 use common::{blob_in_cage, cube, data_dir, linear_precision_error, load};
-use stokes_cage::boundary::BoundaryKind;
+use stokes_cage::BoundaryKind;
 use stokes_cage::progress::Progress;
-use stokes_cage::solve::SolverKind;
+use stokes_cage::SolverKind;
 use stokes_cage::{bind, Error, Method, Options, DEFAULT_TOL};
 
 // The report's peaks need the counting allocator, which the library leaves to the program (here, the test).
@@ -234,7 +234,7 @@ fn quads_ngons_and_inward_normals_bind() {
 
 #[test]
 fn outside_rules_deform_fix_or_refuse() {
-    use stokes_cage::bind::Outside;
+    use stokes_cage::Outside;
     let (v, f) = cube();
     let pts = [[0.5, 0.5, 0.5], [0.5, 0.5, 1.3], [1.6, 0.5, 0.5]];
     let fixed = bind(&v, &f, &pts, &Options { outside: Outside::Fixed, ..opts(16) }, &Progress::none()).unwrap();

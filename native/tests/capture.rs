@@ -6,7 +6,7 @@ use glam::DVec3;
 use stokes_cage::capture::generate_cage::{clearance, generate_cage, topology, triangles_intersect, CageOptions};
 use stokes_cage::mesh::cage::validate_cage;
 use stokes_cage::progress::Progress;
-use stokes_cage::voxel::winding::winding_number;
+use stokes_cage::winding_number;
 
 /// Checks every promised property; returns (pieces, genus).
 fn check(name: &str, points: &[[f64; 3]], faces: &[Vec<u32>], target: usize) -> (usize, i64) {
@@ -108,7 +108,7 @@ fn generated_cages_on_every_shipped_model() {
 fn bind_in_generated_cage(name: &str, mv: &[[f64; 3]], mf: &[Vec<u32>]) {
     let g = generate_cage(mv, mf, &CageOptions::default(), &Progress::none()).unwrap();
     let faces: Vec<Vec<i64>> = g.faces.iter().map(|f| f.iter().map(|&i| i as i64).collect()).collect();
-    let opts = stokes_cage::Options { resolution: 32, outside: stokes_cage::bind::Outside::Refuse, ..Default::default() };
+    let opts = stokes_cage::Options { resolution: 32, outside: stokes_cage::Outside::Refuse, ..Default::default() };
     let b = stokes_cage::bind(&g.vertices, &faces, mv, &opts, &Progress::none()).unwrap_or_else(|e| panic!("{name}: {e}"));
     assert_eq!(b.report.points_outside_cage, 0, "{name}");
     let lp = common::linear_precision_error(&b.weights, &g.vertices, mv);

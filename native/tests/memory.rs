@@ -5,7 +5,7 @@
 mod common;
 
 use common::{blob_in_cage, cube, data_dir, load};
-use stokes_cage::boundary::BoundaryKind;
+use stokes_cage::BoundaryKind;
 use stokes_cage::progress::Progress;
 use stokes_cage::{bind, Error, Method, Options};
 

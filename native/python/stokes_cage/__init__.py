@@ -10,7 +10,6 @@ The heavy lifting is in the Rust extension ``stokes_cage._native``; this module 
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Optional
 
@@ -18,17 +17,18 @@ import numpy as np
 
 from . import _native
 from ._inputs import faces as _faces, points3 as _points
-from ._native import Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION, DEFAULT_TOL
+from ._native import (Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION, DEFAULT_TOL, METHODS,  # noqa: F401
+                      OPTIONS)
 
-if TYPE_CHECKING:  # the option names as Literal types (native/python/stokes_cage/_native.pyi)
-    from ._native import Boundary, Method, Outside, Solver
+if TYPE_CHECKING:  # the option names as Literal types, the reports as TypedDicts (_native.pyi)
+    from ._native import BindReport, Boundary, Method, Outside, Solver
 
 from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage, mesh_volume,  # noqa: E402
                       rebuild_frames, smooth_trajectory, squash_stretch)
 from .skinning import SkinningFit, fit_skinning, skin, skin_bones  # noqa: E402
 
 __all__ = ["bind", "deform", "load_obj", "Binding", "StokesCageError", "Cancelled",
-           "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "generate_cage", "fit_cage_sequence", "SequenceFit",
+           "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "METHODS", "OPTIONS", "generate_cage", "fit_cage_sequence", "SequenceFit",
            "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume",
            "fit_skinning", "skin", "skin_bones", "SkinningFit"]
 
@@ -36,10 +36,10 @@ __all__ = ["bind", "deform", "load_obj", "Binding", "StokesCageError", "Cancelle
 @dataclass
 class Binding:
     """Result of :func:`bind`: ``weights`` (points x cage vertices, rows sum to 1), ``outside`` (per point:
-    outside the cage) and ``report``."""
+    outside the cage) and ``report`` (a dict; its keys are ``_native.BindReport``'s)."""
 
     weights: np.ndarray
-    report: dict = field(default_factory=dict)
+    report: "BindReport" = field(default_factory=dict)  # type: ignore[assignment]
     outside: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
 
@@ -68,7 +68,7 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     w, out, report = _native.bind(_points(cage_vertices, "cage_vertices"), _faces(cage_faces),
                                   _points(points, "points"), method, int(resolution), boundary, solver,
                                   float(tol), max_iterations, progress, outside, memory_budget)
-    return Binding(weights=w, report=json.loads(report), outside=np.asarray(out, dtype=bool))
+    return Binding(weights=w, report=report, outside=np.asarray(out, dtype=bool))
 
 
 def deform(weights, cage_positions, *, rest_points=None, rest_cage=None) -> np.ndarray:

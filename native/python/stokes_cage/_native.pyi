@@ -1,6 +1,6 @@
 """Types of the Rust extension module (native/src/python.rs). The public API is the package's own
 functions (``stokes_cage.bind`` and so on), which normalise their inputs and call these."""
-from typing import Callable, Literal, Optional
+from typing import Callable, Literal, Optional, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +19,143 @@ MIN_RESOLUTION: int
 MAX_RESOLUTION: int
 DEFAULT_TOL: float
 OPTION_NAMES: dict[str, list[str]]   # per option ("method", "boundary", "solver", "outside"): every name accepted
+
+
+class MethodInfo(TypedDict):
+    """One coordinate method, as native/src/method.rs describes it (the add-on's menu and panel read it)."""
+    name: Method                     # the primary name; the add-on's identifier is name.upper()
+    aliases: list[str]
+    label: str
+    description: str
+    grid: bool                       # solves on the voxel grid (takes `resolution`)
+    equation: Optional[Literal["laplace", "biharmonic"]]   # None: closed form
+    boundary: Optional[Boundary]     # the data it always uses; None: the `boundary` option chooses
+    polish: str                      # "always", "never", or the boundary data with which rows are projected
+    options: list[str]               # the bind options that change its weights (names in OPTIONS)
+
+
+class ChoiceInfo(TypedDict):
+    name: str
+    label: str
+    description: str
+
+
+class OptionInfo(TypedDict, total=False):
+    """One option of bind, as native/src/options.rs describes it: ``type`` "int" or "float" with ``default``,
+    ``min``, ``max``; "choice" with ``choices`` (the first is the default); "optional" (unset: the core picks)."""
+    name: str
+    label: str
+    description: str
+    type: Literal["int", "float", "choice", "optional"]
+    default: Union[int, float]
+    min: Union[int, float]
+    max: Union[int, float]
+    choices: list[ChoiceInfo]
+
+
+METHODS: list[MethodInfo]            # every method, the default first
+OPTIONS: list[OptionInfo]            # every bind option but the method
+
+
+class Grid(TypedDict):
+    origin: list[float]
+    h: float
+    dims: list[int]
+
+
+class StageInfo(TypedDict):
+    name: str                        # validate, voxelize, boundary, solve, sample; or mvc
+    seconds: float
+    peak_bytes: int
+
+
+class BlockInfo(TypedDict):
+    first_handle: int
+    handles: int
+    iterations: int
+    rel_residual: float
+
+
+class BindReport(TypedDict):
+    """What bind reports (native/src/bind/report.rs; the tests check these keys both ways)."""
+    method: Method
+    boundary: Boundary
+    solver: Solver
+    resolution: int
+    tol: float
+    grid: Optional[Grid]
+    cage_vertices: int
+    cage_triangles: int
+    points: int
+    interior_nodes: int
+    exterior_nodes: int
+    unknowns: int
+    multigrid_levels: int
+    blocks: list[BlockInfo]
+    iterations_max: int
+    rel_residual_max: float
+    points_all_corners_inside: int
+    points_near_cage: int
+    points_outside_grid_interior: int
+    points_outside_cage: int
+    partition_of_unity_error: float
+    points_fixed: int
+    estimated_bytes: int
+    memory_budget: int
+    linear_precision_defect: float
+    polish_max_change: float
+    polished: bool
+    stages: list[StageInfo]
+    seconds: float
+    peak_bytes: int
+    warnings: list[str]
+
+
+class CageReport(TypedDict):
+    """What generate_cage reports (native/src/capture/generate_cage/mod.rs)."""
+    vertices: int
+    faces: int
+    components: int
+    genus: int
+    offset: float
+    offset_over_diagonal: float
+    clearance: float
+    clearance_over_diagonal: float
+    grid: list[int]
+    level_set_vertices: int
+    collapses: int
+    seconds: float
+    stage_seconds: list[float]       # distance field, level set, simplification
+    warnings: list[str]
+
+
+class FitReport(TypedDict):
+    """What fit_cage_sequence reports (native/src/capture/fit_sequence.rs)."""
+    frames: int
+    mesh_vertices: int
+    cage_vertices: int
+    reduction: float
+    regularization: float
+    rms: list[float]
+    max: list[float]
+    seconds: float
+
+
+class SkinningReport(TypedDict):
+    """What fit_skinning reports (native/src/skinning/fit_skinning.rs)."""
+    frames: int
+    vertices: int
+    bones: int
+    max_influences: int
+    mean_influences: float
+    static_vertices: int
+    regularization: float
+    diagonal: float
+    rms: list[float]
+    max: list[float]
+    rms_all: float
+    max_all: float
+    seconds: float
 
 
 class StokesCageError(ValueError):
@@ -42,17 +179,17 @@ class Cancelled(Exception):
 def bind(cage_vertices: F64, cage_faces: list[list[int]], points: F64, method: Method, resolution: int,
          boundary: Boundary, solver: Solver, tol: float, max_iterations: Optional[int] = None,
          progress: Progress = None, outside: Outside = "deform",
-         memory_budget: Optional[int] = None) -> tuple[F64, list[bool], str]: ...
+         memory_budget: Optional[int] = None) -> tuple[F64, list[bool], BindReport]: ...
 def deform(weights: F64, cage: F64) -> F64: ...
 def deform_stack(weights: F64, poses: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def deform_offset(weights: F64, rest_points: F64, rest_cage: F64, cage: F64) -> F64: ...
 def load_obj(path: str) -> tuple[F64, list[list[int]]]: ...
 def generate_cage(points: F64, faces: list[list[int]], target_vertices: int = 100, offset: Optional[float] = None,
-                  progress: Progress = None) -> tuple[F64, npt.NDArray[np.uint32], str]: ...
+                  progress: Progress = None) -> tuple[F64, npt.NDArray[np.uint32], CageReport]: ...
 def fit_cage_sequence(weights: F64, frames: npt.NDArray[np.float64], rest_cage: F64, cage_edges: list[list[int]],
-                      regularization: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], str]: ...
+                      regularization: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], FitReport]: ...
 def fit_skinning(weights: F64, cage_frames: npt.NDArray[np.float64], rest_cage: F64, max_influences: int,
                  static_bone: bool, regularization: float, rest_points: Optional[F64] = None,
                  progress: Progress = None, max_bones: Optional[int] = None
-                 ) -> tuple[npt.NDArray[np.int32], F64, str, Optional[tuple[npt.NDArray[np.float64], F64]]]: ...
+                 ) -> tuple[npt.NDArray[np.int32], F64, SkinningReport, Optional[tuple[npt.NDArray[np.float64], F64]]]: ...
 def _panic_for_test() -> None: ...

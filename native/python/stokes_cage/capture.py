@@ -10,7 +10,6 @@
 """
 from __future__ import annotations
 
-import json
 from typing import Callable, Optional
 
 import numpy as np
@@ -51,7 +50,7 @@ def generate_cage(vertices, faces=None, target_vertices: int = 100, offset: Opti
     fl = [] if faces is None else index_lists(faces, "faces")
     cv, cf, rep = _native.generate_cage(v, fl, int(target_vertices), None if offset is None else float(offset), progress)
     out = (np.asarray(cv), np.asarray(cf, dtype=np.int64))
-    return out + (json.loads(rep),) if report else out
+    return out + (rep,) if report else out
 
 
 def cage_edges(cage_faces) -> list:
@@ -82,7 +81,7 @@ def fit_cage_sequence(weights, frames, *, rest_cage, cage_faces=None, regulariza
     rc = np.ascontiguousarray(rest_cage, dtype=np.float64)
     edges = cage_edges(cage_faces) if cage_faces is not None else []
     cages, res, rep = _native.fit_cage_sequence(w, p, rc, [list(e) for e in edges], float(regularization))
-    return SequenceFit(np.asarray(cages), np.asarray(res), json.loads(rep))
+    return SequenceFit(np.asarray(cages), np.asarray(res), rep)
 
 
 def rebuild_frames(weights, cages, residuals) -> np.ndarray:

@@ -11,7 +11,6 @@ Godot take at most 4 or 8 non-negative weights per vertex, and budget tens of bo
 """
 from __future__ import annotations
 
-import json
 from typing import Callable, Optional
 
 import numpy as np
@@ -86,7 +85,7 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
                                               bool(static_bone), float(regularization), rp, progress,
                                               None if max_bones is None else int(max_bones))
     transforms, heads = (None, None) if bones is None else (np.asarray(bones[0]), np.asarray(bones[1]))
-    return SkinningFit(np.asarray(idx), np.asarray(s), json.loads(rep), transforms, heads)
+    return SkinningFit(np.asarray(idx), np.asarray(s), rep, transforms, heads)
 
 
 def skin(rest_points, indices, skin_weights, cage_frames, rest_cage) -> np.ndarray:

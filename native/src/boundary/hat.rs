@@ -4,7 +4,7 @@
 use crate::mesh::Cage;
 use glam::DVec3;
 
-pub use crate::geometry::closest_barycentric;
+pub use crate::kernels::geometry::closest_barycentric;
 
 /// Triangles whose distances differ by less than this fraction of the cage's diagonal tie for closest.
 const TIE: f64 = 1e-9;

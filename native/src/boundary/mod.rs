@@ -3,7 +3,7 @@
 //! The compact scheme reads φ at exterior face and edge neighbours and the full gradient at exterior face
 //! neighbours. On the cage, φ_l is the hat ("fall-off") function of cage vertex l. Off the cage:
 //! - `Mvc` (default): φ and ∇φ of mean value coordinates at the node (the exact gradient, see
-//!   `coords/mvc_gradient.rs`; central differences only where the closed form has no derivative). MVC restricted to the cage are the hats, and since the data
+//!   `kernels/mvc_gradient.rs`; central differences only where the closed form has no derivative). MVC restricted to the cage are the hats, and since the data
 //!   reproduce constants and linear functions exactly, the solved weights are partitions of unity and
 //!   exactly linearly precise.
 //! - `Clamped`: φ = hat at the closest cage point, ∇φ = 0 (the paper's no-slip reading). Partition of unity
@@ -13,8 +13,8 @@
 
 pub mod hat;
 
-use crate::coords::mvc::mvc_into;
-use crate::coords::mvc_gradient::{mvc_gradient_into, GradientScratch};
+use crate::kernels::mvc::mvc_into;
+use crate::kernels::mvc_gradient::{mvc_gradient_into, GradientScratch};
 use crate::mesh::Cage;
 use crate::voxel::Grid;
 use glam::DVec3;
@@ -30,7 +30,7 @@ pub enum BoundaryKind {
     Mvc,
     Clamped,
     /// No boundary data: the weights are free on the cage faces, only the cage vertices are constrained
-    /// (Stokes only, see `coords/stokes_free.rs`). Points outside the grid's node set read mean value
+    /// (Stokes only, see `solve/free_boundary.rs`). Points outside the grid's node set read mean value
     /// coordinates where data are asked for.
     Free,
 }
@@ -71,9 +71,6 @@ impl BoundaryData {
     pub fn grad(&self, node: usize, a: usize, l: usize) -> f64 {
         self.grad[(node * 3 + a) * self.handles + l]
     }
-    pub fn bytes(&self) -> usize {
-        (self.phi.len() + self.grad.len()) * 8
-    }
 }
 
 /// Values φ_l(x) of the boundary function for all handles (no gradient): MVC or closest-point hat.
@@ -82,6 +79,19 @@ pub fn values_into(kind: BoundaryKind, cage: &Cage, x: DVec3, out: &mut [f64], s
         BoundaryKind::Mvc | BoundaryKind::Free => mvc_into(cage, x, out, scratch),
         BoundaryKind::Clamped => hat::closest_hat_into(cage, x, out),
     }
+}
+
+/// Values of every handle's boundary function (no gradient) at grid nodes given by grid coordinates,
+/// which may lie outside the grid's box: the corners that points near or outside the cage sample but
+/// that are neither interior nor on the exterior layer. Node-major (nodes x handles).
+pub fn values_at(kind: BoundaryKind, cage: &Cage, grid: &Grid, nodes: &[[i64; 3]]) -> Vec<f64> {
+    let h = cage.vertices.len();
+    let mut out = vec![0.0; nodes.len() * h];
+    out.par_chunks_mut(h.max(1)).zip(nodes.par_iter()).for_each_init(
+        || vec![(0.0, DVec3::ZERO); h],
+        |s, (row, q)| values_into(kind, cage, grid.position(q[0], q[1], q[2]), row, s),
+    );
+    out
 }
 
 /// Boundary data at grid nodes given by box index; gradients only where `needs_gradient` says so (the

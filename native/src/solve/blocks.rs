@@ -5,14 +5,13 @@
 //! Input: the domain, the boundary data of every handle, the options. Output: φ at the interior nodes per
 //! block (n + 1 rows of `LANES` lanes) with its block report, and the multigrid depth.
 
-use super::cg::pcg;
+use super::cg::{pcg, Until};
 use super::direct::Direct;
 use super::jacobi::jacobi;
 use super::multigrid::Hierarchy;
 use super::schur::schur_pcg_rhs;
 use super::{SchurWorkspace, SolverKind};
 use crate::boundary::BoundaryData;
-use crate::coords::harmonic;
 use crate::progress::Progress;
 use crate::stencil::laplacian;
 use crate::stencil::stokes::{self, coupled_residual};
@@ -101,9 +100,9 @@ pub fn solve_blocks(
                 .map_init(
                     || mg.workspace(),
                     |ws, b| {
-                        let rhs = harmonic::laplace_rhs(dom, bd, b * LANES);
+                        let rhs = laplacian::rhs(dom, bd, b * LANES);
                         let mut x = zeros(dom.n());
-                        let st = pcg(&rhs, &mut x, |p, q| laplacian::apply(&dom.faces, p, q), |r, z| mg.vcycle(r, z, ws), tol, max_iter, on_cg(b))?;
+                        let st = pcg(&rhs, &mut x, |p, q| laplacian::apply(&dom.faces, p, q), |r, z| mg.vcycle(r, z, ws), Until { tol, max_iter, on_iter: on_cg(b) })?;
                         Ok(store(&out, b, x, report(b, st.iterations, &st.rel_residual)))
                     },
                 )

@@ -9,10 +9,14 @@ pub mod block_cg;
 pub mod blocks;
 pub mod cg;
 pub mod direct;
+pub mod free_boundary;
 pub mod jacobi;
+pub mod kernel_timings;
 pub mod multigrid;
 pub mod point_constrained;
 pub mod schur;
+#[cfg(test)]
+mod numerics_tests;
 
 pub use blocks::{solve_blocks, BlockReport, Equation, SolveOptions, Solved};
 pub use schur::{schur_pcg, SchurWorkspace};

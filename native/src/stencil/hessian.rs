@@ -70,6 +70,7 @@ pub fn hessian_triplets(grid: &Grid, code: &[u32]) -> Vec<(usize, usize, f64)> {
 }
 
 /// E(u) itself, summed term by term (the tests check the matrix against it).
+#[cfg(test)]
 pub fn hessian_energy(grid: &Grid, code: &[u32], u: &[f64]) -> f64 {
     let mut e = 0.0;
     terms(grid, code, |ids, cs, weight| {

@@ -9,7 +9,7 @@
 //! carry boundary data, which is the cage's own value there).
 
 use super::Grid;
-use crate::geometry::{point_triangle_distance, solid_angle};
+use crate::kernels::geometry::{point_triangle_distance, solid_angle};
 use crate::mesh::Cage;
 use glam::DVec3;
 use rayon::prelude::*;

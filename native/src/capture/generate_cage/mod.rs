@@ -26,14 +26,14 @@ mod level_set;
 mod quadric;
 
 use crate::error::{Error, Result};
-use crate::geometry::point_triangle_distance;
+use crate::kernels::geometry::point_triangle_distance;
 use crate::progress::Progress;
 use decimate::Decimator;
 use glam::DVec3;
 use level_set::Field;
 use std::time::Instant;
 
-pub use crate::geometry::triangles_intersect;
+pub use crate::kernels::geometry::triangles_intersect;
 
 /// Default offset from the mesh, as a fraction of its bounding-box diagonal.
 const DEFAULT_OFFSET: f64 = 0.03;

@@ -178,16 +178,9 @@ pub(crate) fn correct(cage: &Cage, r: [f64; 4], w: &mut [f64]) -> f64 {
     m[0].max(m[1]).max(m[2]).max(m[3])
 }
 
-/// Mean value coordinates of one point.
-///
-/// ```
-/// use stokes_cage::{mesh::validate_cage, coords::mvc::mvc};
-/// let v: Vec<[f64;3]> = (0..8).map(|i| [(i&1) as f64, ((i>>1)&1) as f64, ((i>>2)&1) as f64]).collect();
-/// let f = vec![vec![0,2,3,1], vec![4,5,7,6], vec![0,1,5,4], vec![2,6,7,3], vec![0,4,6,2], vec![1,3,7,5]];
-/// let w = mvc(&validate_cage(&v, &f).unwrap(), glam::DVec3::splat(0.5));
-/// assert!(w.iter().all(|x| (x - 0.125).abs() < 1e-12));
-/// ```
-pub fn mvc(cage: &Cage, x: DVec3) -> Vec<f64> {
+/// Mean value coordinates of one point (the tests' reference; the stages fill rows with [`mvc_into`]).
+#[cfg(test)]
+pub(crate) fn mvc(cage: &Cage, x: DVec3) -> Vec<f64> {
     let mut w = vec![0.0; cage.vertices.len()];
     let mut s = vec![(0.0, DVec3::ZERO); cage.vertices.len()];
     mvc_into(cage, x, &mut w, &mut s);
@@ -203,4 +196,14 @@ pub fn mvc_matrix(cage: &Cage, points: &[DVec3]) -> Vec<f64> {
         |s, (row, p)| mvc_into(cage, *p, row, s),
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn mvc_at_a_cube_centre_is_one_eighth_each() {
+        let (v, f) = crate::mesh::cage::tests::cube();
+        let w = super::mvc(&crate::mesh::validate_cage(&v, &f).unwrap(), glam::DVec3::splat(0.5));
+        assert!(w.iter().all(|x| (x - 0.125).abs() < 1e-12));
+    }
 }

@@ -1,15 +1,13 @@
 //! The discrete scheme against independent computations: exact polynomials, an analytic biharmonic
 //! function (convergence order), the matrix itself (symmetry), and the three solvers against each other.
 
-mod common;
-
 use glam::DVec3;
-use stokes_cage::boundary::{data_at_nodes, BoundaryData, BoundaryKind};
-use stokes_cage::mesh::validate_cage;
-use stokes_cage::solve::{direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur, schur_pcg, SchurWorkspace};
-use stokes_cage::stencil::stokes::{apply_schur, coupled_rhs, coupled_triplets, schur_rhs, schur_rhs_of_data, LineScratch};
-use stokes_cage::stencil::{dot, zeros, Domain, Row, LANES};
-use stokes_cage::voxel::{inside_mask, Grid};
+use crate::boundary::{data_at_nodes, BoundaryData, BoundaryKind};
+use crate::mesh::validate_cage;
+use crate::solve::{direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur, schur_pcg, SchurWorkspace};
+use crate::stencil::stokes::{apply_schur, coupled_rhs, coupled_triplets, schur_rhs, schur_rhs_of_data, LineScratch};
+use crate::stencil::{dot, zeros, Domain, Row, LANES};
+use crate::voxel::{inside_mask, Grid};
 
 /// Domain from an implicit function (negative inside) on a grid over [-1.2, 1.2]^3 with spacing h.
 fn implicit_domain(h: f64, f: impl Fn(DVec3) -> f64) -> Domain {
@@ -192,8 +190,8 @@ fn schur_product_matches_the_eliminated_coupled_system() {
     assert_eq!(sphi[n], [0.0; LANES], "the sentinel row of S x must stay zero");
 }
 
-fn cube_domain(res: usize) -> (stokes_cage::mesh::Cage, Domain) {
-    let (v, f) = common::cube();
+fn cube_domain(res: usize) -> (crate::mesh::Cage, Domain) {
+    let (v, f) = crate::mesh::cage::tests::cube();
     let cage = validate_cage(&v, &f).unwrap();
     let (lo, hi) = cage.bbox();
     let grid = Grid::around(lo, hi, res);
@@ -273,11 +271,11 @@ fn block_cg_reaches_the_direct_solution_of_every_lane_in_no_more_iterations_than
     let mut ws = SchurWorkspace::new(&dom, &mg);
     let (block, sb) = schur_pcg(&dom, &mg, &mut ws, &bphi, &bg, 1e-12, 1000, |_, _| Ok(())).unwrap();
     let mut ls = LineScratch::new(&dom);
-    let rhs = stokes_cage::stencil::stokes::schur_rhs(&dom, &bphi, &bg, &mut ls);
+    let rhs = crate::stencil::stokes::schur_rhs(&dom, &bphi, &bg, &mut ls);
     let mut plain = zeros(dom.n());
     let mut mws = mg.workspace();
     let ls = std::cell::RefCell::new(ls);
-    let sp = stokes_cage::solve::cg::pcg(&rhs, &mut plain, |p, q| apply_schur(&dom, p, q, &mut ls.borrow_mut()), |r, z| mg.vcycle_twice(r, z, &mut mws), 1e-12, 1000, |_, _| Ok(())).unwrap();
+    let sp = crate::solve::cg::pcg(&rhs, &mut plain, |p, q| apply_schur(&dom, p, q, &mut ls.borrow_mut()), |r, z| mg.vcycle_twice(r, z, &mut mws), crate::solve::cg::Until { tol: 1e-12, max_iter: 1000, on_iter: |_, _| Ok(()) }).unwrap();
     eprintln!("{} interior nodes: block CG {} iterations, plain CG {}", dom.n(), sb.iterations, sp.iterations);
     assert!(sb.iterations <= sp.iterations, "block CG {} vs plain {}", sb.iterations, sp.iterations);
     for l in 0..LANES {

@@ -11,7 +11,7 @@
 //! the node, which keeps the interpolant continuous, summing to one and exactly linear.
 //! Input: cage (C vertices), points (N x 3), the voxel domain. Output: W (N x C, row-major).
 
-use crate::coords::mvc;
+use crate::kernels::mvc;
 use crate::mesh::Cage;
 use crate::progress::Progress;
 use crate::solve::point_constrained::solve_point_constrained;

@@ -217,7 +217,7 @@ pub fn mvc_gradient_into(cage: &Cage, x: DVec3, h: f64, w: &mut [f64], grad: &mu
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::coords::mvc::mvc;
+    use crate::kernels::mvc::mvc;
     use crate::mesh::validate_cage;
 
     fn bumpy_cage() -> Cage {

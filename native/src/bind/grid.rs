@@ -1,0 +1,149 @@
+//! The grid plans' stages after voxelizing: boundary data → solve → sample (harmonic, projected harmonic,
+//! Stokes with mean value or clamped data), and the free boundary's one factorisation then polish. Each
+//! returns the weights with what it found ([`Computed`]).
+
+use super::polish::{self, share_welded};
+use super::report::{SolveFacts, Stages};
+use super::{Computed, Validated, Voxelized, PROGRESS_BOUNDARY, PROGRESS_SOLVED, PROGRESS_VOXELIZED};
+use crate::boundary::{self, BoundaryData, BoundaryKind};
+use crate::memory;
+use crate::options::{Options, MIN_RESOLUTION};
+use crate::progress::Progress;
+use crate::solve::free_boundary::stokes_free_weights;
+use crate::solve::{solve_blocks, Equation, SolveOptions, Solved};
+use crate::stencil::LANES;
+use crate::{Error, Result};
+use ndarray::Array2;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Calibration of the free boundary's memory check: the bytes live with the factor, as counted by
+/// `solve_point_constrained`, times this, plus the weights, covers what the count leaves out (faer's
+/// scratch and symbolic structure, the grid): the measured peaks were 0.76 to 1.0 of the estimate (botijo
+/// at 48 and 64, the sphere at 48; they read 1.14 to 1.52 of the count alone).
+const FREE_FACTOR_SAFETY: f64 = 1.5;
+
+/// Largest linear-precision defect (over the cage diagonal) a free-boundary factorisation may leave before
+/// the polish: round-off of a well-posed one is far below it.
+const FREE_DEFECT_TOLERANCE: f64 = 1e-6;
+
+/// Boundary data of `kind`, a solve of `equation` per handle, trilinear sampling, and (with `polish`, and
+/// unless an iteration cap stopped a solve early) the polish.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn solved_weights(
+    input: &Validated,
+    vox: Voxelized,
+    equation: Equation,
+    kind: BoundaryKind,
+    polish: bool,
+    opts: &Options,
+    stages: &mut Stages,
+    progress: &Progress,
+) -> Result<Computed> {
+    let Voxelized { dom, plan, facts } = vox;
+    let (bd, extra) = stages.time("boundary", || {
+        let done = AtomicU64::new(0);
+        let total = dom.exterior.len().max(1) as f64;
+        let bd = boundary::data_at_nodes(kind, &input.cage, &dom.grid, &dom.exterior, &dom.exterior_needs_gradient, &|k| {
+            let d = done.fetch_add(k as u64, Ordering::Relaxed) as f64;
+            progress.report(PROGRESS_VOXELIZED + (PROGRESS_BOUNDARY - PROGRESS_VOXELIZED) * d / total).is_ok()
+        })?;
+        progress.check()?;
+        // The corners points near or outside the cage sample beyond the exterior layer.
+        let extra = boundary::values_at(kind, &input.cage, &dom.grid, &plan.extra);
+        Ok((bd, extra))
+    })?;
+    let solved = stages.time("solve", || solve(equation, opts, &dom, &bd, progress))?;
+    drop(dom);
+    stages.time("sample", || {
+        let Solved { phi, reports, multigrid_levels } = solved;
+        let facts_solve = SolveFacts { blocks: reports, multigrid_levels };
+        let capped = facts_solve.rel_residual_max() > opts.tol;
+        let polishing = polish && !capped;
+        let (w, stats) = plan.sample_rows(&bd, &extra, &phi, polishing.then_some((&input.cage, &input.pts[..])));
+        drop(phi);
+        let mut weights = shaped(w, input)?;
+        let mut warnings = Vec::new();
+        let mut polished = None;
+        if capped {
+            // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
+            warnings.push(format!(
+                "the solver stopped at relative residual {:.2e}, above the tolerance {:.0e} (iteration cap); weights are approximate",
+                facts_solve.rel_residual_max(),
+                opts.tol
+            ));
+        } else if polishing {
+            polished = Some(polish::checked(stats, opts.tol)?);
+        }
+        share_welded(&input.cage, &mut weights);
+        Ok(Computed { weights, solve: Some(facts_solve), polished, grid: Some(facts), warnings })
+    })
+}
+
+/// Every block of handles with the chosen solver (see `solve::solve_blocks`), the progress bar shared
+/// among the blocks.
+fn solve(equation: Equation, opts: &Options, dom: &crate::stencil::Domain, bd: &BoundaryData, progress: &Progress) -> Result<Solved> {
+    let nblocks = bd.handles.div_ceil(LANES);
+    let fractions: Vec<AtomicU64> = (0..nblocks).map(|_| AtomicU64::new(0)).collect();
+    let tick = |b: usize, f: f64| -> Result<()> {
+        fractions[b].store(f.to_bits(), Ordering::Relaxed);
+        let mean = fractions.iter().map(|a| f64::from_bits(a.load(Ordering::Relaxed))).sum::<f64>() / nblocks as f64;
+        progress.report(PROGRESS_BOUNDARY + (PROGRESS_SOLVED - PROGRESS_BOUNDARY) * mean)
+    };
+    let solve_opts = SolveOptions { solver: opts.solver, tol: opts.tol, max_iterations: opts.max_iterations, jacobi_omega: opts.jacobi_omega };
+    solve_blocks(equation, dom, bd, &solve_opts, progress, &tick)
+}
+
+/// The free boundary (see `solve/free_boundary.rs`): one factorisation for all handles, then the same
+/// polish as mean value data (the exact minimiser satisfies both identities; the polish removes the
+/// factorisation's round-off, and a defect above round-off is an error).
+pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, stages: &mut Stages, progress: &Progress) -> Result<Computed> {
+    let Voxelized { dom, mut facts, .. } = vox;
+    let (cage, pts) = (&input.cage, &input.pts);
+    let (w, free) = stages.time("solve", || {
+        // The grid-sized estimate of the voxelize stage knows nothing of the factor's fill; judge it here,
+        // from the symbolic analysis, before the factor is allocated.
+        let budget = facts.memory_budget;
+        let estimated = std::cell::Cell::new(facts.estimated_bytes);
+        let fits = |factor: usize, other: usize| -> Result<()> {
+            let safety = |b: usize| (b as f64 * FREE_FACTOR_SAFETY) as usize;
+            let (factor, other) = (safety(factor), safety(other));
+            let weights = pts.len() * cage.vertices.len() * std::mem::size_of::<f64>();
+            let estimate = factor + other + weights;
+            estimated.set(estimate);
+            if estimate > budget {
+                let max_resolution = memory::max_resolution_for_factor(budget, (factor, other, weights), opts.resolution, MIN_RESOLUTION);
+                return Err(Error::TooBig { resolution: opts.resolution, estimated: estimate, budget, max_resolution });
+            }
+            Ok(())
+        };
+        let solved = stokes_free_weights(cage, pts, &input.outside, &dom, progress, (PROGRESS_VOXELIZED, PROGRESS_SOLVED), &fits)?;
+        facts.estimated_bytes = estimated.get();
+        Ok(solved)
+    })?;
+    facts.unknowns = free.nodes;
+    let mut warnings = Vec::new();
+    if free.points_mvc > 0 {
+        warnings.push(format!(
+            "{} points lie in grid cells not all covered by the free-boundary nodes (outside the cage); those cells' outer corners take mean value coordinates",
+            free.points_mvc
+        ));
+    }
+    stages.time("sample", || {
+        let mut weights = shaped(w, input)?;
+        let polished = polish::polish(cage, pts, &mut weights, opts.tol)?;
+        if polished.defect > FREE_DEFECT_TOLERANCE {
+            return Err(Error::BadInput(format!(
+                "the free-boundary weights miss linear precision by {:.1e} of the cage size: the energy is nearly singular at this \
+                 resolution (a thin part of the cage the grid does not resolve); raise the resolution or use boundary=\"mvc\"",
+                polished.defect
+            )));
+        }
+        share_welded(cage, &mut weights);
+        Ok(Computed { weights, solve: None, polished: Some(polished), grid: Some(facts), warnings })
+    })
+}
+
+/// The (points x handles) matrix of a row-major buffer.
+pub(super) fn shaped(w: Vec<f64>, input: &Validated) -> Result<Array2<f64>> {
+    Array2::from_shape_vec((input.pts.len(), input.cage.vertices.len()), w).map_err(|e| Error::Internal(e.to_string()))
+}

@@ -1,0 +1,231 @@
+//! The whole bind: cage → voxels → boundary data → solve → weights, with a report of every stage. [`bind`]
+//! reads as that pipeline: it validates, asks the method's description for its [`Plan`] once, and runs
+//! that plan's stages (`grid.rs`: boundary, solve, sample; the free boundary; or the closed form), each
+//! returning what it found; [`Report::assemble`] builds the report once from those facts.
+//!
+//! Input: cage vertices (C x 3), cage polygons, points (N x 3). Output: W (N x C, row-major, rows summing
+//! to 1) and a [`Report`].
+
+mod grid;
+mod polish;
+mod report;
+
+pub use report::{Report, Stage};
+
+use crate::kernels::mvc;
+use crate::memory;
+use crate::mesh::{validate_cage, Cage};
+use crate::method::Plan;
+use crate::options::{self, Options, Outside, MIN_RESOLUTION};
+use crate::progress::Progress;
+use crate::stencil::Domain;
+use crate::voxel::{inside_mask, outside_flags, Grid};
+use crate::weights::SamplePlan;
+use crate::{Error, Result};
+use glam::DVec3;
+use ndarray::Array2;
+use polish::{partition_of_unity_error, pou_limit, share_welded, Polished};
+use report::{SolveFacts, Stages};
+use std::time::Instant;
+
+/// Where each stage ends on the progress bar (the solve takes the rest, to 0.98; sampling the last 2%).
+const PROGRESS_VALIDATED: f64 = 0.01;
+const PROGRESS_VOXELIZED: f64 = 0.03;
+const PROGRESS_BOUNDARY: f64 = 0.15;
+const PROGRESS_SOLVED: f64 = 0.98;
+
+#[derive(Debug)]
+pub struct Binding {
+    /// Points x cage vertices.
+    pub weights: Array2<f64>,
+    /// Per point: outside the cage (winding number below 1/2).
+    pub outside: Vec<bool>,
+    pub report: Report,
+}
+
+/// The validated input: the cage, the points, and which points lie outside the cage.
+struct Validated {
+    cage: Cage,
+    pts: Vec<DVec3>,
+    outside: Vec<bool>,
+    points_outside: usize,
+}
+
+/// The voxelized interior, where each point samples it, and what the report says of both.
+struct Voxelized {
+    dom: Domain,
+    plan: SamplePlan,
+    facts: GridFacts,
+}
+
+/// The grid's figures for the report.
+#[derive(Debug, Default)]
+struct GridFacts {
+    grid: Option<Grid>,
+    interior_nodes: usize,
+    exterior_nodes: usize,
+    unknowns: usize,
+    estimated_bytes: usize,
+    memory_budget: usize,
+    points_all_corners_inside: usize,
+    points_near_cage: usize,
+    points_outside_grid_interior: usize,
+}
+
+/// The weights as a plan computed them, with what its stages found.
+struct Computed {
+    weights: Array2<f64>,
+    solve: Option<SolveFacts>,
+    polished: Option<Polished>,
+    grid: Option<GridFacts>,
+    warnings: Vec<String>,
+}
+
+/// Binds points to a cage.
+///
+/// ```
+/// use stokes_cage::{bind, Options};
+/// use stokes_cage::progress::Progress;
+/// let v: Vec<[f64;3]> = (0..8).map(|i| [(i&1) as f64, ((i>>1)&1) as f64, ((i>>2)&1) as f64]).collect();
+/// let f = vec![vec![0,2,3,1], vec![4,5,7,6], vec![0,1,5,4], vec![2,6,7,3], vec![0,4,6,2], vec![1,3,7,5]];
+/// let opts = Options { resolution: 16, ..Options::default() };
+/// let b = bind(&v, &f, &[[0.5, 0.5, 0.5]], &opts, &Progress::none()).unwrap();
+/// assert!((b.weights.sum() - 1.0).abs() < 1e-8);
+/// ```
+pub fn bind(
+    cage_vertices: &[[f64; 3]],
+    cage_faces: &[Vec<i64>],
+    points: &[[f64; 3]],
+    opts: &Options,
+    progress: &Progress,
+) -> Result<Binding> {
+    let t0 = Instant::now();
+    options::check(opts)?;
+    let mut stages = Stages::default();
+    let input = stages.time("validate", || validate(cage_vertices, cage_faces, points, opts.outside))?;
+    progress.report(PROGRESS_VALIDATED)?;
+    let plan = opts.method.spec().plan(opts.boundary);
+    let computed = match plan {
+        Plan::ClosedForm => closed_form(&input, &mut stages)?,
+        Plan::Grid { .. } | Plan::FreeBoundary => {
+            let vox = stages.time("voxelize", || voxelize(&input, opts, progress))?;
+            progress.report(PROGRESS_VOXELIZED)?;
+            match plan {
+                Plan::Grid { equation, boundary, polish } => {
+                    grid::solved_weights(&input, vox, equation, boundary, polish, opts, &mut stages, progress)?
+                }
+                _ => grid::free_weights(&input, vox, opts, &mut stages, progress)?,
+            }
+        }
+    };
+    let extends_mvc = match plan {
+        Plan::Grid { boundary, .. } => boundary == crate::boundary::BoundaryKind::Mvc,
+        Plan::ClosedForm | Plan::FreeBoundary => true,
+    };
+    finish(opts, input, computed, stages, extends_mvc, t0, progress)
+}
+
+fn check_points(points: &[[f64; 3]]) -> Result<Vec<DVec3>> {
+    if points.is_empty() {
+        return Err(Error::BadInput("no points to bind: the mesh has no vertices".into()));
+    }
+    if let Some(i) = points.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+        return Err(Error::NonFinite { what: "mesh vertex", index: i });
+    }
+    Ok(points.iter().map(|p| DVec3::from_array(*p)).collect())
+}
+
+/// Stage "validate": the points, the cage, and which points lie outside (first, so refusing them, or an
+/// entirely outside mesh, costs no solve).
+fn validate(cage_vertices: &[[f64; 3]], cage_faces: &[Vec<i64>], points: &[[f64; 3]], rule: Outside) -> Result<Validated> {
+    let pts = check_points(points)?;
+    let cage = validate_cage(cage_vertices, cage_faces)?;
+    let outside = outside_flags(&cage, &pts);
+    let points_outside = outside.iter().filter(|&&f| f).count();
+    if points_outside == pts.len() {
+        return Err(Error::AllOutside { points: pts.len() });
+    }
+    if rule == Outside::Refuse && points_outside > 0 {
+        let first = outside.iter().position(|&f| f).unwrap_or(0);
+        return Err(Error::PointsOutside { count: points_outside, total: pts.len(), first });
+    }
+    Ok(Validated { cage, pts, outside, points_outside })
+}
+
+/// Stage "mvc": mean value coordinates in closed form, no grid.
+fn closed_form(input: &Validated, stages: &mut Stages) -> Result<Computed> {
+    let w = stages.time("mvc", || Ok(mvc::mvc_matrix(&input.cage, &input.pts)))?;
+    let mut weights = grid::shaped(w, input)?;
+    share_welded(&input.cage, &mut weights);
+    Ok(Computed { weights, solve: None, polished: None, grid: None, warnings: Vec::new() })
+}
+
+/// Stage "voxelize": the grid around the cage, its interior domain, the memory check, and where each point
+/// samples the grid.
+fn voxelize(input: &Validated, opts: &Options, progress: &Progress) -> Result<Voxelized> {
+    let (cage, pts) = (&input.cage, &input.pts);
+    let (lo, hi) = cage.bbox();
+    let grid = Grid::around(lo, hi, opts.resolution);
+    let mask = inside_mask(cage, &grid, &|| progress.is_cancelled())?;
+    let dom = Domain::new(grid, &mask);
+    drop(mask);
+    if dom.n() == 0 {
+        return Err(Error::EmptyInterior { resolution: opts.resolution });
+    }
+    let (estimated_bytes, memory_budget) = check_memory(&dom, cage.vertices.len(), pts.len(), opts)?;
+    let plan = SamplePlan::new(&dom, pts);
+    let facts = GridFacts {
+        grid: Some(grid),
+        interior_nodes: dom.n(),
+        exterior_nodes: dom.exterior.len(),
+        unknowns: 4 * dom.n(),
+        estimated_bytes,
+        memory_budget,
+        points_all_corners_inside: plan.all_interior,
+        points_near_cage: pts.len() - plan.all_interior - plan.none_interior,
+        points_outside_grid_interior: plan.none_interior,
+    };
+    Ok(Voxelized { dom, plan, facts })
+}
+
+/// Refuses a bind whose estimated peak exceeds the budget, before anything large is allocated, naming the
+/// largest resolution that fits; returns (the estimate, the budget).
+fn check_memory(dom: &Domain, handles: usize, points: usize, opts: &Options) -> Result<(usize, usize)> {
+    let budget = opts.memory_budget.unwrap_or_else(memory::default_budget);
+    let parts = memory::estimate_bytes(dom.n(), dom.exterior.len(), handles, points);
+    let estimate = parts.0 + parts.1 + parts.2;
+    if estimate > budget {
+        let max_resolution = memory::max_resolution_within(budget, parts, opts.resolution, MIN_RESOLUTION);
+        return Err(Error::TooBig { resolution: opts.resolution, estimated: estimate, budget, max_resolution });
+    }
+    Ok((estimate, budget))
+}
+
+/// Holds the weights to partition of unity (it holds to round-off because the scheme reproduces
+/// constants; a violation means a bug, so it is an error, never silently rescaled away), applies the
+/// outside rule, and assembles the report.
+fn finish(
+    opts: &Options,
+    input: Validated,
+    mut computed: Computed,
+    stages: Stages,
+    extends_mvc: bool,
+    t0: Instant,
+    progress: &Progress,
+) -> Result<Binding> {
+    let err = partition_of_unity_error(&computed.weights);
+    // A capped solve (max_iterations) stopped above the tolerance; the grid-free MVC path has no solve.
+    let capped = computed.solve.as_ref().is_some_and(|s| s.rel_residual_max() > opts.tol);
+    if !err.is_finite() || (err > pou_limit(opts.tol) && !capped) {
+        return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
+    }
+    if opts.outside == Outside::Fixed && input.points_outside > 0 {
+        for (mut row, _) in computed.weights.rows_mut().into_iter().zip(&input.outside).filter(|(_, f)| **f) {
+            row.fill(0.0);
+        }
+    }
+    let weights = std::mem::replace(&mut computed.weights, Array2::zeros((0, 0)));
+    let report = Report::assemble(opts, &input, computed, stages, err, extends_mvc, t0);
+    progress.report(1.0)?;
+    Ok(Binding { weights, outside: input.outside, report })
+}
