@@ -63,7 +63,7 @@ def test_reproduction_measures_separate_the_boundary_data(reduced):
 
 def test_smoothness_is_zero_for_no_motion_and_positive_for_a_pose(reduced, data):
     import numpy as np
-    import mesh_measures as m
+    from bench import mesh_measures as m
     import stokes_cage as sc
     _, result = reduced
     v, f = sc.load_obj(data / "sphere" / "mesh.obj")
@@ -94,7 +94,7 @@ def test_live_timings_tables_and_pictures_are_written(reduced):
 
 
 def test_conformal_distortion_is_zero_for_similarities_and_the_stretch_for_a_stretch():
-    from mesh_measures import conformal_distortion
+    from bench.mesh_measures import conformal_distortion
     rng = np.random.default_rng(1)
     rest = rng.normal(size=(30, 3))
     tris = np.array([(i, i + 1, i + 2) for i in range(0, 27, 3)])

@@ -1,4 +1,4 @@
-"""What the scripts share, one module a job; importing the package imports nothing.
+"""What the scripts share, one module a job (importing the package imports none of them).
 
     paths        ROOT (the repository), SCRIPTS, DATA (../shared/data), ARMADILLO, OUT, BENCH_OUT, DOCS
     sandbox      a throwaway Blender user folder, the extension built and installed there, an empty scene
@@ -13,4 +13,11 @@
 
 A command run as `python scripts/NAME.py` has scripts/ on sys.path by itself, and the tests have it through
 tests/conftest.py, so `from harness import ...` needs no path set-up.
+
+Python shows a DeprecationWarning only where the script's own code (__main__) raised it. The commands' code
+lives in harness/, bench/ and demos/, all of which import this package, so it shows them there too: Blender's
+notices of API it will remove stay in sight, as when each script held its own code.
 """
+import warnings
+
+warnings.filterwarnings("default", category=DeprecationWarning, module=r"(harness|bench|demos)\.")

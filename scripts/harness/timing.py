@@ -21,7 +21,7 @@ def rss_mb(field: str = "VmRSS") -> float:
 class Cost:
     """The wall time of a `with` block (`seconds`) and the process's peak resident memory above its resident set
     at the start (`peak_mb`). The peak is the process's high-water mark: it is the block's own only in a
-    process that has not been larger before (compare.py runs each bind in a fresh one)."""
+    process that has not been larger before (scripts/compare.py runs each bind in a fresh one)."""
 
     def __enter__(self):
         self.before = rss_mb()

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mesh_measures import R_AFFINE, conformal_distortion, diagonal, triangles
+from bench.mesh_measures import R_AFFINE, conformal_distortion, diagonal, triangles
 
 ROTATION_Z = {"armadillo": np.pi}   # turns the model to face the camera (the models are y-up)
 

@@ -1,5 +1,5 @@
-"""What the comparison measures on a mesh and its deformations (NumPy only), shared by compare.py, which
-fills its tables with them, and pictures.py, which colours the meshes by them."""
+"""What the comparison measures on a mesh and its deformations (NumPy only), shared by bench/compare.py,
+which fills its tables with them, and bench/compare_pictures.py, which colours the meshes by them."""
 import numpy as np
 
 R_AFFINE = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3   # the affine test's map

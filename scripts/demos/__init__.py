@@ -1,0 +1,3 @@
+"""The demos (the main job's renders, the capture demo, the influence picture, the OBJ frames), one module
+each; each is run by its command in scripts/ (the table in docs/development.md), which calls its main().
+Importing the package imports nothing."""
