@@ -4,7 +4,7 @@ armature bake added. Where each piece is stored is storage.py's; the deformer tr
 import bpy
 import numpy as np
 
-from . import names, nodes, rig, scene_io, storage
+from . import core, names, nodes, rig, scene_io, storage
 from .utils.topk import top_k
 
 
@@ -19,10 +19,9 @@ class BindJob:
 def compute(jobs, progress=None):
     """Runs every job's bind in the calling thread, the progress spread over the jobs. Raises the first
     error; writes nothing."""
-    import stokes_cage as sc
     for k, j in enumerate(jobs):
         part = None if progress is None else (lambda f, k=k: progress((k + f) / len(jobs)))
-        j.result = sc.bind(j.cage_local, j.faces, j.points, progress=part, **j.kwargs)
+        j.result = core.bind(j.cage_local, j.faces, j.points, progress=part, **j.kwargs)
 
 
 def apply_all(jobs, options: dict) -> None:

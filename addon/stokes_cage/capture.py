@@ -9,7 +9,7 @@ are operators/capture.py."""
 import bpy
 import numpy as np
 
-from . import names, nodes, shapekeys, storage
+from . import core, names, nodes, shapekeys, storage
 
 SOURCE_MODIFIERS = {"MESH_CACHE", "MESH_SEQUENCE_CACHE"}
 
@@ -86,11 +86,10 @@ def bound_meshes(cage) -> list:
 
 
 def _volume_now(context, obj) -> float:
-    import stokes_cage as sc
     ev = obj.evaluated_get(context.evaluated_depsgraph_get()).data
     co = np.empty(len(ev.vertices) * 3, dtype=np.float32)
     ev.vertices.foreach_get("co", co)
-    return float(sc.mesh_volume(co.reshape(-1, 3).astype(np.float64), [list(p.vertices) for p in ev.polygons]))
+    return float(core.mesh_volume(co.reshape(-1, 3).astype(np.float64), [list(p.vertices) for p in ev.polygons]))
 
 
 def volume_change(context, cage, mod) -> str:

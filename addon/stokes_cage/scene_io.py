@@ -7,7 +7,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
-from . import names
+from . import core, names
 from .utils import frames as frame_utils
 from .utils import problem
 
@@ -142,13 +142,12 @@ def read_sequence_from_modifiers(context, obj, frame_start, frame_end) -> np.nda
 
 def read_obj_folder(directory, n: int) -> np.ndarray:
     """One OBJ per frame, sorted by file name, as (F, n, 3); ValueError naming a file that does not match."""
-    import stokes_cage as sc
     files = sorted(Path(bpy.path.abspath(directory)).glob("*.obj"))
     if not files:
         raise ValueError(f"no .obj files in {directory}")
     frames = []
     for p in files:
-        v, _ = sc.load_obj(p)
+        v, _ = core.load_obj(p)
         frame_utils.check_vertex_count(p.name, len(v), n)
         frames.append(v)
     return np.array(frames)

@@ -32,9 +32,11 @@ def request_cancel() -> None:
     _cancel_requested = True
 
 
-def _native():
-    import stokes_cage as sc  # the bundled wheel (top-level package, not this add-on)
-    return sc
+def _core():
+    # Imported when first needed, not at the top: the tests load this file on its own, without its package,
+    # and give it the wheel in place of core (tests/test_worker.py).
+    from . import core
+    return core
 
 
 class Worker:
@@ -131,7 +133,7 @@ class Worker:
 
     def _finish(self, context):
         if self._error is not None:
-            if isinstance(self._error, _native().Cancelled):
+            if isinstance(self._error, _core().Cancelled):
                 self._report_cancelled()
             else:
                 self.report_failure(self._error)

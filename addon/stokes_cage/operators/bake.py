@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, IntProperty, StringProperty
 
-from .. import bake, rig, scene_io, storage, worker
+from .. import bake, core, rig, scene_io, storage, worker
 from .frame_range import BoundMeshFrameRange
 
 
@@ -86,9 +86,8 @@ class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.O
         if self.target != "ARMATURE":
             self._frames = np.array(self._read, dtype=np.float32)   # writing them is apply's
             return
-        import stokes_cage as sc
         self._cages = np.array(self._read)
-        self._fit = sc.fit_skinning(self._scaled, self._cages, self._rest, max_influences=self.max_influences,
+        self._fit = core.fit_skinning(self._scaled, self._cages, self._rest, max_influences=self.max_influences,
                                     static_bone=True, rest_points=self._points, progress=progress,
                                     max_bones=self.max_bones or None)
 

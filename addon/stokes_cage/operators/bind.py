@@ -2,16 +2,18 @@
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from .. import binding, scene_io, storage, worker
+from .. import binding, core, scene_io, storage, worker
 
-METHODS = [("PROJECTED_HARMONIC", "Projected Harmonic",
-            "Harmonic coordinates made exactly affine: the smoothest deformation measured (bends and shears least)"),
-           ("STOKES", "Stokes", "Biharmonic Stokes coordinates, the paper's method (exactly linearly precise)"),
-           ("HARMONIC", "Harmonic", "Harmonic coordinates on the same grid (what Mesh Deform computes)"),
-           ("MVC", "Mean Value", "Mean value coordinates: closed form, no grid, fastest")]
-BOUNDARY = [("MVC", "Mean Value Slopes", "Exactly linearly precise: affine cage motions move the mesh affinely"),
-            ("CLAMPED", "Clamped", "Zero slope at the cage (the paper's no-slip reading)"),
-            ("FREE", "Free", "Nothing imposed on the cage faces, only the cage vertices (exact; one direct solve)")]
+# Menus, defaults and ranges come from the core's own tables (native/src/method.rs, options.rs): a method
+# or a choice added there shows up here with nothing to copy.
+METHODS = core.enum_items(core.METHODS)
+BOUNDARY = core.enum_items(core.OPTIONS["boundary"]["choices"])
+OUTSIDE = core.enum_items(core.OPTIONS["outside"]["choices"])
+
+
+def _option(name):
+    o = core.OPTIONS[name]
+    return dict(name=o["label"], description=o["description"])
 
 
 class OBJECT_OT_stokes_cage_cancel(bpy.types.Operator):
@@ -33,32 +35,29 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
     verb = "binding"
 
-    method: EnumProperty(name="Coordinates", items=METHODS, default="PROJECTED_HARMONIC")
-    resolution: IntProperty(name="Resolution", description="Grid cells along the cage's longest axis",
-                            default=64, min=16, max=256)
-    tolerance: FloatProperty(name="Tolerance", description="Relative residual of every solve",
-                             default=1e-8, min=1e-14, max=1e-3, precision=12)  # stokes_cage.DEFAULT_TOL
-    boundary: EnumProperty(name="Boundary Data", items=BOUNDARY, default="MVC")
+    method: EnumProperty(name="Coordinates", items=METHODS, default=METHODS[0][0])
+    resolution: IntProperty(**_option("resolution"), **core.value_range("resolution"))
+    tolerance: FloatProperty(**_option("tol"), **core.value_range("tol"), precision=12)
+    boundary: EnumProperty(**_option("boundary"), items=BOUNDARY, default=BOUNDARY[0][0])
     storage: EnumProperty(name="Storage", items=[("DENSE", "Dense", "Every weight (exact)"),
                                                  ("TOPK", "Top K", "The K largest weights per vertex, renormalised "
                                                   "(faster playback with many cage vertices)")], default="DENSE")
     top_k: IntProperty(name="Top K", description="Weights kept per vertex with top-k storage",
                        default=16, min=4, max=32)
-    outside: EnumProperty(name="Outside Vertices", default="DEFORM", items=[
-        ("DEFORM", "Deform", "Extend the weights outside the cage (finite, sum to one, continuous)"),
-        ("FIXED", "Leave Fixed", "Vertices outside the cage do not move: the natural choice for a small cage "
-         "over part of the mesh (a face, a hand), layered over a body cage"),
-        ("REFUSE", "Refuse", "Stop with an error if any vertex lies outside the cage")])
+    outside: EnumProperty(**_option("outside"), items=OUTSIDE, default=OUTSIDE[0][0])
+
+    # The properties the panel shows only where the method takes that core option (storage, top_k and
+    # outside are always shown).
+    _per_method = {"resolution": "resolution", "tolerance": "tol", "boundary": "boundary"}
 
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
         layout.prop(self, "method")
-        if self.method != "MVC":
-            layout.prop(self, "resolution")
-            layout.prop(self, "tolerance")
-        if self.method == "STOKES":
-            layout.prop(self, "boundary")     # the other methods have no choice of boundary data
+        applies = core.method_info(self.method)["options"]   # only what changes this method's weights
+        for prop, option in self._per_method.items():
+            if option in applies:
+                layout.prop(self, prop)
         layout.prop(self, "storage")
         if self.storage == "TOPK":
             layout.prop(self, "top_k")
@@ -73,7 +72,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     def prepare(self, context):
         cage = context.active_object
         kwargs = dict(method=self.method.lower(), resolution=self.resolution, boundary=self.boundary.lower(),
-                      tol=self.tolerance, outside=self.outside.lower())
+                      tol=self.tolerance, outside=self.outside.lower())   # the core's names: lower-case
         self._jobs = []
         for obj in context.selected_objects:
             if obj.type != "MESH" or obj is cage:
@@ -103,9 +102,9 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
                        tolerance=self.tolerance, storage=self.storage, top_k=self.top_k, outside=self.outside)
         binding.apply_all(self._jobs, options)
         for j in self._jobs:
-            for w in j.result.report.get("warnings", []):
+            for w in j.result.report["warnings"]:
                 self.report({"WARNING"}, f"{j.obj.name}: {w}")
-        secs = sum(j.result.report.get("seconds", 0.0) for j in self._jobs)
+        secs = sum(j.result.report["seconds"] for j in self._jobs)
         self.report({"INFO"}, f"Bound {len(self._jobs)} mesh(es) to {context.active_object.name} in {secs:.1f} s")
         return {"FINISHED"}
 

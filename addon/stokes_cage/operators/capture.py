@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from .. import capture, names, nodes, scene_io, shapekeys, storage, worker
+from .. import capture, core, names, nodes, scene_io, shapekeys, storage, worker
 from ..utils.frames import diagonal
 from .frame_range import BoundMeshFrameRange
 
@@ -38,8 +38,7 @@ class OBJECT_OT_stokes_cage_generate(worker.Worker, bpy.types.Operator):
         return None
 
     def work(self, progress):
-        import stokes_cage as sc
-        self._result = sc.generate_cage(self._points, None, self.target_vertices, self._offset, progress=progress,
+        self._result = core.generate_cage(self._points, None, self.target_vertices, self._offset, progress=progress,
                                         report=True)
 
     def apply(self, context):
@@ -103,13 +102,12 @@ class OBJECT_OT_stokes_cage_fit_sequence(BoundMeshFrameRange, worker.Worker, bpy
         return None
 
     def work(self, progress):
-        import stokes_cage as sc
         if not progress(0.0):
-            raise sc.Cancelled("cancelled")
-        self._fit = sc.fit_cage_sequence(self._weights, self._frames, rest_cage=self._rest_cage,
+            raise core.Cancelled("cancelled")
+        self._fit = core.fit_cage_sequence(self._weights, self._frames, rest_cage=self._rest_cage,
                                          cage_faces=self._cage_faces, regularization=self.regularization)
         if not progress(1.0):
-            raise sc.Cancelled("cancelled")
+            raise core.Cancelled("cancelled")
 
     def apply(self, context):
         cages, residuals = self._fit
@@ -206,14 +204,13 @@ class OBJECT_OT_stokes_cage_smooth_motion(bpy.types.Operator):
         return o is not None and o.type == "MESH"
 
     def execute(self, context):
-        import stokes_cage as sc
         cage = context.active_object
         frames, co = shapekeys.read_frame_keys(cage, names.CAGE_KEYS)
         if len(frames) < 2:
             self.report({"ERROR"}, f"{cage.name} has no fitted motion ('{names.CAGE_KEYS} <frame>' shape keys): run "
                                    "Fit Cage to Sequence first")
             return {"CANCELLED"}
-        smooth = sc.smooth_trajectory(co, self.sigma)
+        smooth = core.smooth_trajectory(co, self.sigma)
         with scene_io.object_mode(context):  # shape keys written in Edit Mode would be lost on leaving it
             shapekeys.set_frame_keys(cage, names.CAGE_KEYS, smooth)
             if names.MEAN_ATTRIBUTE in cage.data.attributes:
