@@ -18,7 +18,7 @@
 //! Shapes: weights N x C, frames F x N x 3 (flat, frame-major), rest cage C x 3. Outputs: cages F x C x 3,
 //! residuals F x N x 3, per-frame error over the diagonal (RMS and max of |R_f|).
 
-use crate::error::{Error, Result};
+use crate::{Error, Result};
 use faer::linalg::solvers::Solve;
 use faer::Mat;
 

@@ -4,7 +4,7 @@
 //! Input: vertices (C x 3), faces (index lists, any length >= 3). Output: [`Cage`] with the same vertices
 //! (so handle l of the weights is cage vertex l) and a fan triangulation of every face.
 
-use crate::error::{Error, Result};
+use crate::{Error, Result};
 use glam::DVec3;
 use std::collections::HashMap;
 

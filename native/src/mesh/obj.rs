@@ -3,7 +3,7 @@
 //!
 //! Output: vertices (N x 3, f64) and polygons as index lists (0-based).
 
-use crate::error::{Error, Result};
+use crate::{Error, Result};
 
 #[derive(Debug, Clone, Default)]
 pub struct ObjMesh {

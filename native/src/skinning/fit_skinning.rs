@@ -30,7 +30,7 @@
 //! report with the error of every frame.
 
 use super::simplex_lsq::{simplex_lsq, simplex_lsq_from};
-use crate::error::{Error, Result};
+use crate::{Error, Result};
 use crate::progress::Progress;
 use rayon::prelude::*;
 

@@ -24,7 +24,7 @@
 //! weight sits at rest: the weighted mean of its vertices).
 
 use super::fit_skinning::sparse_fit;
-use crate::error::{Error, Result};
+use crate::{Error, Result};
 use crate::progress::Progress;
 use faer::Mat;
 use rayon::prelude::*;

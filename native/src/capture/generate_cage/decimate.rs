@@ -3,7 +3,7 @@
 
 use super::buckets::Buckets;
 use super::quadric::Quadric;
-use crate::error::Result;
+use crate::Result;
 use crate::progress::Progress;
 use glam::DVec3;
 use std::cmp::Ordering;

@@ -2,7 +2,7 @@
 //! solid inside the offset shell, and its zero set on the Kuhn subdivision of every cube (6 tetrahedra,
 //! consistent across faces): a closed, oriented 2-manifold around every source point.
 
-use crate::error::Result;
+use crate::Result;
 use crate::progress::Progress;
 use glam::DVec3;
 use std::collections::HashMap;

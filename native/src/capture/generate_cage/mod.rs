@@ -25,7 +25,7 @@ mod decimate;
 mod level_set;
 mod quadric;
 
-use crate::error::{Error, Result};
+use crate::{Error, Result};
 use crate::kernels::geometry::point_triangle_distance;
 use crate::progress::Progress;
 use decimate::Decimator;
