@@ -12,6 +12,7 @@ mod report;
 
 pub use report::{Report, Stage};
 
+use crate::boundary::BoundaryKind;
 use crate::kernels::mvc;
 use crate::memory;
 use crate::mesh::{validate_cage, Cage};
@@ -107,19 +108,17 @@ pub fn bind(
     let plan = opts.method.spec().plan(opts.boundary);
     let computed = match plan {
         Plan::ClosedForm => closed_form(&input, &mut stages)?,
-        Plan::Grid { .. } | Plan::FreeBoundary => {
-            let vox = stages.time("voxelize", || voxelize(&input, opts, progress))?;
-            progress.report(PROGRESS_VOXELIZED)?;
-            match plan {
-                Plan::Grid { equation, boundary, polish } => {
-                    grid::solved_weights(&input, vox, equation, boundary, polish, opts, &mut stages, progress)?
-                }
-                _ => grid::free_weights(&input, vox, opts, &mut stages, progress)?,
-            }
+        Plan::Grid { equation, boundary, polish } => {
+            let vox = voxelized(&input, opts, &mut stages, progress)?;
+            grid::solved_weights(&input, vox, equation, boundary, polish, opts, &mut stages, progress)?
+        }
+        Plan::FreeBoundary => {
+            let vox = voxelized(&input, opts, &mut stages, progress)?;
+            grid::free_weights(&input, vox, opts, &mut stages, progress)?
         }
     };
     let extends_mvc = match plan {
-        Plan::Grid { boundary, .. } => boundary == crate::boundary::BoundaryKind::Mvc,
+        Plan::Grid { boundary, .. } => boundary == BoundaryKind::Mvc,
         Plan::ClosedForm | Plan::FreeBoundary => true,
     };
     finish(opts, input, computed, stages, extends_mvc, t0, progress)
@@ -160,7 +159,14 @@ fn closed_form(input: &Validated, stages: &mut Stages) -> Result<Computed> {
     Ok(Computed { weights, solve: None, polished: None, grid: None, warnings: Vec::new() })
 }
 
-/// Stage "voxelize": the grid around the cage, its interior domain, the memory check, and where each point
+/// Stage "voxelize", timed, and its share of the progress bar.
+fn voxelized(input: &Validated, opts: &Options, stages: &mut Stages, progress: &Progress) -> Result<Voxelized> {
+    let vox = stages.time("voxelize", || voxelize(input, opts, progress))?;
+    progress.report(PROGRESS_VOXELIZED)?;
+    Ok(vox)
+}
+
+/// The grid around the cage, its interior domain, the memory check, and where each point
 /// samples the grid.
 fn voxelize(input: &Validated, opts: &Options, progress: &Progress) -> Result<Voxelized> {
     let (cage, pts) = (&input.cage, &input.pts);
