@@ -1,7 +1,9 @@
 //! Times the Stokes solve's kernels on one real cage, single-threaded, so a change to a kernel can be
 //! weighed without the noise of a whole bind (the per-kernel figures are per call, best of several):
 //!
-//!     cargo run --release --example solve_kernels -- ../../shared/data/armadillo/cage.obj 64
+//! ```text
+//! cargo run --release --example solve_kernels -- ../../shared/data/armadillo/cage.obj 64
+//! ```
 //!
 //! (The example is a thin `main` over [`print`]: the kernels are internal to the crate.)
 //!
