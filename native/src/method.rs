@@ -76,7 +76,7 @@ pub const METHODS: &[MethodSpec] = &[
         label: "Projected Harmonic",
         description: "Harmonic coordinates made exactly affine: the smoothest deformation measured (bends and shears least)",
         needs: Needs::Grid { equation: Equation::Laplace, boundary: BoundarySource::Fixed(BoundaryKind::Clamped), polish: Polish::Always },
-        options: &["resolution", "tol", "solver", "max_iterations", "outside", "memory_budget"],
+        options: &["resolution", "tol", "solver", "max_iterations", "outside", "memory_budget", "form"],
     },
     MethodSpec {
         method: Method::Stokes,
@@ -85,7 +85,7 @@ pub const METHODS: &[MethodSpec] = &[
         label: "Stokes",
         description: "Biharmonic Stokes coordinates, the paper's method (exactly linearly precise)",
         needs: Needs::Grid { equation: Equation::Biharmonic, boundary: BoundarySource::Chosen, polish: Polish::With(BoundaryKind::Mvc) },
-        options: &["resolution", "tol", "boundary", "solver", "max_iterations", "outside", "memory_budget"],
+        options: &["resolution", "tol", "boundary", "solver", "max_iterations", "outside", "memory_budget", "form"],
     },
     MethodSpec {
         method: Method::Harmonic,
@@ -94,7 +94,7 @@ pub const METHODS: &[MethodSpec] = &[
         label: "Harmonic",
         description: "Harmonic coordinates on the same grid (what Mesh Deform computes)",
         needs: Needs::Grid { equation: Equation::Laplace, boundary: BoundarySource::Fixed(BoundaryKind::Clamped), polish: Polish::Never },
-        options: &["resolution", "tol", "solver", "max_iterations", "outside", "memory_budget"],
+        options: &["resolution", "tol", "solver", "max_iterations", "outside", "memory_budget", "form"],
     },
     MethodSpec {
         method: Method::Mvc,

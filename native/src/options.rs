@@ -26,6 +26,8 @@ pub struct Options {
     pub outside: Outside,
     /// Refuse a bind whose estimated memory exceeds this many bytes; `None`: half the physical memory.
     pub memory_budget: Option<usize>,
+    /// The weights as a dense matrix, or through the grid ([`crate::GridForm`]).
+    pub form: Form,
 }
 
 impl Default for Options {
@@ -40,6 +42,7 @@ impl Default for Options {
             jacobi_omega: 0.8,
             outside: Outside::Deform,
             memory_budget: None,
+            form: Form::Dense,
         }
     }
 }
@@ -86,6 +89,34 @@ impl std::str::FromStr for Outside {
             Some(&(_, rule)) => Ok(rule),
             None => Err(Error::BadOption(format!(
                 "unknown outside rule '{s}'; use \"deform\" (extend the weights), \"fixed\" (leave those points in place) or \"refuse\""
+            ))),
+        }
+    }
+}
+
+/// How a binding holds its weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Form {
+    /// W itself, points x handles.
+    Dense,
+    /// Per point 8 grid nodes and their trilinear coefficients, per node its weights (`grid_form.rs`):
+    /// N x 8 + M x C numbers, and exact where the node rows are.
+    Grid,
+}
+
+impl Form {
+    /// Every name the parser accepts: Python's `OPTION_NAMES["form"]`.
+    pub const NAMES: &'static [(&'static str, Form)] = &[("dense", Form::Dense), ("grid", Form::Grid)];
+}
+
+impl std::str::FromStr for Form {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match Self::NAMES.iter().find(|(name, _)| *name == s) {
+            Some(&(_, form)) => Ok(form),
+            None => Err(Error::BadOption(format!(
+                "unknown form '{s}'; use \"dense\" (the weight matrix) or \"grid\" (weights at the grid nodes, interpolated)"
             ))),
         }
     }
@@ -176,6 +207,21 @@ pub const OPTIONS: &[OptionSpec] = &[
             ],
         },
     },
+    OptionSpec {
+        name: "form",
+        label: "Storage",
+        description: "How the binding holds its weights",
+        values: Values::Choice {
+            choices: &[
+                Choice { name: "dense", label: "Dense", description: "Every weight of every vertex (N x C numbers)" },
+                Choice {
+                    name: "grid",
+                    label: "Grid",
+                    description: "Weights at the grid nodes the mesh's cells use, interpolated per vertex: exact, and far smaller on dense meshes",
+                },
+            ],
+        },
+    },
     OptionSpec { name: "memory_budget", label: "Memory Budget", description: "Refuse a bind estimated above this many bytes (unset: half the RAM)", values: Values::Optional },
 ];
 
@@ -189,6 +235,12 @@ pub(crate) fn check(opts: &Options) -> Result<()> {
     }
     if !(opts.tol > 0.0 && opts.tol < 1.0) {
         return Err(Error::BadOption(format!("tol {} must be between 0 and 1 ({DEFAULT_TOL:e} is the default)", opts.tol)));
+    }
+    if opts.form == Form::Grid && !opts.method.spec().needs_grid() {
+        return Err(Error::BadOption(format!(
+            "method \"{}\" has no grid to hold its weights; use form=\"dense\" or a grid method",
+            opts.method.spec().name
+        )));
     }
     Ok(())
 }
@@ -208,6 +260,7 @@ mod tests {
                         "boundary" => c.name.parse::<BoundaryKind>().is_ok(),
                         "solver" => c.name.parse::<SolverKind>().is_ok(),
                         "outside" => c.name.parse::<Outside>().is_ok(),
+                        "form" => c.name.parse::<Form>().is_ok(),
                         other => panic!("a choice option without a parser: {other}"),
                     };
                     assert!(ok, "{}: {}", spec.name, c.name);
@@ -216,6 +269,7 @@ mod tests {
                 match spec.name {
                     "boundary" => assert_eq!(first.parse::<BoundaryKind>().unwrap(), d.boundary),
                     "solver" => assert_eq!(first.parse::<SolverKind>().unwrap(), d.solver),
+                    "form" => assert_eq!(first.parse::<Form>().unwrap(), d.form),
                     _ => assert_eq!(first.parse::<Outside>().unwrap(), d.outside),
                 }
             }

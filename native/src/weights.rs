@@ -8,6 +8,7 @@
 //! never dropped and renormalised away: that would break linear precision.
 
 use crate::boundary::BoundaryData;
+use crate::grid_form::GridForm;
 use crate::kernels::mvc;
 use crate::mesh::Cage;
 use crate::stencil::domain::{Domain, EXT, NONE};
@@ -120,6 +121,62 @@ impl SamplePlan {
             })
             .reduce(|| [0.0; 3], max3);
         (w, stats)
+    }
+}
+
+impl SamplePlan {
+    /// The grid form (see `grid_form.rs`) instead of the rows: the nodes the points' cells use, numbered
+    /// in the order the points first reach them, each with its row of solved values or boundary data
+    /// (as [`SamplePlan::sample_rows`] reads them) and its position.
+    pub fn grid_form(&self, dom: &Domain, bd: &BoundaryData, extra: &[f64], interior: &[f64]) -> GridForm {
+        let h = bd.handles;
+        let sources = Sources { interior, exterior: &bd.phi, extra, h };
+        let mut ids = [vec![u32::MAX; dom.n()], vec![u32::MAX; dom.exterior.len()], vec![u32::MAX; self.extra.len()]];
+        let mut nodes: Vec<Corner> = Vec::new();
+        let mut corners = Vec::with_capacity(self.corners.len());
+        let mut coefficients = Vec::with_capacity(self.corners.len());
+        for cs in &self.corners {
+            let mut js = [0u32; 8];
+            for (j, &(c, _)) in js.iter_mut().zip(cs) {
+                let slot = match c {
+                    Corner::Interior(i) => &mut ids[0][i as usize],
+                    Corner::Exterior(e) => &mut ids[1][e as usize],
+                    Corner::Extra(x) => &mut ids[2][x as usize],
+                };
+                if *slot == u32::MAX {
+                    *slot = nodes.len() as u32;
+                    nodes.push(c);
+                }
+                *j = *slot;
+            }
+            corners.push(js);
+            coefficients.push(std::array::from_fn(|k| cs[k].1));
+        }
+        drop(ids);
+        let mut node_weights = ndarray::Array2::zeros((nodes.len(), h));
+        node_weights
+            .as_slice_mut()
+            .expect("row-major")
+            .par_chunks_mut(h.max(1))
+            .zip(nodes.par_iter())
+            .for_each(|(row, &c)| row.copy_from_slice(sources.row(c)));
+        let g = &dom.grid;
+        let at_box = |b: u32| {
+            let [i, j, k] = g.coords(b as usize);
+            g.position(i as i64, j as i64, k as i64).to_array()
+        };
+        let node_positions = nodes
+            .iter()
+            .map(|&c| match c {
+                Corner::Interior(i) => at_box(dom.interior[i as usize]),
+                Corner::Exterior(e) => at_box(dom.exterior[e as usize]),
+                Corner::Extra(x) => {
+                    let q = self.extra[x as usize];
+                    g.position(q[0], q[1], q[2]).to_array()
+                }
+            })
+            .collect();
+        GridForm { corners, coefficients, node_weights, node_positions }
     }
 }
 

@@ -2,17 +2,20 @@
 //! Stokes with mean value or clamped data), and the free boundary's one factorisation then polish. Each
 //! returns the weights with what it found ([`Computed`]).
 
-use super::polish::{self, share_welded};
+use super::polish::{self, share_welded, Polished};
 use super::report::{SolveFacts, Stages};
 use super::{Computed, Validated, Voxelized, PROGRESS_BOUNDARY, PROGRESS_SOLVED, PROGRESS_VOXELIZED};
 use crate::boundary::{self, BoundaryData, BoundaryKind};
 use crate::memory;
-use crate::options::{Options, MIN_RESOLUTION};
+use crate::grid_form::GridForm;
+use crate::mesh::Cage;
+use crate::options::{Form, Options, MIN_RESOLUTION};
 use crate::progress::Progress;
-use crate::solve::free_boundary::stokes_free_weights;
+use crate::solve::free_boundary::{stokes_free_grid_form, stokes_free_weights};
 use crate::solve::{solve_blocks, Equation, SolveOptions, Solved};
 use crate::stencil::LANES;
 use crate::{Error, Result};
+use glam::DVec3;
 use ndarray::Array2;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -53,17 +56,12 @@ pub(super) fn solved_weights(
         Ok((bd, extra))
     })?;
     let solved = stages.time("solve", || solve(equation, opts, &dom, &bd, progress))?;
-    drop(dom);
     stages.time("sample", || {
         let Solved { phi, reports, multigrid_levels } = solved;
         let facts_solve = SolveFacts { blocks: reports, multigrid_levels };
         let capped = facts_solve.rel_residual_max() > opts.tol;
         let polishing = polish && !capped;
-        let (w, stats) = plan.sample_rows(&bd, &extra, &phi, polishing.then_some((&input.cage, &input.pts[..])));
-        drop(phi);
-        let mut weights = shaped(w, input)?;
         let mut warnings = Vec::new();
-        let mut polished = None;
         if capped {
             // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
             warnings.push(format!(
@@ -71,12 +69,30 @@ pub(super) fn solved_weights(
                 facts_solve.rel_residual_max(),
                 opts.tol
             ));
-        } else if polishing {
-            polished = Some(polish::checked(stats, opts.tol)?);
         }
-        share_welded(&input.cage, &mut weights);
-        Ok(Computed { weights, solve: Some(facts_solve), polished, grid: Some(facts), warnings })
+        let (weights, form, polished) = if opts.form == Form::Grid {
+            // The node rows, polished at their nodes: their interpolation is then exact everywhere.
+            let mut g = plan.grid_form(&dom, &bd, &extra, &phi);
+            drop(phi);
+            let polished = if polishing { Some(polish_nodes(&input.cage, &mut g, opts.tol)?) } else { None };
+            share_welded(&input.cage, &mut g.node_weights);
+            (Array2::zeros((0, input.cage.vertices.len())), Some(g), polished)
+        } else {
+            let (w, stats) = plan.sample_rows(&bd, &extra, &phi, polishing.then_some((&input.cage, &input.pts[..])));
+            drop(phi);
+            let mut weights = shaped(w, input)?;
+            let polished = if polishing { Some(polish::checked(stats, opts.tol)?) } else { None };
+            share_welded(&input.cage, &mut weights);
+            (weights, None, polished)
+        };
+        Ok(Computed { weights, form, solve: Some(facts_solve), polished, grid: Some(facts), warnings })
     })
+}
+
+/// Projects every node row of the grid form onto Σu = 1, Σu c = x_j at its node.
+fn polish_nodes(cage: &Cage, g: &mut GridForm, tol: f64) -> Result<Polished> {
+    let at: Vec<DVec3> = g.node_positions.iter().map(|x| DVec3::from_array(*x)).collect();
+    polish::polish(cage, &at, &mut g.node_weights, tol)
 }
 
 /// Every block of handles with the chosen solver (see `solve::solve_blocks`), the progress bar shared
@@ -99,6 +115,11 @@ fn solve(equation: Equation, opts: &Options, dom: &crate::stencil::Domain, bd: &
 pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, stages: &mut Stages, progress: &Progress) -> Result<Computed> {
     let Voxelized { dom, mut facts, .. } = vox;
     let (cage, pts) = (&input.cage, &input.pts);
+    /// Dense rows, or the grid form.
+    enum Free {
+        Rows(Vec<f64>),
+        Grid(GridForm),
+    }
     let (w, free) = stages.time("solve", || {
         // The grid-sized estimate of the voxelize stage knows nothing of the factor's fill; judge it here,
         // from the symbolic analysis, before the factor is allocated.
@@ -116,7 +137,14 @@ pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, st
             }
             Ok(())
         };
-        let solved = stokes_free_weights(cage, pts, &input.outside, &dom, progress, (PROGRESS_VOXELIZED, PROGRESS_SOLVED), &fits)?;
+        let span = (PROGRESS_VOXELIZED, PROGRESS_SOLVED);
+        let solved = if opts.form == Form::Grid {
+            let (g, free) = stokes_free_grid_form(cage, pts, &input.outside, &dom, progress, span, &fits)?;
+            (Free::Grid(g), free)
+        } else {
+            let (w, free) = stokes_free_weights(cage, pts, &input.outside, &dom, progress, span, &fits)?;
+            (Free::Rows(w), free)
+        };
         facts.estimated_bytes = estimated.get();
         Ok(solved)
     })?;
@@ -129,8 +157,14 @@ pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, st
         ));
     }
     stages.time("sample", || {
-        let mut weights = shaped(w, input)?;
-        let polished = polish::polish(cage, pts, &mut weights, opts.tol)?;
+        let (mut weights, mut form) = match w {
+            Free::Rows(w) => (shaped(w, input)?, None),
+            Free::Grid(g) => (Array2::zeros((0, cage.vertices.len())), Some(g)),
+        };
+        let polished = match &mut form {
+            Some(g) => polish_nodes(cage, g, opts.tol)?,
+            None => polish::polish(cage, pts, &mut weights, opts.tol)?,
+        };
         if polished.defect > FREE_DEFECT_TOLERANCE {
             return Err(Error::BadInput(format!(
                 "the free-boundary weights miss linear precision by {:.1e} of the cage size: the energy is nearly singular at this \
@@ -138,8 +172,11 @@ pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, st
                 polished.defect
             )));
         }
-        share_welded(cage, &mut weights);
-        Ok(Computed { weights, solve: None, polished: Some(polished), grid: Some(facts), warnings })
+        match &mut form {
+            Some(g) => share_welded(cage, &mut g.node_weights),
+            None => share_welded(cage, &mut weights),
+        }
+        Ok(Computed { weights, form, solve: None, polished: Some(polished), grid: Some(facts), warnings })
     })
 }
 

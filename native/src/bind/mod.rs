@@ -13,6 +13,7 @@ mod report;
 pub use report::{Report, Stage};
 
 use crate::boundary::BoundaryKind;
+use crate::grid_form::GridForm;
 use crate::kernels::mvc;
 use crate::memory;
 use crate::mesh::{validate_cage, Cage};
@@ -37,8 +38,10 @@ const PROGRESS_SOLVED: f64 = 0.98;
 
 #[derive(Debug)]
 pub struct Binding {
-    /// Points x cage vertices.
+    /// Points x cage vertices; empty (0 x C) when the binding is in grid form (`grid.dense()` gives them).
     pub weights: Array2<f64>,
+    /// The weights through the grid, with `form = Grid`.
+    pub grid: Option<GridForm>,
     /// Per point: outside the cage (winding number below 1/2).
     pub outside: Vec<bool>,
     pub report: Report,
@@ -73,9 +76,10 @@ struct GridFacts {
     points_outside_grid_interior: usize,
 }
 
-/// The weights as a plan computed them, with what its stages found.
+/// The weights as a plan computed them (dense, or empty beside the grid form), with what its stages found.
 struct Computed {
     weights: Array2<f64>,
+    form: Option<GridForm>,
     solve: Option<SolveFacts>,
     polished: Option<Polished>,
     grid: Option<GridFacts>,
@@ -156,7 +160,7 @@ fn closed_form(input: &Validated, stages: &mut Stages) -> Result<Computed> {
     let w = stages.time("mvc", || Ok(mvc::mvc_matrix(&input.cage, &input.pts)))?;
     let mut weights = grid::shaped(w, input)?;
     share_welded(&input.cage, &mut weights);
-    Ok(Computed { weights, solve: None, polished: None, grid: None, warnings: Vec::new() })
+    Ok(Computed { weights, form: None, solve: None, polished: None, grid: None, warnings: Vec::new() })
 }
 
 /// Stage "voxelize", timed, and its share of the progress bar.
@@ -219,19 +223,25 @@ fn finish(
     t0: Instant,
     progress: &Progress,
 ) -> Result<Binding> {
-    let err = partition_of_unity_error(&computed.weights);
+    let err = match &computed.form {
+        Some(g) => partition_of_unity_error(&g.node_weights),
+        None => partition_of_unity_error(&computed.weights),
+    };
     // A capped solve (max_iterations) stopped above the tolerance; the grid-free MVC path has no solve.
     let capped = computed.solve.as_ref().is_some_and(|s| s.rel_residual_max() > opts.tol);
     if !err.is_finite() || (err > pou_limit(opts.tol) && !capped) {
         return Err(Error::Internal(format!("weights do not sum to one (max deviation {err:.3e})")));
     }
     if opts.outside == Outside::Fixed && input.points_outside > 0 {
-        for (mut row, _) in computed.weights.rows_mut().into_iter().zip(&input.outside).filter(|(_, f)| **f) {
-            row.fill(0.0);
+        let fixed = input.outside.iter().enumerate().filter(|(_, f)| **f).map(|(i, _)| i);
+        match &mut computed.form {
+            Some(g) => fixed.for_each(|i| g.coefficients[i] = [0.0; 8]),
+            None => fixed.for_each(|i| computed.weights.row_mut(i).fill(0.0)),
         }
     }
     let weights = std::mem::replace(&mut computed.weights, Array2::zeros((0, 0)));
-    let report = Report::assemble(opts, &input, computed, stages, err, extends_mvc, t0);
+    let grid = computed.form.take();
+    let report = Report::assemble(opts, &input, computed, grid.as_ref(), stages, err, extends_mvc, t0);
     progress.report(1.0)?;
-    Ok(Binding { weights, outside: input.outside, report })
+    Ok(Binding { weights, grid, outside: input.outside, report })
 }

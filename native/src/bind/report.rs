@@ -6,7 +6,8 @@ use super::{Computed, GridFacts, Validated};
 use crate::boundary::BoundaryKind;
 use crate::memory;
 use crate::method::Method;
-use crate::options::{Options, Outside};
+use crate::grid_form::GridForm;
+use crate::options::{Form, Options, Outside};
 use crate::solve::{BlockReport, SolverKind};
 use crate::voxel::Grid;
 use crate::Result;
@@ -24,6 +25,7 @@ pub struct Stage {
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Report {
     pub method: Option<Method>,
+    pub form: Option<Form>,
     pub boundary: Option<BoundaryKind>,
     pub solver: Option<SolverKind>,
     pub resolution: usize,
@@ -57,8 +59,11 @@ pub struct Report {
     pub linear_precision_defect: f64,
     /// Largest change of any one weight made by the polish (its correction reaches every handle).
     pub polish_max_change: f64,
-    /// Whether the weights were projected onto Σw = 1, Σwc = p (Stokes with mean value data, projected harmonic).
+    /// Whether the weights were projected onto Σw = 1, Σwc = p (Stokes with mean value data, projected harmonic;
+    /// in grid form, each node row at its node).
     pub polished: bool,
+    /// Grid nodes the grid form holds weights for (0 in dense form).
+    pub grid_nodes: usize,
     pub stages: Vec<Stage>,
     pub seconds: f64,
     pub peak_bytes: usize,
@@ -73,7 +78,17 @@ impl Report {
     /// The report of a finished bind, from what its stages returned. `pou` is max |Σw − 1| over the final
     /// rows; `extends_mvc` whether points outside the cage read mean value coordinates (else the hat at
     /// the closest cage point).
-    pub(super) fn assemble(opts: &Options, input: &Validated, computed: Computed, stages: Stages, pou: f64, extends_mvc: bool, t0: Instant) -> Report {
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn assemble(
+        opts: &Options,
+        input: &Validated,
+        computed: Computed,
+        form: Option<&GridForm>,
+        stages: Stages,
+        pou: f64,
+        extends_mvc: bool,
+        t0: Instant,
+    ) -> Report {
         let Computed { solve, polished, grid, warnings: stage_warnings, .. } = computed;
         let GridFacts {
             grid,
@@ -104,6 +119,7 @@ impl Report {
         let stages = stages.0;
         Report {
             method: Some(opts.method),
+            form: Some(opts.form),
             boundary: Some(opts.boundary),
             solver: Some(opts.solver),
             resolution: opts.resolution,
@@ -130,6 +146,7 @@ impl Report {
             linear_precision_defect: polished.map_or(0.0, |p| p.defect),
             polish_max_change: polished.map_or(0.0, |p| p.change),
             polished: polished.is_some(),
+            grid_nodes: form.map_or(0, |g| g.node_weights.nrows()),
             seconds: t0.elapsed().as_secs_f64(),
             peak_bytes: stages.iter().map(|s| s.peak_bytes).max().unwrap_or(0),
             stages,

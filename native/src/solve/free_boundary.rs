@@ -11,6 +11,7 @@
 //! the node, which keeps the interpolant continuous, summing to one and exactly linear.
 //! Input: cage (C vertices), points (N x 3), the voxel domain. Output: W (N x C, row-major).
 
+use crate::grid_form::GridForm;
 use crate::kernels::mvc;
 use crate::mesh::Cage;
 use crate::progress::Progress;
@@ -22,6 +23,7 @@ use crate::voxel::Grid;
 use crate::Result;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::collections::HashMap;
 
 /// What the free bind computed besides the weights, for the report.
 pub struct FreeReport {
@@ -52,6 +54,119 @@ pub fn stokes_free_weights(
     progress_span: (f64, f64),
     fits: &dyn Fn(usize, usize) -> Result<()>,
 ) -> Result<(Vec<f64>, FreeReport)> {
+    let (solved, n) = solve_free(cage, pts, outside, dom, progress, progress_span, fits)?;
+    let FreeSolved { code, handles, u } = &solved;
+    let (grid, hcount) = (&dom.grid, cage.vertices.len());
+    let mut w = vec![0.0; pts.len() * hcount];
+    let points_mvc = w
+        .par_chunks_mut(hcount)
+        .zip(pts.par_iter())
+        .map_init(
+            || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount]),
+            |(scratch, at_corner), (row, p)| {
+                let mut off_set = 0;
+                for (q, tw) in grid.cell_corners(*p) {
+                    let id = grid.box_index(q).map_or(NONE, |b| code[b]);
+                    if id != NONE {
+                        for (j, &l) in handles.iter().enumerate() {
+                            row[l] += tw * u[(id as usize, j)];
+                        }
+                    } else {
+                        // Off the node set (outside the cage): mean value coordinates at the corner, so the
+                        // interpolant stays continuous and exact (both node functions reproduce affine maps).
+                        mvc::mvc_into(cage, grid.position(q[0], q[1], q[2]), at_corner, scratch);
+                        row.iter_mut().zip(at_corner.iter()).for_each(|(r, m)| *r += tw * m);
+                        off_set = 1;
+                    }
+                }
+                off_set
+            },
+        )
+        .sum();
+    Ok((w, FreeReport { nodes: n, points_mvc }))
+}
+
+/// The same weights in grid form (`grid_form.rs`): the nodes the points' cells use, each with its solved
+/// row, or mean value coordinates where the node is off the node set.
+pub fn stokes_free_grid_form(
+    cage: &Cage,
+    pts: &[DVec3],
+    outside: &[bool],
+    dom: &Domain,
+    progress: &Progress,
+    progress_span: (f64, f64),
+    fits: &dyn Fn(usize, usize) -> Result<()>,
+) -> Result<(GridForm, FreeReport)> {
+    let (solved, n) = solve_free(cage, pts, outside, dom, progress, progress_span, fits)?;
+    let FreeSolved { code, handles, u } = &solved;
+    let (grid, hcount) = (&dom.grid, cage.vertices.len());
+    #[derive(Clone, Copy)]
+    enum Node {
+        Solved(u32),
+        Off([i64; 3]),
+    }
+    let mut ids: HashMap<[i64; 3], u32> = HashMap::new();
+    let mut nodes: Vec<Node> = Vec::new();
+    let mut corners = Vec::with_capacity(pts.len());
+    let mut coefficients = Vec::with_capacity(pts.len());
+    let mut points_mvc = 0;
+    for p in pts {
+        let (mut js, mut ts, mut off_set) = ([0u32; 8], [0.0; 8], false);
+        for (k, (q, tw)) in grid.cell_corners(*p).into_iter().enumerate() {
+            let id = grid.box_index(q).map_or(NONE, |b| code[b]);
+            off_set |= id == NONE;
+            js[k] = *ids.entry(q).or_insert_with(|| {
+                nodes.push(if id != NONE { Node::Solved(id) } else { Node::Off(q) });
+                nodes.len() as u32 - 1
+            });
+            ts[k] = tw;
+        }
+        points_mvc += off_set as usize;
+        corners.push(js);
+        coefficients.push(ts);
+    }
+    let mut node_weights = ndarray::Array2::zeros((nodes.len(), hcount));
+    node_weights.as_slice_mut().expect("row-major").par_chunks_mut(hcount.max(1)).zip(nodes.par_iter()).for_each_init(
+        || vec![(0.0, DVec3::ZERO); hcount],
+        |scratch, (row, node)| match *node {
+            Node::Solved(id) => handles.iter().enumerate().for_each(|(j, &l)| row[l] = u[(id as usize, j)]),
+            Node::Off(q) => mvc::mvc_into(cage, grid.position(q[0], q[1], q[2]), row, scratch),
+        },
+    );
+    let mut box_of = vec![0usize; n];
+    for (b, &c) in code.iter().enumerate().filter(|(_, &c)| c != NONE) {
+        box_of[c as usize] = b;
+    }
+    let node_positions = nodes
+        .iter()
+        .map(|node| match *node {
+            Node::Solved(id) => {
+                let [i, j, k] = grid.coords(box_of[id as usize]);
+                grid.position(i as i64, j as i64, k as i64).to_array()
+            }
+            Node::Off(q) => grid.position(q[0], q[1], q[2]).to_array(),
+        })
+        .collect();
+    Ok((GridForm { corners, coefficients, node_weights, node_positions }, FreeReport { nodes: n, points_mvc }))
+}
+
+/// The solve both forms share: the node set (`code`: box index → node, NONE off the set), the handles
+/// that carry a constraint, and U (nodes x those handles); with the number of nodes.
+struct FreeSolved {
+    code: Vec<u32>,
+    handles: Vec<usize>,
+    u: faer::Mat<f64>,
+}
+
+fn solve_free(
+    cage: &Cage,
+    pts: &[DVec3],
+    outside: &[bool],
+    dom: &Domain,
+    progress: &Progress,
+    progress_span: (f64, f64),
+    fits: &dyn Fn(usize, usize) -> Result<()>,
+) -> Result<(FreeSolved, usize)> {
     let grid = &dom.grid;
     let hcount = cage.vertices.len();
     let mut code = vec![NONE; grid.len()];
@@ -96,31 +211,5 @@ pub fn stokes_free_weights(
     // U = Z S⁻¹: every handle's field at every node.
     let u = &pc.z * &pc.s_inv;
     drop(pc);
-    let mut w = vec![0.0; pts.len() * hcount];
-    let points_mvc = w
-        .par_chunks_mut(hcount)
-        .zip(pts.par_iter())
-        .map_init(
-            || (vec![(0.0, DVec3::ZERO); hcount], vec![0.0; hcount]),
-            |(scratch, at_corner), (row, p)| {
-                let mut off_set = 0;
-                for (q, tw) in grid.cell_corners(*p) {
-                    let id = grid.box_index(q).map_or(NONE, |b| code[b]);
-                    if id != NONE {
-                        for (j, &l) in handles.iter().enumerate() {
-                            row[l] += tw * u[(id as usize, j)];
-                        }
-                    } else {
-                        // Off the node set (outside the cage): mean value coordinates at the corner, so the
-                        // interpolant stays continuous and exact (both node functions reproduce affine maps).
-                        mvc::mvc_into(cage, grid.position(q[0], q[1], q[2]), at_corner, scratch);
-                        row.iter_mut().zip(at_corner.iter()).for_each(|(r, m)| *r += tw * m);
-                        off_set = 1;
-                    }
-                }
-                off_set
-            },
-        )
-        .sum();
-    Ok((w, FreeReport { nodes: n, points_mvc }))
+    Ok((FreeSolved { code, handles, u }, n))
 }
