@@ -71,7 +71,8 @@ def test_the_stub_lists_every_function_with_its_parameters():
 def test_the_stub_literals_are_what_the_core_accepts():
     _, tree = _stub_functions()
     # Both ways: a name the core's parser accepts that the stub lacks fails, and so does the reverse.
-    for literal, option in (("Method", "method"), ("Boundary", "boundary"), ("Solver", "solver"), ("Outside", "outside")):
+    for literal, option in (("Method", "method"), ("Boundary", "boundary"), ("Solver", "solver"), ("Outside", "outside"),
+                            ("Form", "form")):
         assert sorted(_literal(tree, literal)) == sorted(sc._native.OPTION_NAMES[option]), literal
     v, f = cube()
     for method in _literal(tree, "Method"):

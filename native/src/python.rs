@@ -84,7 +84,7 @@ fn points3<'a>(a: &'a PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<&'a [[f
 }
 
 #[pyfunction]
-#[pyo3(signature = (cage_vertices, cage_faces, points, method, resolution, boundary, solver, tol, max_iterations=None, progress=None, outside="deform", memory_budget=None))]
+#[pyo3(signature = (cage_vertices, cage_faces, points, method, resolution, boundary, solver, tol, max_iterations=None, progress=None, outside="deform", memory_budget=None, form="dense"))]
 #[allow(clippy::too_many_arguments)]
 fn bind<'py>(
     py: Python<'py>,
@@ -100,7 +100,8 @@ fn bind<'py>(
     progress: Option<Py<PyAny>>,
     outside: &str,
     memory_budget: Option<usize>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<bool>, Bound<'py, PyAny>)> {
+    form: &str,
+) -> PyResult<BindResult<'py>> {
     let opts = Options {
         method: method.parse().map_err(to_py)?,
         resolution,
@@ -110,6 +111,7 @@ fn bind<'py>(
         max_iterations,
         outside: outside.parse().map_err(to_py)?,
         memory_budget,
+        form: form.parse().map_err(to_py)?,
         ..Options::default()
     };
     let cv = points3(&cage_vertices, "cage_vertices")?;
@@ -127,7 +129,20 @@ fn bind<'py>(
     }
     let b = result.map_err(to_py)?;
     let report = to_dict(py, &b.report)?;
-    Ok((PyArray2::from_owned_array(py, b.weights), b.outside, report))
+    let grid = b.grid.map(|g| {
+        let n = g.corners.len();
+        let corners = ndarray::Array2::from_shape_vec((n, 8), g.corners.into_iter().flatten().collect()).expect("shape");
+        let coefficients = ndarray::Array2::from_shape_vec((n, 8), g.coefficients.into_iter().flatten().collect()).expect("shape");
+        let m = g.node_positions.len();
+        let positions = ndarray::Array2::from_shape_vec((m, 3), g.node_positions.into_iter().flatten().collect()).expect("shape");
+        (
+            PyArray2::from_owned_array(py, corners),
+            PyArray2::from_owned_array(py, coefficients),
+            PyArray2::from_owned_array(py, g.node_weights),
+            PyArray2::from_owned_array(py, positions),
+        )
+    });
+    Ok((PyArray2::from_owned_array(py, b.weights), b.outside, report, grid))
 }
 
 #[pyfunction]
@@ -295,6 +310,15 @@ fn fit_skinning<'py>(
     Ok((PyArray2::from_owned_array(py, idx), PyArray2::from_owned_array(py, w), report, bones))
 }
 
+/// The weights (empty in grid form), the outside flags, the report, and in grid form (corners (N, 8),
+/// coefficients (N, 8), node weights (M, C), node positions (M, 3)).
+type BindResult<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Vec<bool>,
+    Bound<'py, PyAny>,
+    Option<(Bound<'py, PyArray2<u32>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)>,
+);
+
 /// Indices, weights, the report (a dict) and, with a bone budget, (transforms (F, B, 4, 3): R's rows then T;
 /// heads (B, 3)).
 type SkinningResult<'py> = (
@@ -335,6 +359,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     names.set_item("boundary", crate::BoundaryKind::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
     names.set_item("solver", crate::SolverKind::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
     names.set_item("outside", crate::Outside::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
+    names.set_item("form", crate::Form::NAMES.iter().map(|x| x.0).collect::<Vec<_>>())?;
     m.add("OPTION_NAMES", names)?;
     // Every method's description and every option's (default, range or choices): the add-on builds its
     // properties and panel from these.

@@ -10,7 +10,7 @@ The heavy lifting is in the Rust extension ``stokes_cage._native``; this module 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
@@ -21,33 +21,76 @@ from ._native import (Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION
                       OPTIONS)
 
 if TYPE_CHECKING:  # the option names as Literal types, the reports as TypedDicts (_native.pyi)
-    from ._native import BindReport, Boundary, Method, Outside, Solver
+    from ._native import BindReport, Boundary, Form, Method, Outside, Solver
 
 from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage, mesh_volume,  # noqa: E402
                       rebuild_frames, smooth_trajectory, squash_stretch)
 from .skinning import SkinningFit, fit_skinning, skin, skin_bones  # noqa: E402
 
-__all__ = ["bind", "deform", "load_obj", "Binding", "StokesCageError", "Cancelled",
+__all__ = ["bind", "deform", "load_obj", "Binding", "GridWeights", "StokesCageError", "Cancelled",
            "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "METHODS", "OPTIONS", "generate_cage", "fit_cage_sequence", "SequenceFit",
            "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume",
            "fit_skinning", "skin", "skin_bones", "SkinningFit"]
 
 
 @dataclass
+class GridWeights:
+    """A binding through the grid (``bind(..., form="grid")``): per point the 8 nodes of its grid cell
+    (``corners`` (N, 8) uint32, rows of ``node_weights``) and their trilinear ``coefficients`` (N, 8), summing
+    to 1 (all 0 for a point left fixed); per node used, its weights ``node_weights`` (M, C), each row summing
+    to 1 and reproducing the node's position (``node_positions`` (M, 3)) where the method is exact. The dense
+    weights are the interpolation W = sum_k t_k U[j_k]; they are never needed to deform."""
+
+    corners: np.ndarray
+    coefficients: np.ndarray
+    node_weights: np.ndarray
+    node_positions: np.ndarray
+
+    def dense(self) -> np.ndarray:
+        """W (N, C): each row the trilinear sum of its corners' rows."""
+        return np.einsum("nk,nkc->nc", self.coefficients, self.node_weights[self.corners])
+
+    def deform(self, cage_positions, rest_points=None, rest_cage=None) -> np.ndarray:
+        """p' = sum_k t_k (U c')[j_k] for one pose (C, 3) -> (N, 3) or a stack (F, C, 3) -> (F, N, 3): a pass
+        over the nodes, then 8 per point. With ``rest_points`` and ``rest_cage``, the offset form."""
+        c = np.asarray(cage_positions, dtype=np.float64)
+        moved = c - np.asarray(rest_cage, dtype=np.float64) if rest_cage is not None else c
+        y = np.einsum("mc,...cd->...md", self.node_weights, moved)              # (..., M, 3)
+        out = np.einsum("nk,...nkd->...nd", self.coefficients, y[..., self.corners, :])
+        return out + np.asarray(rest_points, dtype=np.float64) if rest_points is not None else out
+
+
 class Binding:
     """Result of :func:`bind`: ``weights`` (points x cage vertices, rows sum to 1), ``outside`` (per point:
-    outside the cage) and ``report`` (a dict; its keys are ``_native.BindReport``'s)."""
+    outside the cage), ``report`` (a dict; its keys are ``_native.BindReport``'s) and, with ``form="grid"``,
+    ``grid`` (:class:`GridWeights`), from which ``weights`` is interpolated on first use."""
 
-    weights: np.ndarray
-    report: "BindReport" = field(default_factory=dict)  # type: ignore[assignment]
-    outside: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    def __init__(self, weights=None, report=None, outside=None, grid: Optional[GridWeights] = None):
+        self._weights, self.grid = weights, grid
+        self.report: "BindReport" = report if report is not None else {}  # type: ignore[assignment]
+        self.outside = np.zeros(0, dtype=bool) if outside is None else outside
+
+    @property
+    def weights(self) -> np.ndarray:
+        if self._weights is None and self.grid is not None:
+            self._weights = self.grid.dense()
+        return self._weights
+
+    @weights.setter
+    def weights(self, value) -> None:
+        self._weights = value
+
+    def __repr__(self) -> str:
+        form = "grid" if self.grid is not None else "dense"
+        n = len(self.outside)
+        return f"Binding({n} points, {self.report.get('cage_vertices', '?')} cage vertices, {form})"
 
 
 def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_harmonic", resolution: int = 64,
          boundary: "Boundary" = "mvc", solver: "Solver" = "multigrid", tol: float = DEFAULT_TOL,
          max_iterations: Optional[int] = None,
          progress: Optional[Callable[[float], Optional[bool]]] = None,
-         outside: "Outside" = "deform", memory_budget: Optional[int] = None) -> Binding:
+         outside: "Outside" = "deform", memory_budget: Optional[int] = None, form: "Form" = "dense") -> Binding:
     """Binds ``points`` (N, 3) to the cage (C vertices, polygon faces) and returns a :class:`Binding`.
 
     method: "projected_harmonic" (default: harmonic coordinates projected onto sum(w) = 1, sum(w c) = p, exact
@@ -64,18 +107,36 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     outside: points outside the cage get weights extended from the boundary data ("deform"), zero rows
     so the offset form leaves them in place ("fixed"), or the bind is refused ("refuse").
     memory_budget: bytes; a bind estimated above it is refused before allocating (default: half the RAM).
+    form: "dense" (the (N, C) weights) or "grid" (the grid methods: weights at the grid nodes the points'
+    cells use, interpolated per point, :class:`GridWeights`; the (N, C) matrix is never formed, and
+    ``weights`` interpolates it on first use). The grid form's interpolation equals the dense weights to
+    round-off.
     """
-    w, out, report = _native.bind(_points(cage_vertices, "cage_vertices"), _faces(cage_faces),
-                                  _points(points, "points"), method, int(resolution), boundary, solver,
-                                  float(tol), max_iterations, progress, outside, memory_budget)
+    w, out, report, grid = _native.bind(_points(cage_vertices, "cage_vertices"), _faces(cage_faces),
+                                        _points(points, "points"), method, int(resolution), boundary, solver,
+                                        float(tol), max_iterations, progress, outside, memory_budget, form)
+    if grid is not None:
+        return Binding(report=report, outside=np.asarray(out, dtype=bool),
+                       grid=GridWeights(*(np.asarray(a) for a in grid)))
     return Binding(weights=w, report=report, outside=np.asarray(out, dtype=bool))
 
 
 def deform(weights, cage_positions, *, rest_points=None, rest_cage=None) -> np.ndarray:
-    """p' = W c'. ``cage_positions`` is one pose (C, 3) -> (N, 3) or a stack (F, C, 3) -> (F, N, 3).
+    """p' = W c'. ``weights`` is the (N, C) matrix or a :class:`Binding` (of either form: a grid form
+    deforms through its nodes, never forming W). ``cage_positions`` is one pose (C, 3) -> (N, 3) or a
+    stack (F, C, 3) -> (F, N, 3).
 
     With ``rest_points`` and ``rest_cage`` the offset form p' = p + W (c' - c) is used (rest pose exact).
     """
+    if isinstance(weights, Binding):
+        if weights.grid is not None:
+            if (rest_points is None) != (rest_cage is None):
+                raise StokesCageError("the offset form needs both rest_points and rest_cage")
+            c = np.asarray(cage_positions, dtype=np.float64)
+            if c.ndim not in (2, 3) or c.shape[-1] != 3:
+                raise StokesCageError(f"cage_positions must have shape (C, 3) or (F, C, 3); got {c.shape}")
+            return weights.grid.deform(c, rest_points, rest_cage)
+        weights = weights.weights
     w = np.ascontiguousarray(weights, dtype=np.float64)
     c = np.ascontiguousarray(cage_positions, dtype=np.float64)
     if (rest_points is None) != (rest_cage is None):

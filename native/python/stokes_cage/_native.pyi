@@ -9,6 +9,7 @@ Method = Literal["projected_harmonic", "stokes", "harmonic", "mvc", "mean_value"
 Boundary = Literal["mvc", "clamped", "free"]
 Solver = Literal["multigrid", "mg", "auto", "direct", "cholesky", "jacobi"]
 Outside = Literal["deform", "fixed", "refuse"]
+Form = Literal["dense", "grid"]
 ErrorKind = Literal["bad_input", "non_finite", "index_out_of_range", "too_small", "degenerate_face", "open_edge",
                     "non_manifold_edge", "inconsistent_orientation", "overlapping_pieces", "empty_interior",
                     "all_outside", "points_outside", "too_big", "bad_option", "internal", "io", "parse"]
@@ -79,6 +80,7 @@ class BlockInfo(TypedDict):
 class BindReport(TypedDict):
     """What bind reports (native/src/bind/report.rs; the tests check these keys both ways)."""
     method: Method
+    form: Form
     boundary: Boundary
     solver: Solver
     resolution: int
@@ -105,6 +107,7 @@ class BindReport(TypedDict):
     linear_precision_defect: float
     polish_max_change: float
     polished: bool
+    grid_nodes: int                  # nodes the grid form holds weights for (0 in dense form)
     stages: list[StageInfo]
     seconds: float
     peak_bytes: int
@@ -179,7 +182,8 @@ class Cancelled(Exception):
 def bind(cage_vertices: F64, cage_faces: list[list[int]], points: F64, method: Method, resolution: int,
          boundary: Boundary, solver: Solver, tol: float, max_iterations: Optional[int] = None,
          progress: Progress = None, outside: Outside = "deform",
-         memory_budget: Optional[int] = None) -> tuple[F64, list[bool], BindReport]: ...
+         memory_budget: Optional[int] = None, form: Form = "dense"
+         ) -> tuple[F64, list[bool], BindReport, Optional[tuple[npt.NDArray[np.uint32], F64, F64, F64]]]: ...
 def deform(weights: F64, cage: F64) -> F64: ...
 def deform_stack(weights: F64, poses: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def deform_offset(weights: F64, rest_points: F64, rest_cage: F64, cage: F64) -> F64: ...
