@@ -60,8 +60,9 @@ def run(cage_v, cage_f, mesh_v, **kw):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=ARMADILLO)
-    ap.add_argument("--resolutions", type=int, nargs="+", default=[32, 48, 64, 96, 128])
-    ap.add_argument("--jacobi-resolution", type=int, default=24)
+    ap.add_argument("--resolutions", type=int, nargs="*", default=[32, 48, 64, 96, 128],
+                    help="resolutions of the per-resolution table (none: skip it)")
+    ap.add_argument("--jacobi-resolution", type=int, default=24, help="0: skip the Jacobi comparison")
     ap.add_argument("--jacobi-sweeps", type=int, default=20000)
     ap.add_argument("--jacobi-cube-sweeps", type=int, default=4000)
     ap.add_argument("--blender-python", help="a Python with bpy, to time Mesh Deform in the same run")
@@ -92,8 +93,8 @@ def main():
     cube_f = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
     cube_p = np.random.default_rng(0).uniform(0.05, 0.95, (2000, 3))
     jacobi = []
-    for name, (cv_, cf_, mv_, cap) in {"armadillo": (cage_v, cage_f, mesh_v, a.jacobi_sweeps),
-                                       "cube": (cube_v, cube_f, cube_p, a.jacobi_cube_sweeps)}.items():
+    for name, (cv_, cf_, mv_, cap) in ({"armadillo": (cage_v, cage_f, mesh_v, a.jacobi_sweeps),
+                                        "cube": (cube_v, cube_f, cube_p, a.jacobi_cube_sweeps)} if jr else {}).items():
         fast = run(cv_, cf_, mv_, resolution=jr, solver="multigrid", method="stokes", boundary="mvc")
         jac = run(cv_, cf_, mv_, resolution=jr, solver="jacobi", method="stokes", boundary="mvc", max_iterations=cap)
         reached = jac["residual"]
@@ -122,15 +123,20 @@ def main():
         diag = np.linalg.norm(mesh_v.max(0) - mesh_v.min(0))
         pts = np.repeat(mesh_v, reps, axis=0)[:a.million_points] + rng.normal(scale=2e-3 * diag, size=(a.million_points, 3))
         for method in ("projected_harmonic", "stokes"):
-            t0 = time.perf_counter()
-            b = sc.bind(cage_v, cage_f, pts, method=method, resolution=64)
-            wall = time.perf_counter() - t0
-            st = {s["name"]: s["seconds"] for s in b.report["stages"]}
-            many.append({"method": method, "points": a.million_points, "wall_s": wall, "stages": st,
-                         "outside": b.report["points_outside_cage"], "peak_mb": b.report["peak_bytes"] / 2 ** 20})
-            print(f"{method} with {a.million_points:,} points at 64: {wall:.2f} s; validate {st['validate']:.2f} s, "
-                  f"sample {st['sample']:.2f} s", flush=True)
-            del b
+            for form in ("dense", "grid"):
+                t0 = time.perf_counter()
+                b = sc.bind(cage_v, cage_f, pts, method=method, resolution=64, form=form)
+                wall = time.perf_counter() - t0
+                st = {s["name"]: s["seconds"] for s in b.report["stages"]}
+                # What the binding keeps: the (N, C) matrix, or the grid form's four arrays.
+                kept = b._weights.nbytes if b.grid is None else sum(x.nbytes for x in vars(b.grid).values())
+                many.append({"method": method, "form": form, "points": a.million_points, "wall_s": wall, "stages": st,
+                             "outside": b.report["points_outside_cage"], "peak_mb": b.report["peak_bytes"] / 2 ** 20,
+                             "kept_mb": kept / 2 ** 20, "grid_nodes": b.report["grid_nodes"]})
+                print(f"{method} ({form}) with {a.million_points:,} points at 64: {wall:.2f} s; validate "
+                      f"{st['validate']:.2f} s, sample {st['sample']:.2f} s; peak {many[-1]['peak_mb']:.0f} MB, "
+                      f"keeps {many[-1]['kept_mb']:.0f} MB", flush=True)
+                del b
 
     tolerance = []
     for res in a.tolerance_check:
@@ -170,8 +176,14 @@ def main():
               f"+{m['rss_after_mb'] - m['rss_before_mb']:.0f} (RSS growth) | | | | | | | {m['affine_max']:.2e} |")
     for m in many:
         st = m["stages"]
-        print(f"{m['points']:,} points, {m['method']}, resolution 64: bind {m['wall_s']:.2f} s (validate {st['validate']:.2f} s, "
-              f"voxelize {st['voxelize']:.2f} s, solve {st['solve']:.2f} s, sample {st['sample']:.2f} s), peak {m['peak_mb']:.0f} MB")
+        print(f"{m['points']:,} points, {m['method']} ({m['form']}), resolution 64: bind {m['wall_s']:.2f} s (validate {st['validate']:.2f} s, "
+              f"voxelize {st['voxelize']:.2f} s, solve {st['solve']:.2f} s, sample {st['sample']:.2f} s), peak {m['peak_mb']:.0f} MB, "
+              f"keeps {m['kept_mb']:.0f} MB" + (f" ({m['grid_nodes']:,} nodes)" if m["form"] == "grid" else ""))
+    for method in ("projected_harmonic", "stokes"):
+        d, g = ([m for m in many if m["method"] == method and m["form"] == f] for f in ("dense", "grid"))
+        if d and g:
+            print(f"{method}: grid form peak / dense peak = {g[0]['peak_mb'] / d[0]['peak_mb']:.2f}, "
+                  f"kept {g[0]['kept_mb'] / d[0]['kept_mb']:.3f}")
     print()
     for j in jacobi:
         print(f"Damped Jacobi (omega 0.8), {j['model']} at {j['resolution']} ({j['interior']:,} interior nodes): "
