@@ -29,17 +29,30 @@ def apply_all(jobs, options: dict) -> None:
     if any(j.result is None for j in jobs):
         raise RuntimeError("not every mesh has bound; nothing was written")
     for j in jobs:
-        apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, options)
+        if j.result.grid is not None:
+            apply_binding(j.obj, j.cage, None, j.cage_local, options, grid=j.result.grid)
+        else:
+            apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, dict(options, storage=_dense(options)))
 
 
-def apply_binding(obj, cage, weights, cage_local, options: dict) -> None:
+def _dense(options: dict) -> str:
+    """The storage a dense result is written with: Grid storage of a method without a grid (mean value
+    coordinates) falls back to Dense."""
+    return "DENSE" if options.get("storage", "DENSE") == "GRID" else options.get("storage", "DENSE")
+
+
+def apply_binding(obj, cage, weights, cage_local, options: dict, grid=None) -> None:
     """Writes a binding to this cage: in place of an earlier binding to the same cage, else beside the
-    mesh's other bindings (their offsets add), in the lowest free slot."""
+    mesh's other bindings (their offsets add), in the lowest free slot. ``grid`` (the core's GridWeights)
+    writes grid storage instead of ``weights``."""
     slot = storage.free_slot(obj, cage.name)
     old = storage.metadata(obj, cage.name)
     if old is not None:
         remove_binding(obj, old)
     prefix = storage.namespace(slot)
+    if grid is not None:
+        _apply_grid(obj, cage, grid, cage_local, options, slot, prefix)
+        return
     topk = options.get("storage") == "TOPK"
     if topk:
         idx, w = top_k(weights, options.get("top_k", 16))
@@ -48,20 +61,50 @@ def apply_binding(obj, cage, weights, cage_local, options: dict) -> None:
     else:
         storage.write_weights(obj.data, weights, weights @ cage_local, prefix)
     tree = nodes.ensure_tree(topk)
-    # After the mesh's other cage deformers, before anything else: it deforms the original vertices the
-    # weights were computed for (the others only add offsets).
+    mod, position = _add_modifier(obj, cage, tree, prefix)
+    if topk:
+        mod[nodes.input_identifier(tree, "K")] = int(min(options.get("top_k", 16), weights.shape[1]))
+    scene_io.move_modifier(obj, mod, position)
+    _write_meta(obj, slot, cage, mod, prefix, int(weights.shape[1]), cage_local, options)
+
+
+def _write_meta(obj, slot, cage, mod, prefix, cage_vertices, cage_local, options, **extra) -> None:
+    obj[storage.meta_key(slot)] = dict(format=storage.FORMAT, cage=cage.name, modifier=mod.name, prefix=prefix,
+                                       mesh_vertices=len(obj.data.vertices), cage_vertices=cage_vertices,
+                                       rest_cage=np.ascontiguousarray(cage_local, dtype=np.float64).ravel().tolist(),
+                                       **options, **extra)
+
+
+def _add_modifier(obj, cage, tree, prefix):
+    """The deformer modifier of this binding, after the mesh's other cage deformers and before anything
+    else: it deforms the original vertices the weights were computed for (the others only add offsets)."""
     position = max((list(obj.modifiers).index(m) + 1 for m in scene_io.our_modifiers(obj)), default=0)
     mod = obj.modifiers.new(names.modifier_name(cage.name), "NODES")
     mod.node_group = tree
     mod[nodes.input_identifier(tree, "Cage")] = cage
     mod[nodes.input_identifier(tree, "Namespace")] = prefix
-    if topk:
-        mod[nodes.input_identifier(tree, "K")] = int(min(options.get("top_k", 16), weights.shape[1]))
+    return mod, position
+
+
+def _apply_grid(obj, cage, grid, cage_local, options, slot, prefix) -> None:
+    """Grid storage: each vertex's 8 nodes and coefficients on the mesh, the nodes' weights and rest term
+    on a hidden vertices-only object in the mesh's collections, which the modifier names."""
+    node_rest = grid.node_weights @ cage_local
+    name = names.grid_nodes_name(obj.name, cage.name)
+    data = bpy.data.meshes.new(name)
+    data.vertices.add(len(grid.node_weights))
+    data.vertices.foreach_set("co", np.ascontiguousarray(grid.node_positions, dtype=np.float32).ravel())
+    holder = bpy.data.objects.new(name, data)
+    for collection in obj.users_collection:
+        collection.objects.link(holder)
+    holder.hide_viewport = holder.hide_render = holder.hide_select = True   # data only, never drawn
+    storage.write_grid(obj.data, data, grid.corners, grid.coefficients, grid.node_weights, node_rest, prefix)
+    tree = nodes.ensure_grid_tree()
+    mod, position = _add_modifier(obj, cage, tree, prefix)
+    mod[nodes.input_identifier(tree, "Nodes")] = holder
     scene_io.move_modifier(obj, mod, position)
-    obj[storage.meta_key(slot)] = dict(format=storage.FORMAT, cage=cage.name, modifier=mod.name, prefix=prefix,
-                                       mesh_vertices=len(obj.data.vertices), cage_vertices=int(weights.shape[1]),
-                                       rest_cage=np.ascontiguousarray(cage_local, dtype=np.float64).ravel().tolist(),
-                                       **options)
+    _write_meta(obj, slot, cage, mod, prefix, int(grid.node_weights.shape[1]), cage_local, options,
+                nodes_object=holder.name, grid_nodes=int(len(grid.node_weights)))
 
 
 def remove_binding(obj, meta=None) -> bool:
@@ -79,6 +122,7 @@ def remove_binding(obj, meta=None) -> bool:
         found = True
         if meta is not None and obj.type == "MESH":
             storage.remove_weights(obj.data, m["prefix"])
+        _remove_nodes_object(m)
     if meta is None:
         for mod in scene_io.our_modifiers(obj):
             obj.modifiers.remove(mod)
@@ -86,6 +130,16 @@ def remove_binding(obj, meta=None) -> bool:
         if obj.type == "MESH" and storage.remove_weights(obj.data):
             found = True
     return found
+
+
+def _remove_nodes_object(meta) -> None:
+    """A grid binding's hidden nodes object and its mesh go with the binding."""
+    holder = bpy.data.objects.get(meta.get("nodes_object", "")) if meta.get("storage") == "GRID" else None
+    if holder is not None:
+        data = holder.data
+        bpy.data.objects.remove(holder)
+        if data is not None and data.users == 0:
+            bpy.data.meshes.remove(data)
 
 
 def remove_rig(obj, meta) -> None:

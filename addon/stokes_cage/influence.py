@@ -25,13 +25,18 @@ _shading = []     # (space, previous color_type) for the 3D views switched to At
 
 
 def weights_of(obj, meta, vertices) -> np.ndarray:
-    """The sum of the stored weights of these cage vertices at every mesh vertex (N,), dense or top-k."""
+    """The sum of the stored weights of these cage vertices at every mesh vertex (N,), dense, top-k or grid."""
     n, prefix = len(obj.data.vertices), meta["prefix"]
     out = np.zeros(n)
     if not len(vertices):
         return out
     if meta.get("storage") == "TOPK":   # every slot holds some cage vertex: scatter them all
         return storage.read_dense_weights(obj.data, meta)[:, list(vertices)].sum(1)
+    if meta.get("storage") == "GRID":   # the chosen columns summed at the nodes, then interpolated
+        corners, coefficients, node_weights, _ = storage.read_grid(
+            obj.data, storage.grid_nodes(meta), int(meta["cage_vertices"]), prefix)
+        at_nodes = node_weights[:, list(vertices)].sum(1)
+        return (coefficients * at_nodes[corners]).sum(1)
     buf = np.empty(n, dtype=np.float32)
     for v in vertices:                  # dense: only the attributes of the chosen cage vertices
         obj.data.attributes[f"{prefix}w_{v}"].data.foreach_get("value", buf)

@@ -9,6 +9,12 @@ WEIGHT = "w_"
 REST = "rest"
 TOPK_INDEX = "i_"
 TOPK_WEIGHT = "t_"
+# Grid storage: per mesh vertex the 8 grid nodes of its cell "g_<k>" and their coefficients "s_<k>"; the
+# nodes' weights ("w_<l>", unprefixed) and rest term ("rest": Σ_l u_l c_l) on a hidden vertices-only object,
+# named by grid_nodes_name, that the modifier reads.
+GRID_INDEX = "g_"
+GRID_COEFF = "s_"
+GRID_CORNERS = 8
 # Binding metadata on the object: META (slot 0) or "<META>.<k>"; FORMAT versions its layout.
 META = "stokes_cage"
 FORMAT = 1
@@ -16,6 +22,7 @@ FORMAT = 1
 # The live deformer (nodes.py) and its modifier, one per binding.
 TREE_NAME = "Stokes Cage Deformer"
 TOPK_TREE_NAME = "Stokes Cage Deformer (Top K)"
+GRID_TREE_NAME = "Stokes Cage Deformer (Grid)"
 MODIFIER_PREFIX = "StokesCage "
 
 # Bakes: shape keys "<prefix> <frame>", a Mesh Cache modifier, the armature (rig.py).
@@ -42,3 +49,8 @@ INFLUENCE_MATERIAL = "Stokes Influence Preview"
 def modifier_name(cage_name: str) -> str:
     """The deformer modifier of the binding to this cage."""
     return f"{MODIFIER_PREFIX}{cage_name}"
+
+
+def grid_nodes_name(mesh_name: str, cage_name: str) -> str:
+    """The hidden object holding the grid nodes' weights of the binding of this mesh to this cage."""
+    return f"{mesh_name} Stokes Nodes {cage_name}"

@@ -11,7 +11,8 @@ name comes from Value to String + Join Strings (4.2 has no Format String node an
 """
 import bpy
 
-from .names import EDIT_TREE_NAME, MEAN_ATTRIBUTE, NAMESPACE, REST, TOPK_INDEX, TOPK_TREE_NAME, TOPK_WEIGHT, TREE_NAME, WEIGHT
+from .names import (EDIT_TREE_NAME, GRID_COEFF, GRID_CORNERS, GRID_INDEX, GRID_TREE_NAME, MEAN_ATTRIBUTE, NAMESPACE, REST,
+                    TOPK_INDEX, TOPK_TREE_NAME, TOPK_WEIGHT, TREE_NAME, WEIGHT)
 
 TREE_VERSION = 2
 # A binding's attributes are "<namespace>w_<i>", "<namespace>rest" (and "<namespace>i_<j>", "t_<j>" for
@@ -151,6 +152,169 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
     for i, node in enumerate(tree.nodes):
         node.location = (220 * (i % 10), -260 * (i // 10))
     return tree
+
+
+GRID_TREE_VERSION = 1
+# The node pass's running sum, an attribute of the nodes geometry inside the tree (never saved).
+_DISPLACEMENT = ".sc_d"
+
+
+def ensure_grid_tree() -> bpy.types.NodeTree:
+    """The grid deformer: p' = p + Σ_k s_k D(g_k), with D_j = Σ_l u_l(j) c'_l − Σ_l u_l(j) c_l per grid node.
+
+    The modifier's own tree only forwards its inputs to a group (GRID_TREE_NAME + " Core") that does the
+    work: Blender logs the socket values of a modifier's root tree for the editor whenever the depsgraph
+    is active, and of a nested group only while an editor shows it. In the group, the node pass is a
+    Repeat Zone over the cage points that accumulates D into an attribute of the nodes geometry (each
+    iteration a small field over the M nodes, no chain of C terms); the vertex pass gathers each vertex's
+    8 nodes with Sample Index and sums them in a balanced tree."""
+    tree, current = _tree(GRID_TREE_NAME, GRID_TREE_VERSION)
+    if current:
+        return tree
+    core = _grid_core()
+    _grid_interface(tree)
+    n, link = tree.nodes, tree.links.new
+    gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
+    group = n.new("GeometryNodeGroup")
+    group.node_tree = core
+    for name in ("Geometry", "Cage", "Nodes", "Strength", "Mask", "Namespace"):
+        link(gi.outputs[name], group.inputs[name])
+    link(group.outputs["Geometry"], go.inputs["Geometry"])
+    for i, node in enumerate(tree.nodes):
+        node.location = (260 * i, 0)
+    return tree
+
+
+def _grid_interface(tree) -> None:
+    _socket(tree, "Geometry", "INPUT", "NodeSocketGeometry")
+    _socket(tree, "Cage", "INPUT", "NodeSocketObject")
+    nodes = _socket(tree, "Nodes", "INPUT", "NodeSocketObject")
+    nodes.description = "The hidden object holding this binding's grid nodes (set by Bind)"
+    _socket(tree, "Strength", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
+    mask = _socket(tree, "Mask", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
+    mask.description = "Pick a vertex group here (the arrow next to the value) to limit the deformation"
+    ns = _socket(tree, "Namespace", "INPUT", "NodeSocketString", NAMESPACE)
+    ns.description = "Prefix of this binding's attributes (set by Bind; several cages on one mesh differ here)"
+    _socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
+
+
+def _grid_core() -> bpy.types.NodeTree:
+    tree, current = _tree(GRID_TREE_NAME + " Core", GRID_TREE_VERSION)
+    if current:
+        return tree
+    _grid_interface(tree)
+    n, link = tree.nodes, tree.links.new
+    gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
+
+    def vmath(op, a, b=None, scale=None):
+        node = n.new("ShaderNodeVectorMath")
+        node.operation = op
+        link(a, node.inputs[0])
+        if b is not None:
+            link(b, node.inputs[1])
+        if scale is not None:
+            link(scale, node.inputs["Scale"])
+        return node.outputs["Vector"]
+
+    def named(data_type, name=None, name_socket=None):
+        node = n.new("GeometryNodeInputNamedAttribute")
+        node.data_type = data_type
+        if name_socket is not None:
+            link(name_socket, node.inputs["Name"])
+        else:
+            node.inputs["Name"].default_value = name
+        return node.outputs["Attribute"]
+
+    def store(geometry, name, value):
+        node = n.new("GeometryNodeStoreNamedAttribute")
+        node.data_type = "FLOAT_VECTOR"
+        node.domain = "POINT"
+        link(geometry, node.inputs["Geometry"])
+        node.inputs["Name"].default_value = name
+        link(value, node.inputs["Value"])
+        return node.outputs["Geometry"]
+
+    cage = n.new("GeometryNodeObjectInfo")
+    cage.transform_space = "RELATIVE"
+    link(gi.outputs["Cage"], cage.inputs["Object"])
+    size = n.new("GeometryNodeAttributeDomainSize")
+    size.component = "MESH"
+    link(cage.outputs["Geometry"], size.inputs["Geometry"])
+    # Only the nodes' attributes are read, never their positions: the nodes object's transform is moot.
+    grid = n.new("GeometryNodeObjectInfo")
+    grid.transform_space = "ORIGINAL"
+    link(gi.outputs["Nodes"], grid.inputs["Object"])
+
+    # Node pass: D = -rest, then D += w_l c'_l for every cage point l.
+    rest = named("FLOAT_VECTOR", NAMESPACE + REST)
+    start = store(grid.outputs["Geometry"], _DISPLACEMENT, vmath("SCALE", rest, scale=_constant(n, -1.0)))
+    rin, rout = n.new("GeometryNodeRepeatInput"), n.new("GeometryNodeRepeatOutput")
+    rin.pair_with_output(rout)
+    rout.repeat_items.clear()
+    rout.repeat_items.new("GEOMETRY", "Nodes")
+    rout.repeat_items.new("INT", "Index")
+    link(size.outputs["Point Count"], rin.inputs["Iterations"])
+    link(start, rin.inputs["Nodes"])
+    join = n.new("GeometryNodeStringJoin")   # joins in reverse link order: the number first
+    to_str = n.new("FunctionNodeValueToString")
+    link(rin.outputs["Index"], to_str.inputs["Value"])
+    link(to_str.outputs["String"], join.inputs["Strings"])
+    kind = n.new("FunctionNodeInputString")
+    kind.string = NAMESPACE + WEIGHT
+    link(kind.outputs["String"], join.inputs["Strings"])
+    position = n.new("GeometryNodeInputPosition")
+    corner = n.new("GeometryNodeSampleIndex")
+    corner.data_type = "FLOAT_VECTOR"
+    corner.domain = "POINT"
+    link(cage.outputs["Geometry"], corner.inputs["Geometry"])
+    link(position.outputs["Position"], corner.inputs["Value"])
+    link(rin.outputs["Index"], corner.inputs["Index"])
+    term = vmath("SCALE", corner.outputs["Value"], scale=named("FLOAT", name_socket=join.outputs["String"]))
+    summed = store(rin.outputs["Nodes"], _DISPLACEMENT, vmath("ADD", named("FLOAT_VECTOR", _DISPLACEMENT), term))
+    link(summed, rout.inputs["Nodes"])
+    inc = n.new("ShaderNodeMath")
+    inc.operation = "ADD"
+    inc.inputs[1].default_value = 1.0
+    link(rin.outputs["Index"], inc.inputs[0])
+    link(inc.outputs["Value"], rout.inputs["Index"])
+
+    # Vertex pass: Σ_k s_k D(g_k), the eight terms summed as a balanced tree.
+    def per_vertex(kind_name, k):
+        join = n.new("GeometryNodeStringJoin")
+        number = n.new("FunctionNodeInputString")
+        number.string = f"{kind_name}{k}"
+        link(number.outputs["String"], join.inputs["Strings"])
+        link(gi.outputs["Namespace"], join.inputs["Strings"])
+        return join.outputs["String"]
+
+    terms = []
+    for k in range(GRID_CORNERS):
+        gather = n.new("GeometryNodeSampleIndex")
+        gather.data_type = "FLOAT_VECTOR"
+        gather.domain = "POINT"
+        link(rout.outputs["Nodes"], gather.inputs["Geometry"])
+        link(named("FLOAT_VECTOR", _DISPLACEMENT), gather.inputs["Value"])
+        link(named("INT", name_socket=per_vertex(GRID_INDEX, k)), gather.inputs["Index"])
+        terms.append(vmath("SCALE", gather.outputs["Value"], scale=named("FLOAT", name_socket=per_vertex(GRID_COEFF, k))))
+    while len(terms) > 1:
+        terms = [vmath("ADD", terms[i], terms[i + 1]) for i in range(0, len(terms), 2)]
+    gain = n.new("ShaderNodeMath")
+    gain.operation = "MULTIPLY"
+    link(gi.outputs["Strength"], gain.inputs[0])
+    link(gi.outputs["Mask"], gain.inputs[1])
+    setpos = n.new("GeometryNodeSetPosition")
+    link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
+    link(vmath("SCALE", terms[0], scale=gain.outputs["Value"]), setpos.inputs["Offset"])
+    link(setpos.outputs["Geometry"], go.inputs["Geometry"])
+    for i, node in enumerate(tree.nodes):
+        node.location = (220 * (i % 12), -240 * (i // 12))
+    return tree
+
+
+def _constant(n, value):
+    node = n.new("ShaderNodeValue")
+    node.outputs[0].default_value = value
+    return node.outputs[0]
 
 
 def input_identifier(tree, name: str) -> str:

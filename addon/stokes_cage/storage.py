@@ -6,6 +6,9 @@ bound to several cages (layered: a body cage and a small face cage); binding k i
 - ``P w_<l>``: FLOAT point attribute per cage vertex l (hidden from the attribute list by the dot)
 - ``P rest``: FLOAT_VECTOR point attribute, Σ_l w_l c_l at bind time (the offset form's rest term)
 - ``P i_<j>``, ``P t_<j>``: with top-k storage, the j-th index and weight instead of ``P w_<l>``
+- ``P g_<k>``, ``P s_<k>``: with grid storage, the k-th node of the vertex's grid cell and its trilinear
+  coefficient, instead of ``P w_<l>`` and ``P rest``; the nodes' weights ``w_<l>`` and rest term ``rest``
+  are point attributes of a hidden vertices-only object (``names.grid_nodes_name``), one vertex per node
 - ``obj["stokes_cage"]`` (slot 0) or ``obj["stokes_cage.<k>"]``: what was bound to what, with which
   options, the rest cage, and the counts to detect a needed rebind; ``FORMAT`` versions it.
 """
@@ -13,11 +16,12 @@ import re
 
 import numpy as np
 
-from .names import FORMAT, META, NAMESPACE, REST, TOPK_INDEX, TOPK_WEIGHT, WEIGHT
+from .names import (FORMAT, GRID_COEFF, GRID_CORNERS, GRID_INDEX, META, NAMESPACE, REST, TOPK_INDEX, TOPK_WEIGHT,
+                    WEIGHT)
 
 _META_KEY = re.compile(rf"^{re.escape(META)}(\.(\d+))?$")
 # What follows a binding's namespace in its attribute names.
-_KIND = rf"({WEIGHT}\d+|{TOPK_INDEX}\d+|{TOPK_WEIGHT}\d+|{REST})"
+_KIND = rf"({WEIGHT}\d+|{TOPK_INDEX}\d+|{TOPK_WEIGHT}\d+|{GRID_INDEX}\d+|{GRID_COEFF}\d+|{REST})"
 _OURS = re.compile(r"^\.sc\d*_" + _KIND + "$")
 
 
@@ -48,6 +52,39 @@ def write_topk(mesh, idx: np.ndarray, w: np.ndarray, rest_term: np.ndarray, pref
         "vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
 
 
+def write_grid(mesh, nodes_mesh, corners: np.ndarray, coefficients: np.ndarray, node_weights: np.ndarray,
+               node_rest: np.ndarray, prefix: str = NAMESPACE) -> None:
+    """Grid storage: each vertex's 8 nodes and coefficients on the mesh; on ``nodes_mesh`` (one vertex per
+    node, already sized) every node's weights and rest term Σ_l u_l c_l."""
+    attrs = mesh.attributes
+    for k in range(GRID_CORNERS):
+        attrs.new(f"{prefix}{GRID_INDEX}{k}", "INT", "POINT").data.foreach_set(
+            "value", np.ascontiguousarray(corners[:, k], dtype=np.int32))
+        attrs.new(f"{prefix}{GRID_COEFF}{k}", "FLOAT", "POINT").data.foreach_set(
+            "value", np.ascontiguousarray(coefficients[:, k], dtype=np.float32))
+    write_weights(nodes_mesh, node_weights, node_rest, NAMESPACE)
+
+
+def read_grid(mesh, nodes_mesh, cage_vertices: int, prefix: str = NAMESPACE):
+    """Grid storage back: (corners (N, 8) int, coefficients (N, 8), node weights (M, C), node rest (M, 3))."""
+    n = len(mesh.vertices)
+    corners, coefficients = np.empty((n, GRID_CORNERS), dtype=np.int32), np.empty((n, GRID_CORNERS), dtype=np.float32)
+    ibuf, fbuf = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.float32)
+    for k in range(GRID_CORNERS):
+        mesh.attributes[f"{prefix}{GRID_INDEX}{k}"].data.foreach_get("value", ibuf)
+        mesh.attributes[f"{prefix}{GRID_COEFF}{k}"].data.foreach_get("value", fbuf)
+        corners[:, k], coefficients[:, k] = ibuf, fbuf
+    return (corners, coefficients.astype(np.float64), read_weights(nodes_mesh, cage_vertices).astype(np.float64),
+            read_rest_term(nodes_mesh))
+
+
+def grid_nodes(meta):
+    """The mesh of a grid binding's nodes object, or None (not grid storage, or the object is gone)."""
+    import bpy
+    ob = bpy.data.objects.get(meta.get("nodes_object", "")) if meta.get("storage") == "GRID" else None
+    return None if ob is None else ob.data
+
+
 def remove_weights(mesh, prefix=None) -> int:
     """Removes one binding's attributes (its namespace), or every binding's with prefix None."""
     if prefix is None:
@@ -70,16 +107,40 @@ def read_weights(mesh, cage_vertices: int, prefix: str = NAMESPACE) -> np.ndarra
 
 
 def read_rest_term(mesh, prefix: str = NAMESPACE) -> np.ndarray:
-    """The rest term Σ_l w_l c_l stored at bind time, (N, 3) float64."""
+    """The rest term Σ_l w_l c_l stored at bind time, (N, 3) float64 (of the grid nodes with grid storage:
+    use ``read_rest``)."""
     rest = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
     mesh.attributes[prefix + REST].data.foreach_get("vector", rest)
     return rest.reshape(-1, 3).astype(np.float64)
 
 
+def read_rest(mesh, meta: dict) -> np.ndarray:
+    """Every vertex's rest term Σ_l w_l c_l, (N, 3) float64, whichever storage the bind used."""
+    prefix = meta.get("prefix", NAMESPACE)
+    if meta.get("storage") != "GRID":
+        return read_rest_term(mesh, prefix)
+    corners, coefficients, _, node_rest = read_grid(mesh, _nodes_or_raise(meta), int(meta["cage_vertices"]), prefix)
+    return np.einsum("nk,nkd->nd", coefficients, node_rest[corners])
+
+
+def _nodes_or_raise(meta):
+    nodes_mesh = grid_nodes(meta)
+    if nodes_mesh is None:
+        raise ValueError(f"the grid binding's nodes object '{meta.get('nodes_object')}' is missing: rebind")
+    return nodes_mesh
+
+
 def read_dense_weights(mesh, meta: dict) -> np.ndarray:
-    """The stored weights as a dense (N, C) float64 matrix, whichever storage the bind used."""
+    """The stored weights as a dense (N, C) float64 matrix, whichever storage the bind used (grid storage:
+    each vertex's row interpolated from its cell's nodes, as the deformer does)."""
     c = int(meta["cage_vertices"])
     prefix = meta.get("prefix", NAMESPACE)
+    if meta.get("storage") == "GRID":
+        corners, coefficients, node_weights, _ = read_grid(mesh, _nodes_or_raise(meta), c, prefix)
+        w = np.zeros((len(corners), c))
+        for k in range(corners.shape[1]):   # one corner at a time: never N x 8 x C
+            w += coefficients[:, k, None] * node_weights[corners[:, k]]
+        return w
     if meta.get("storage") != "TOPK":
         return read_weights(mesh, c, prefix).astype(np.float64)
     n = len(mesh.vertices)

@@ -36,7 +36,7 @@ def select_cage_vertices(cage, indices):
     bpy.context.view_layer.update()   # a depsgraph update, as a click in the viewport makes
 
 
-@pytest.mark.parametrize("storage_kind", ["DENSE", "TOPK"])
+@pytest.mark.parametrize("storage_kind", ["DENSE", "TOPK", "GRID"])
 def test_influence_is_the_stored_weight_and_follows_the_selection(extension, storage_kind):
     from bl_ext.user_default.stokes_cage import influence, storage
     mesh, cage = blob_scene()

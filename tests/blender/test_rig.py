@@ -44,10 +44,11 @@ def blob(extension):
     return blob_scene()
 
 
-def test_armature_bake_on_a_primitive_reproduces_the_live_deformer(blob):
+@pytest.mark.parametrize("storage_kind", ["DENSE", "GRID"])
+def test_armature_bake_on_a_primitive_reproduces_the_live_deformer(blob, storage_kind):
     mesh, cage = blob
     select_for_bind(mesh, cage)
-    assert bpy.ops.object.stokes_cage_bind(resolution=24) == {"FINISHED"}
+    assert bpy.ops.object.stokes_cage_bind(resolution=24, storage=storage_kind) == {"FINISHED"}
     frames = [1, 2, 3, 4]
     live = frames_of(mesh, frames, world=False)
     rig = bake_rig(mesh, 1, 4, k=4)

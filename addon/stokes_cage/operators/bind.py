@@ -39,9 +39,11 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     resolution: IntProperty(**_option("resolution"), **core.value_range("resolution"))
     tolerance: FloatProperty(**_option("tol"), **core.value_range("tol"), precision=12)
     boundary: EnumProperty(**_option("boundary"), items=BOUNDARY, default=BOUNDARY[0][0])
-    storage: EnumProperty(name="Storage", items=[("DENSE", "Dense", "Every weight (exact)"),
-                                                 ("TOPK", "Top K", "The K largest weights per vertex, renormalised "
-                                                  "(faster playback with many cage vertices)")], default="DENSE")
+    storage: EnumProperty(name="Storage", items=[
+        ("DENSE", "Dense", "Every weight of every vertex (exact)"),
+        ("GRID", "Grid", "Weights at the grid nodes the mesh's cells use, 8 per vertex interpolated (exact, far "
+         "smaller and faster on dense meshes; grid methods only)"),
+        ("TOPK", "Top K", "The K largest weights per vertex, renormalised (approximate)")], default="DENSE")
     top_k: IntProperty(name="Top K", description="Weights kept per vertex with top-k storage",
                        default=16, min=4, max=32)
     outside: EnumProperty(**_option("outside"), items=OUTSIDE, default=OUTSIDE[0][0])
@@ -71,8 +73,10 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
 
     def prepare(self, context):
         cage = context.active_object
+        grid = self.storage == "GRID" and core.method_info(self.method)["grid"]
         kwargs = dict(method=self.method.lower(), resolution=self.resolution, boundary=self.boundary.lower(),
-                      tol=self.tolerance, outside=self.outside.lower())   # the core's names: lower-case
+                      tol=self.tolerance, outside=self.outside.lower(),   # the core's names: lower-case
+                      form="grid" if grid else "dense")
         self._jobs = []
         for obj in context.selected_objects:
             if obj.type != "MESH" or obj is cage:

@@ -76,20 +76,20 @@ class OBJECT_OT_stokes_cage_fit_sequence(BoundMeshFrameRange, worker.Worker, bpy
         cage = bpy.data.objects.get(meta.get("cage", ""))
         if cage is None:
             return f"the cage '{meta.get('cage')}' of {obj.name} no longer exists: bind again"
-        if meta.get("storage") == "TOPK" or f"{meta['prefix']}{names.WEIGHT}0" not in obj.data.attributes:
+        if meta.get("storage") == "TOPK":
             return f"{obj.name} is bound with Top K storage: rebind with Dense storage to fit a sequence"
         problem = storage.binding_problem(obj, meta)
         if problem:
             return f"{obj.name}: {problem}"
         c = len(cage.data.vertices)
         self._obj, self._cage = obj, cage
-        self._weights = storage.read_weights(obj.data, c, meta["prefix"]).astype(np.float64)
+        self._weights = storage.read_dense_weights(obj.data, meta)
         self._m = scene_io.cage_to_mesh_matrix(obj, cage)
         basis = np.empty(c * 3)
         cage.data.vertices.foreach_get("co", basis)
         self._rest_cage = basis.reshape(-1, 3) @ self._m[:3, :3].T + self._m[:3, 3]
         self._cage_faces = [list(p.vertices) for p in cage.data.polygons]
-        self._rest_term = storage.read_rest_term(obj.data, meta["prefix"])
+        self._rest_term = storage.read_rest(obj.data, meta)
         try:
             if self.source == "OBJ_FOLDER":
                 self._frames = scene_io.read_obj_folder(self.directory, len(obj.data.vertices))

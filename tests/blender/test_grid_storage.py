@@ -1,0 +1,138 @@
+"""Grid storage (Bind's Storage: Grid): each vertex keeps its cell's 8 nodes and coefficients, a hidden
+vertices-only object the nodes' weights, and the grid deformer gathers through the nodes. It must move the
+mesh as rest + W (C' - C) with the weights the core returns, survive saving, reopening without the add-on and
+appending into another file, and unbind to the mesh as it was."""
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import stokes_cage as sc  # noqa: E402
+
+from helpers import clean_scene, evaluated_positions, mesh_object, select_for_bind, set_cage  # noqa: E402
+
+
+@pytest.fixture()
+def bound(extension, data):
+    clean_scene()
+    mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
+    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
+    mesh = mesh_object("Armadillo", mv, mf)
+    cage = mesh_object("Cage", cv, cf)
+    mesh.location = cage.location = (3.0, -1.0, 0.5)   # object transforms: the bind works in local space
+    mesh.scale = cage.scale = (0.01, 0.01, 0.01)
+    bpy.context.view_layer.update()
+    co = np.empty(len(mv) * 3, dtype=np.float32)
+    mesh.data.vertices.foreach_get("co", co)
+    before = co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=32, storage="GRID") == {"FINISHED"}
+    return mesh, cage, mv, cv, cf, before
+
+
+def test_grid_storage_deforms_as_the_core_grid_binding_does(bound, data):
+    mesh, cage, mv, cv, cf, _ = bound
+    from bl_ext.user_default.stokes_cage import storage
+    meta = storage.metadata(mesh)
+    assert meta["storage"] == "GRID" and mesh.modifiers[0].node_group.name == "Stokes Cage Deformer (Grid)"
+    holder = bpy.data.objects[meta["nodes_object"]]
+    assert len(holder.data.vertices) == meta["grid_nodes"] > 0 and holder.hide_render and holder.hide_viewport
+    # Fewer stored numbers than the dense weights, 16 per vertex and C + 3 per node: 0.42 of them on the
+    # armadillo at resolution 32 (4,028 nodes for 15,002 vertices); far fewer on denser meshes.
+    assert 16 * len(mv) + (len(cv) + 3) * meta["grid_nodes"] < 0.5 * len(mv) * len(cv)
+    reference = sc.bind(cv, cf, mv, resolution=32, form="grid")   # the float64 data, in the mesh's space
+    w = storage.read_dense_weights(mesh.data, meta)
+    assert np.abs(w - reference.weights).max() < 1e-5, "the stored grid form is not the core's (float32 aside)"
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    assert np.abs(evaluated_positions(mesh) - mv).max() < 1e-5 * diag    # rest pose: in place
+    for p in sorted((data / "armadillo").glob("cage_deformed_*.obj")):
+        pose = sc.load_obj(p)[0]
+        set_cage(cage, pose)
+        expected = sc.deform(reference, pose, rest_points=mv, rest_cage=cv)
+        err = np.abs(evaluated_positions(mesh) - expected).max() / diag
+        assert err < 1e-5, f"{p.name}: grid deformer off rest + W (C' - C) by {err:.2e} of the diagonal"
+        assert np.abs(expected - mv).max() > 1e-3 * diag
+
+
+def test_grid_storage_saves_reopens_without_the_add_on_and_appends(bound, data, tmp_path):
+    mesh, cage, *_ = bound
+    set_cage(cage, sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0])
+    here = evaluated_positions(mesh)
+    path = tmp_path / "bound.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    out = tmp_path / "positions.npz"
+    script = textwrap.dedent(f"""
+        import bpy, numpy as np, addon_utils
+        def positions(ob):
+            me = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+            a = np.empty(len(me.vertices) * 3, dtype=np.float32)
+            me.attributes["position"].data.foreach_get("vector", a)
+            return a.reshape(-1, 3)
+        bpy.ops.wm.open_mainfile(filepath={str(path)!r})
+        assert not any(m.__name__.endswith("stokes_cage") for m in addon_utils.modules() if addon_utils.check(m.__name__)[1])
+        reopened = positions(bpy.data.objects["Armadillo"])
+        # Appended alone into an empty file, the mesh brings its cage and its nodes object along.
+        bpy.ops.wm.read_homefile(use_empty=True)
+        with bpy.data.libraries.load({str(path)!r}, link=False) as (src, dst):
+            dst.objects = ["Armadillo"]
+        bpy.context.scene.collection.objects.link(dst.objects[0])
+        assert any(o.name.startswith("Armadillo Stokes Nodes") for o in bpy.data.objects)
+        np.savez({str(out)!r}, reopened=reopened, appended=positions(dst.objects[0]))
+    """)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "fresh_user"))
+    run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-3000:]
+    got = np.load(out)
+    np.testing.assert_array_equal(got["reopened"], here)
+    np.testing.assert_array_equal(got["appended"], here)
+
+
+def test_grid_unbind_restores_the_mesh_and_removes_the_nodes_object(bound):
+    mesh, cage, *_, before = bound
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
+    co = np.empty(len(mesh.data.vertices) * 3, dtype=np.float32)
+    mesh.data.vertices.foreach_get("co", co)
+    assert (co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())) == before
+    assert not mesh.modifiers
+
+
+def test_grid_rebind_replaces_its_nodes_object(bound):
+    mesh, cage, *_ = bound
+    from bl_ext.user_default.stokes_cage import storage
+    first = storage.metadata(mesh)["nodes_object"]
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=24, storage="GRID") == {"FINISHED"}
+    meta = storage.metadata(mesh)
+    assert meta["nodes_object"] == first and len(bpy.data.objects[first].data.vertices) == meta["grid_nodes"]
+    assert sum(o.name.startswith("Armadillo Stokes Nodes") for o in bpy.data.objects) == 1
+    # Back to dense storage: the nodes object goes.
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(resolution=24, storage="DENSE") == {"FINISHED"}
+    assert first not in bpy.data.objects
+
+
+def test_grid_bake_to_shape_keys_equals_the_live_result(bound):
+    mesh, cage, mv, cv, cf, _ = bound
+    scene = bpy.context.scene
+    for f, s in ((1, 0.01), (3, 0.013)):
+        cage.scale = (s, s, 0.01)
+        cage.keyframe_insert("scale", frame=f)
+    live = []
+    for f in range(1, 4):
+        scene.frame_set(f)
+        live.append(evaluated_positions(mesh))
+    assert np.abs(live[2] - live[0]).max() > 1.0
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=3, target="SHAPE_KEYS") == {"FINISHED"}
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    for f in range(1, 4):
+        scene.frame_set(f)
+        err = np.abs(evaluated_positions(mesh) - live[f - 1]).max() / diag
+        assert err < 1e-6, f"frame {f}: baked playback off the live result by {err:.2e}"
