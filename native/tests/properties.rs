@@ -90,3 +90,36 @@ proptest! {
         let _ = stokes_cage::mesh::obj::parse_obj(&text);
     }
 }
+
+
+/// A case the property test found (CI, 2026-12-18): at resolution 16 this jittered box's Schur complement
+/// is ill-conditioned enough that the iterative Stokes solve met tol 1e-12 with weights off partition of
+/// unity by 3e-6 (2e-4 at 1e-10), which the bind refused as a bug. Small grids now take the exact solve
+/// instead, and say so; the weights must then be exact.
+#[test]
+fn an_ill_conditioned_small_grid_falls_back_to_the_exact_solve() {
+    let (v, f) = jittered_box([3, 3, 3], &[-0.09064590144233146, 0.0987976787756975, -0.021108530504167708, 0.13168577502509288, 0.022255952066351274, -0.05461088355719895, -0.05934788412320105, 0.07982196974738662, 0.06937723201749715, -0.052754677927661794, -0.11902455776475923, -0.14460331107827662, -0.02941544857839608, -0.04652194995717067, -0.07617097767959512], [2.0915752931323266, 1.3526245697538521, 2.7635177825289117]);
+    let scale = [2.0915752931323266, 1.3526245697538521, 2.7635177825289117];
+    let raw: [[f64; 3]; 10] = [
+        [-0.27997180841477376, 0.13209444882297275, -0.27708426750028814],
+        [0.05951812440948536, -0.25481993562879823, 0.1416308625115231],
+        [-0.1419767843306905, 0.03436616476527637, 0.20027726715901203],
+        [-0.13568010445444406, -0.23420327674993072, -0.2402055292452204],
+        [0.016011455944953814, 0.012478435390884873, -0.29013235167474044],
+        [-0.06505998274728575, 0.27774545593923466, 0.25170764125688017],
+        [-0.2813140544096435, 0.027759415004372495, 0.11091559406804802],
+        [0.04657858118647334, 0.060042433525147, -0.24566381926773045],
+        [0.13563573724867836, 0.05950841120341599, 0.26241857159423165],
+        [-0.25559031563061557, 0.03601284010269354, 0.2885196958845604],
+    ];
+    let pts: Vec<[f64; 3]> = raw.iter().map(|p| std::array::from_fn(|a| p[a] * scale[a])).collect();
+    for tol in [1e-12, 1e-10] {
+        let o = Options { method: Method::Stokes, resolution: 16, tol, ..Options::default() };
+        let b = bind(&v, &f, &pts, &o, &Progress::none()).unwrap();
+        assert!(b.report.warnings.iter().any(|w| w.contains("solved exactly")), "{:?}", b.report.warnings);
+        for r in b.weights.rows() {
+            assert!((r.sum() - 1.0).abs() < 1e-9);
+        }
+        assert!(common::linear_precision_error(&b.weights, &v, &pts) < 1e-8);
+    }
+}

@@ -47,8 +47,11 @@ class GridWeights:
     node_positions: np.ndarray
 
     def dense(self) -> np.ndarray:
-        """W (N, C): each row the trilinear sum of its corners' rows."""
-        return np.einsum("nk,nkc->nc", self.coefficients, self.node_weights[self.corners])
+        """W (N, C): each row the trilinear sum of its corners' rows (one corner at a time: never N x 8 x C)."""
+        w = np.zeros((len(self.corners), self.node_weights.shape[1]))
+        for k in range(self.corners.shape[1]):
+            w += self.coefficients[:, k, None] * self.node_weights[self.corners[:, k]]
+        return w
 
     def deform(self, cage_positions, rest_points=None, rest_cage=None) -> np.ndarray:
         """p' = sum_k t_k (U c')[j_k] for one pose (C, 3) -> (N, 3) or a stack (F, C, 3) -> (F, N, 3): a pass

@@ -12,7 +12,9 @@ use crate::mesh::Cage;
 use crate::options::{Form, Options, MIN_RESOLUTION};
 use crate::progress::Progress;
 use crate::solve::free_boundary::{stokes_free_grid_form, stokes_free_weights};
-use crate::solve::{solve_blocks, Equation, SolveOptions, Solved};
+use crate::solve::{solve_blocks, Equation, SolveOptions, Solved, SolverKind};
+use crate::stencil::Domain;
+use crate::weights::SamplePlan;
 use crate::stencil::LANES;
 use crate::{Error, Result};
 use glam::DVec3;
@@ -24,6 +26,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// scratch and symbolic structure, the grid): the measured peaks were 0.76 to 1.0 of the estimate (botijo
 /// at 48 and 64, the sphere at 48; they read 1.14 to 1.52 of the count alone).
 const FREE_FACTOR_SAFETY: f64 = 1.5;
+
+/// Interior nodes up to which a Stokes solve whose iterative weights miss partition of unity is redone by
+/// the sparse Cholesky (resolution 32 on a cube-like cage; the factor of 60k nodes takes about a second).
+const DIRECT_FALLBACK_NODES: usize = 60_000;
 
 /// Largest linear-precision defect (over the cage diagonal) a free-boundary factorisation may leave before
 /// the polish: round-off of a well-posed one is far below it.
@@ -56,37 +62,74 @@ pub(super) fn solved_weights(
         Ok((bd, extra))
     })?;
     let solved = stages.time("solve", || solve(equation, opts, &dom, &bd, progress))?;
-    stages.time("sample", || {
-        let Solved { phi, reports, multigrid_levels } = solved;
-        let facts_solve = SolveFacts { blocks: reports, multigrid_levels };
-        let capped = facts_solve.rel_residual_max() > opts.tol;
-        let polishing = polish && !capped;
-        let mut warnings = Vec::new();
-        if capped {
-            // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
-            warnings.push(format!(
-                "the solver stopped at relative residual {:.2e}, above the tolerance {:.0e} (iteration cap); weights are approximate",
-                facts_solve.rel_residual_max(),
-                opts.tol
+    let sampled = stages.time("sample", || sample(input, &dom, &plan, &bd, &extra, solved, polish, opts));
+    let computed = match sampled {
+        // The only internal error sampling raises: the solved rows missed partition of unity. The
+        // iterative Stokes solve meets its residual, but on a grid that barely resolves part of the cage
+        // the Schur complement is ill-conditioned enough that its error is not (a jittered box at 16: 3e-6
+        // at tol 1e-12, where the direct solve is exact to 3e-10). Small grids then take the exact solve.
+        Err(Error::Internal(why)) if equation == Equation::Biharmonic && opts.solver == SolverKind::Multigrid => {
+            if dom.n() > DIRECT_FALLBACK_NODES {
+                return Err(Error::BadInput(format!(
+                    "the iterative solve met its tolerance but its weights miss partition of unity ({why}): the grid barely \
+                     resolves part of the cage; raise the resolution, or use solver=\"direct\" (exact, slower)"
+                )));
+            }
+            let exact = Options { solver: SolverKind::Direct, ..opts.clone() };
+            let solved = stages.time("solve", || solve(equation, &exact, &dom, &bd, progress))?;
+            let mut computed = stages.time("sample", || sample(input, &dom, &plan, &bd, &extra, solved, polish, &exact))?;
+            computed.warnings.push(format!(
+                "the iterative solve's weights missed partition of unity on this grid ({why}); solved exactly (sparse Cholesky) instead"
             ));
+            Ok(computed)
         }
-        let (weights, form, polished) = if opts.form == Form::Grid {
-            // The node rows, polished at their nodes: their interpolation is then exact everywhere.
-            let mut g = plan.grid_form(&dom, &bd, &extra, &phi);
-            drop(phi);
-            let polished = if polishing { Some(polish_nodes(&input.cage, &mut g, opts.tol)?) } else { None };
-            share_welded(&input.cage, &mut g.node_weights);
-            (Array2::zeros((0, input.cage.vertices.len())), Some(g), polished)
-        } else {
-            let (w, stats) = plan.sample_rows(&bd, &extra, &phi, polishing.then_some((&input.cage, &input.pts[..])));
-            drop(phi);
-            let mut weights = shaped(w, input)?;
-            let polished = if polishing { Some(polish::checked(stats, opts.tol)?) } else { None };
-            share_welded(&input.cage, &mut weights);
-            (weights, None, polished)
-        };
-        Ok(Computed { weights, form, solve: Some(facts_solve), polished, grid: Some(facts), warnings })
-    })
+        other => other,
+    };
+    computed.map(|c| Computed { grid: Some(facts), ..c })
+}
+
+/// Stage "sample" of the grid plans: the rows (or the grid form), polished where the plan says and no
+/// iteration cap stopped a solve early, welded vertices sharing their weight.
+#[allow(clippy::too_many_arguments)]
+fn sample(
+    input: &Validated,
+    dom: &Domain,
+    plan: &SamplePlan,
+    bd: &BoundaryData,
+    extra: &[f64],
+    solved: Solved,
+    polish: bool,
+    opts: &Options,
+) -> Result<Computed> {
+    let Solved { phi, reports, multigrid_levels } = solved;
+    let facts_solve = SolveFacts { blocks: reports, multigrid_levels };
+    let capped = facts_solve.rel_residual_max() > opts.tol;
+    let polishing = polish && !capped;
+    let mut warnings = Vec::new();
+    if capped {
+        // A capped solve (max_iterations) is not a bug: say so, and do not hold it to partition of unity.
+        warnings.push(format!(
+            "the solver stopped at relative residual {:.2e}, above the tolerance {:.0e} (iteration cap); weights are approximate",
+            facts_solve.rel_residual_max(),
+            opts.tol
+        ));
+    }
+    let (weights, form, polished) = if opts.form == Form::Grid {
+        // The node rows, polished at their nodes: their interpolation is then exact everywhere.
+        let mut g = plan.grid_form(dom, bd, extra, &phi);
+        drop(phi);
+        let polished = if polishing { Some(polish_nodes(&input.cage, &mut g, opts.tol)?) } else { None };
+        share_welded(&input.cage, &mut g.node_weights);
+        (Array2::zeros((0, input.cage.vertices.len())), Some(g), polished)
+    } else {
+        let (w, stats) = plan.sample_rows(bd, extra, &phi, polishing.then_some((&input.cage, &input.pts[..])));
+        drop(phi);
+        let mut weights = shaped(w, input)?;
+        let polished = if polishing { Some(polish::checked(stats, opts.tol)?) } else { None };
+        share_welded(&input.cage, &mut weights);
+        (weights, None, polished)
+    };
+    Ok(Computed { weights, form, solve: Some(facts_solve), polished, grid: None, warnings })
 }
 
 /// Projects every node row of the grid form onto Σu = 1, Σu c = x_j at its node.
@@ -97,7 +140,7 @@ fn polish_nodes(cage: &Cage, g: &mut GridForm, tol: f64) -> Result<Polished> {
 
 /// Every block of handles with the chosen solver (see `solve::solve_blocks`), the progress bar shared
 /// among the blocks.
-fn solve(equation: Equation, opts: &Options, dom: &crate::stencil::Domain, bd: &BoundaryData, progress: &Progress) -> Result<Solved> {
+fn solve(equation: Equation, opts: &Options, dom: &Domain, bd: &BoundaryData, progress: &Progress) -> Result<Solved> {
     let nblocks = bd.handles.div_ceil(LANES);
     let fractions: Vec<AtomicU64> = (0..nblocks).map(|_| AtomicU64::new(0)).collect();
     let tick = |b: usize, f: f64| -> Result<()> {
