@@ -99,7 +99,7 @@ def _apply_grid(obj, cage, grid, cage_local, options, slot, prefix) -> None:
         collection.objects.link(holder)
     holder.hide_viewport = holder.hide_render = holder.hide_select = True   # data only, never drawn
     storage.write_grid(obj.data, data, grid.corners, grid.coefficients, grid.node_weights, node_rest, prefix)
-    tree = nodes.ensure_grid_tree()
+    tree = nodes.ensure_grid_tree(int(grid.node_weights.shape[1]))
     mod, position = _add_modifier(obj, cage, tree, prefix)
     mod[nodes.input_identifier(tree, "Nodes")] = holder
     scene_io.move_modifier(obj, mod, position)

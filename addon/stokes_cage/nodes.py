@@ -159,19 +159,19 @@ GRID_TREE_VERSION = 1
 _DISPLACEMENT = ".sc_d"
 
 
-def ensure_grid_tree() -> bpy.types.NodeTree:
+def ensure_grid_tree(cage_vertices: int) -> bpy.types.NodeTree:
     """The grid deformer: p' = p + Σ_k s_k D(g_k), with D_j = Σ_l u_l(j) c'_l − Σ_l u_l(j) c_l per grid node.
 
     The modifier's own tree only forwards its inputs to a group (GRID_TREE_NAME + " Core") that does the
     work: Blender logs the socket values of a modifier's root tree for the editor whenever the depsgraph
-    is active, and of a nested group only while an editor shows it. In the group, the node pass is a
-    Repeat Zone over the cage points that accumulates D into an attribute of the nodes geometry (each
-    iteration a small field over the M nodes, no chain of C terms); the vertex pass gathers each vertex's
-    8 nodes with Sample Index and sums them in a balanced tree."""
-    tree, current = _tree(GRID_TREE_NAME, GRID_TREE_VERSION)
+    is active, and of a nested group only while an editor shows it. In the group, the node pass
+    is the dense tree's Repeat Zone over the cage points, building Σ_l w_l c'_l as a field, evaluated once
+    over the M nodes and stored as an attribute there; the vertex pass gathers each vertex's 8 nodes with
+    Sample Index and sums them in a balanced tree."""
+    tree, current = _tree(f"{GRID_TREE_NAME} {cage_vertices}", GRID_TREE_VERSION)
     if current:
         return tree
-    core = _grid_core()
+    core = _grid_core(cage_vertices)
     _grid_interface(tree)
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
@@ -198,8 +198,8 @@ def _grid_interface(tree) -> None:
     _socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
 
 
-def _grid_core() -> bpy.types.NodeTree:
-    tree, current = _tree(GRID_TREE_NAME + " Core", GRID_TREE_VERSION)
+def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
+    tree, current = _tree(f"{GRID_TREE_NAME} Core {cage_vertices}", GRID_TREE_VERSION)
     if current:
         return tree
     _grid_interface(tree)
@@ -237,46 +237,24 @@ def _grid_core() -> bpy.types.NodeTree:
     cage = n.new("GeometryNodeObjectInfo")
     cage.transform_space = "RELATIVE"
     link(gi.outputs["Cage"], cage.inputs["Object"])
-    size = n.new("GeometryNodeAttributeDomainSize")
-    size.component = "MESH"
-    link(cage.outputs["Geometry"], size.inputs["Geometry"])
     # Only the nodes' attributes are read, never their positions: the nodes object's transform is moot.
     grid = n.new("GeometryNodeObjectInfo")
     grid.transform_space = "ORIGINAL"
     link(gi.outputs["Nodes"], grid.inputs["Object"])
 
-    # Node pass: D = -rest, then D += w_l c'_l for every cage point l.
-    rest = named("FLOAT_VECTOR", NAMESPACE + REST)
-    start = store(grid.outputs["Geometry"], _DISPLACEMENT, vmath("SCALE", rest, scale=_constant(n, -1.0)))
-    rin, rout = n.new("GeometryNodeRepeatInput"), n.new("GeometryNodeRepeatOutput")
-    rin.pair_with_output(rout)
-    rout.repeat_items.clear()
-    rout.repeat_items.new("GEOMETRY", "Nodes")
-    rout.repeat_items.new("INT", "Index")
-    link(size.outputs["Point Count"], rin.inputs["Iterations"])
-    link(start, rin.inputs["Nodes"])
-    join = n.new("GeometryNodeStringJoin")   # joins in reverse link order: the number first
-    to_str = n.new("FunctionNodeValueToString")
-    link(rin.outputs["Index"], to_str.inputs["Value"])
-    link(to_str.outputs["String"], join.inputs["Strings"])
-    kind = n.new("FunctionNodeInputString")
-    kind.string = NAMESPACE + WEIGHT
-    link(kind.outputs["String"], join.inputs["Strings"])
-    position = n.new("GeometryNodeInputPosition")
-    corner = n.new("GeometryNodeSampleIndex")
-    corner.data_type = "FLOAT_VECTOR"
-    corner.domain = "POINT"
-    link(cage.outputs["Geometry"], corner.inputs["Geometry"])
-    link(position.outputs["Position"], corner.inputs["Value"])
-    link(rin.outputs["Index"], corner.inputs["Index"])
-    term = vmath("SCALE", corner.outputs["Value"], scale=named("FLOAT", name_socket=join.outputs["String"]))
-    summed = store(rin.outputs["Nodes"], _DISPLACEMENT, vmath("ADD", named("FLOAT_VECTOR", _DISPLACEMENT), term))
-    link(summed, rout.inputs["Nodes"])
-    inc = n.new("ShaderNodeMath")
-    inc.operation = "ADD"
-    inc.inputs[1].default_value = 1.0
-    link(rin.outputs["Index"], inc.inputs[0])
-    link(inc.outputs["Value"], rout.inputs["Index"])
+    # Node pass: D = Σ_l w_l c'_l − rest as one field, its C terms written out (in blocks of
+    # _BLOCK, a group built once per file) and summed as a balanced tree (a chain of C additions costs
+    # the field evaluator far more), evaluated once over the M nodes and stored as an attribute there.
+    block = _grid_block()
+    sums = []
+    for first in range(0, cage_vertices, _BLOCK):
+        node = n.new("GeometryNodeGroup")
+        node.node_tree = block
+        link(cage.outputs["Geometry"], node.inputs["Cage"])
+        node.inputs["First"].default_value = first
+        sums.append(node.outputs["Sum"])
+    displaced = store(grid.outputs["Geometry"], _DISPLACEMENT,
+                      vmath("SUBTRACT", _balanced_sum(sums, vmath), named("FLOAT_VECTOR", NAMESPACE + REST)))
 
     # Vertex pass: Σ_k s_k D(g_k), the eight terms summed as a balanced tree.
     def per_vertex(kind_name, k):
@@ -292,29 +270,84 @@ def _grid_core() -> bpy.types.NodeTree:
         gather = n.new("GeometryNodeSampleIndex")
         gather.data_type = "FLOAT_VECTOR"
         gather.domain = "POINT"
-        link(rout.outputs["Nodes"], gather.inputs["Geometry"])
+        link(displaced, gather.inputs["Geometry"])
         link(named("FLOAT_VECTOR", _DISPLACEMENT), gather.inputs["Value"])
         link(named("INT", name_socket=per_vertex(GRID_INDEX, k)), gather.inputs["Index"])
         terms.append(vmath("SCALE", gather.outputs["Value"], scale=named("FLOAT", name_socket=per_vertex(GRID_COEFF, k))))
-    while len(terms) > 1:
-        terms = [vmath("ADD", terms[i], terms[i + 1]) for i in range(0, len(terms), 2)]
+    total = _balanced_sum(terms, vmath)
     gain = n.new("ShaderNodeMath")
     gain.operation = "MULTIPLY"
     link(gi.outputs["Strength"], gain.inputs[0])
     link(gi.outputs["Mask"], gain.inputs[1])
     setpos = n.new("GeometryNodeSetPosition")
     link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
-    link(vmath("SCALE", terms[0], scale=gain.outputs["Value"]), setpos.inputs["Offset"])
+    link(vmath("SCALE", total, scale=gain.outputs["Value"]), setpos.inputs["Offset"])
     link(setpos.outputs["Geometry"], go.inputs["Geometry"])
     for i, node in enumerate(tree.nodes):
         node.location = (220 * (i % 12), -240 * (i // 12))
     return tree
 
 
-def _constant(n, value):
-    node = n.new("ShaderNodeValue")
-    node.outputs[0].default_value = value
-    return node.outputs[0]
+_BLOCK = 16
+
+
+def _grid_block() -> bpy.types.NodeTree:
+    """Σ_{l = First}^{First + 15} w_l c'_l as a field: the weight attribute ".sc_w_<l>" times cage point l
+    (Sample Index), summed as a balanced tree. Past the cage's last point both read 0."""
+    tree, current = _tree(f"{GRID_TREE_NAME} Block", GRID_TREE_VERSION)
+    if current:
+        return tree
+    _socket(tree, "Cage", "INPUT", "NodeSocketGeometry")
+    _socket(tree, "First", "INPUT", "NodeSocketInt", 0, 0)
+    _socket(tree, "Sum", "OUTPUT", "NodeSocketVector")
+    n, link = tree.nodes, tree.links.new
+    gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
+
+    def vmath(op, a, b=None, scale=None):
+        node = n.new("ShaderNodeVectorMath")
+        node.operation = op
+        link(a, node.inputs[0])
+        if b is not None:
+            link(b, node.inputs[1])
+        if scale is not None:
+            link(scale, node.inputs["Scale"])
+        return node.outputs["Vector"]
+
+    position = n.new("GeometryNodeInputPosition")
+    terms = []
+    for i in range(_BLOCK):
+        index = n.new("ShaderNodeMath")
+        index.operation = "ADD"
+        link(gi.outputs["First"], index.inputs[0])
+        index.inputs[1].default_value = float(i)
+        corner = n.new("GeometryNodeSampleIndex")
+        corner.data_type = "FLOAT_VECTOR"
+        corner.domain = "POINT"
+        link(gi.outputs["Cage"], corner.inputs["Geometry"])
+        link(position.outputs["Position"], corner.inputs["Value"])
+        link(index.outputs["Value"], corner.inputs["Index"])
+        join = n.new("GeometryNodeStringJoin")   # joins in reverse link order: the number first
+        to_str = n.new("FunctionNodeValueToString")
+        link(index.outputs["Value"], to_str.inputs["Value"])
+        link(to_str.outputs["String"], join.inputs["Strings"])
+        kind = n.new("FunctionNodeInputString")
+        kind.string = NAMESPACE + WEIGHT
+        link(kind.outputs["String"], join.inputs["Strings"])
+        weight = n.new("GeometryNodeInputNamedAttribute")
+        weight.data_type = "FLOAT"
+        link(join.outputs["String"], weight.inputs["Name"])
+        terms.append(vmath("SCALE", corner.outputs["Value"], scale=weight.outputs["Attribute"]))
+    link(_balanced_sum(terms, vmath), go.inputs["Sum"])
+    for i, node in enumerate(tree.nodes):
+        node.location = (200 * (i % 14), -220 * (i // 14))
+    return tree
+
+
+def _balanced_sum(terms, vmath):
+    """Σ terms as a tree of pairwise additions (depth log2 of the count)."""
+    while len(terms) > 1:
+        terms = [vmath("ADD", terms[i], terms[i + 1]) if i + 1 < len(terms) else terms[i] for i in range(0, len(terms), 2)]
+    return terms[0]
 
 
 def input_identifier(tree, name: str) -> str:

@@ -3,10 +3,13 @@ same mesh and cage, and the time to bake 100 frames to shape keys.
 
     .venv/bin/python scripts/bench_live.py [--data ../shared/data/armadillo]
 
-Cases: the armadillo (15,002 x 110) and a 50k-vertex UV sphere in a 98-vertex box cage. Per case: the
-mean modifier `execution_time` over 20 cage edits for our deformer (dense weights) and for Mesh Deform
-(bound at precision 5), each timed with the other hidden. Prints a Markdown table and writes
-bench_out/bench_live.json.
+Cases: the armadillo (15,002 x 110) and a 50k-vertex UV sphere in a 98-vertex box cage, each with dense,
+grid and top-16 storage; with --production also the armadillo split twice (every triangle into four at its
+edge midpoints: 240,002 vertices) in a generated 300-vertex cage, dense and grid. Per case: the mean
+modifier `execution_time` over 20 cage edits for our deformer and for Mesh Deform (precision 5, and 6 on
+the plain armadillo), each timed with the other hidden; the size of a .blend holding only the mesh (and
+what it references: the cage, the grid nodes) for each; and, except for the production case, the time to
+bake 100 frames. Prints a Markdown table and writes bench_out/bench_live.json.
 """
 import argparse
 import json
@@ -30,7 +33,27 @@ def exec_time(ob, cage, co, n=20):
     return float(np.mean(times[2:]))
 
 
-def case(name, mv, mf, cv, cf, resolution, storage="DENSE"):
+def saved_mb(ob, path):
+    """Size of a .blend holding only this object and what it references."""
+    bpy.data.libraries.write(str(path), {ob}, fake_user=True)
+    size = path.stat().st_size / 2 ** 20
+    path.unlink()
+    return size
+
+
+def subdivide(v, f):
+    """Every triangle into four at its edge midpoints (shared midpoints once)."""
+    f = np.asarray(f)
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    uniq, inv = np.unique(edges, axis=0, return_inverse=True)
+    mid = len(v) + inv.reshape(3, -1).T          # (F, 3): midpoints of edges 01, 12, 20
+    v = np.vstack([v, (v[uniq[:, 0]] + v[uniq[:, 1]]) / 2])
+    a, b, c = f.T
+    ab, bc, ca = mid.T
+    return v, np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+
+
+def case(name, mv, mf, cv, cf, resolution, storage="DENSE", precisions=(5,), bake=True):
     bpy.ops.wm.read_homefile(use_empty=True)
     mesh = mesh_object(name, mv, mf)
     twin = mesh_object(name + " (Mesh Deform)", mv, mf)
@@ -39,65 +62,96 @@ def case(name, mv, mf, cv, cf, resolution, storage="DENSE"):
     t = time.perf_counter()
     assert bpy.ops.object.stokes_cage_bind(resolution=resolution, storage=storage, top_k=16) == {"FINISHED"}
     bind_s = time.perf_counter() - t
-    md = twin.modifiers.new("md", "MESH_DEFORM")
-    md.object = cage
-    md.precision = 5
-    bpy.context.view_layer.objects.active = twin
-    t = time.perf_counter()
-    with bpy.context.temp_override(object=twin, active_object=twin):
-        bpy.ops.object.meshdeform_bind(modifier="md")
-    bpy.context.view_layer.update()
-    md_bind_s = time.perf_counter() - t
-    # Each timed alone: with both visible the depsgraph evaluates them in parallel on the 2 cores and the
-    # faster one looks slower.
     twin.hide_viewport = True
     ours = exec_time(mesh, cage, cv)
-    twin.hide_viewport, mesh.hide_viewport = False, True
-    theirs = exec_time(twin, cage, cv)
-    twin.hide_viewport, mesh.hide_viewport = True, False
-    # Bake 100 frames of an animated cage.
-    scene = bpy.context.scene
-    for f, s in ((1, 1.0), (100, 1.3)):
-        cage.scale = (1.0, 1.0, s)
-        cage.keyframe_insert("scale", frame=f)
-    bpy.context.view_layer.objects.active = mesh
-    t = time.perf_counter()
-    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=100, target="SHAPE_KEYS") == {"FINISHED"}
-    bake_s = time.perf_counter() - t
-    scene.frame_set(50)
-    t = time.perf_counter()
-    for f in range(1, 101):
-        scene.frame_set(f)
-    playback = (time.perf_counter() - t) / 100
-    return {"case": name + (" top-16" if storage == "TOPK" else " dense"), "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
-            "gn_eval_ms": 1e3 * ours, "mesh_deform_eval_ms": 1e3 * theirs, "mesh_deform_bind_p5_s": md_bind_s,
-            "bake_100_s": bake_s, "baked_playback_ms_per_frame": 1e3 * playback}
+    twin.hide_viewport = False
+    tmp = BENCH_OUT / "bench_live_size.blend"
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    row = {"case": f"{name} {STORAGE_NAMES[storage]}", "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
+           "gn_eval_ms": 1e3 * ours, "saved_mb": saved_mb(mesh, tmp)}
+    md = twin.modifiers.new("md", "MESH_DEFORM")
+    md.object = cage
+    for precision in precisions:
+        md.precision = precision
+        bpy.context.view_layer.objects.active = twin
+        t = time.perf_counter()
+        with bpy.context.temp_override(object=twin, active_object=twin):
+            if md.is_bound:
+                bpy.ops.object.meshdeform_bind(modifier="md")   # unbind first: a bound modifier toggles
+            bpy.ops.object.meshdeform_bind(modifier="md")
+        bpy.context.view_layer.update()
+        md_bind_s = time.perf_counter() - t
+        # Each timed alone: with both visible the depsgraph evaluates them in parallel on the 2 cores and the
+        # faster one looks slower.
+        twin.hide_viewport, mesh.hide_viewport = False, True
+        theirs = exec_time(twin, cage, cv)
+        twin.hide_viewport, mesh.hide_viewport = True, False
+        row.update({f"mesh_deform_p{precision}_eval_ms": 1e3 * theirs, f"mesh_deform_bind_p{precision}_s": md_bind_s,
+                    f"mesh_deform_p{precision}_saved_mb": saved_mb(twin, tmp)})
+    if bake:
+        # Bake 100 frames of an animated cage.
+        scene = bpy.context.scene
+        for f, s in ((1, 1.0), (100, 1.3)):
+            cage.scale = (1.0, 1.0, s)
+            cage.keyframe_insert("scale", frame=f)
+        bpy.context.view_layer.objects.active = mesh
+        t = time.perf_counter()
+        assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=100, target="SHAPE_KEYS") == {"FINISHED"}
+        row["bake_100_s"] = time.perf_counter() - t
+        scene.frame_set(50)
+        t = time.perf_counter()
+        for f in range(1, 101):
+            scene.frame_set(f)
+        row["baked_playback_ms_per_frame"] = 1e3 * (time.perf_counter() - t) / 100
+    return row
+
+
+STORAGE_NAMES = {"DENSE": "dense", "GRID": "grid", "TOPK": "top-16"}
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=ARMADILLO)
     ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_live.json")
+    ap.add_argument("--production", action="store_true",
+                    help="also the armadillo split twice (240,002 vertices) in a generated 300-vertex cage")
     a = ap.parse_args()
     install_extension()
     import stokes_cage as sc
     rows = []
     mv, mf = sc.load_obj(a.data / "mesh.obj")
     cv, cf = sc.load_obj(a.data / "cage.obj")
-    rows.append(case("armadillo", mv, mf, cv, cf, 48))
-    rows.append(case("armadillo", mv, mf, cv, cf, 48, "TOPK"))
+    if a.production:
+        pv, pf = subdivide(*subdivide(mv, mf))
+        gv, gf = sc.generate_cage(pv, pf, target_vertices=300)
+        for storage in ("GRID", "DENSE"):
+            rows.append(case("armadillo x16", pv, pf, gv, gf, 64, storage, precisions=(5,), bake=False))
+            print(rows[-1], flush=True)
+    for storage in ("DENSE", "GRID", "TOPK"):
+        rows.append(case("armadillo", mv, mf, cv, cf, 48, storage, precisions=(5, 6)))
+        print(rows[-1], flush=True)
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.ops.mesh.primitive_uv_sphere_add(segments=256, ring_count=196, radius=1.0)
     sph = bpy.context.active_object
     sv = np.array([v.co[:] for v in sph.data.vertices])
     sf = [list(p.vertices) for p in sph.data.polygons]
     bv, bf = box_cage(sv.min(0) - 0.1, sv.max(0) + 0.1, segs=(4, 4, 4))
-    rows.append(case("sphere 50k", sv, sf, bv, bf, 32))
-    rows.append(case("sphere 50k", sv, sf, bv, bf, 32, "TOPK"))
-    print("| case | vertices | cage | ours: GN ms/update | Mesh Deform ms/update | our bind s | Mesh Deform bind (p5) s | bake 100 frames s | baked playback ms/frame |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    for storage in ("DENSE", "GRID", "TOPK"):
+        rows.append(case("sphere 50k", sv, sf, bv, bf, 32, storage))
+        print(rows[-1], flush=True)
+    print("| case | vertices | cage | ours: GN ms/update | Mesh Deform p5 ms/update | ratio | .blend MB (ours / Mesh Deform p5) | our bind s | Mesh Deform bind (p5) s | bake 100 frames s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['case']} | {r['vertices']:,} | {r['cage_vertices']} | {r['gn_eval_ms']:.1f} | {r['mesh_deform_eval_ms']:.1f} | "
-              f"{r['bind_s']:.1f} | {r['mesh_deform_bind_p5_s']:.1f} | {r['bake_100_s']:.2f} | {r['baked_playback_ms_per_frame']:.1f} |")
+        md = r["mesh_deform_p5_eval_ms"]
+        print(f"| {r['case']} | {r['vertices']:,} | {r['cage_vertices']} | {r['gn_eval_ms']:.2f} | {md:.2f} | "
+              f"{r['gn_eval_ms'] / md:.2f} | {r['saved_mb']:.1f} / {r['mesh_deform_p5_saved_mb']:.1f} | {r['bind_s']:.1f} | "
+              f"{r['mesh_deform_bind_p5_s']:.1f} | {r['bake_100_s']:.2f} |" if "bake_100_s" in r else
+              f"| {r['case']} | {r['vertices']:,} | {r['cage_vertices']} | {r['gn_eval_ms']:.2f} | {md:.2f} | "
+              f"{r['gn_eval_ms'] / md:.2f} | {r['saved_mb']:.1f} / {r['mesh_deform_p5_saved_mb']:.1f} | {r['bind_s']:.1f} | "
+              f"{r['mesh_deform_bind_p5_s']:.1f} | |")
+    for r in rows:
+        if "mesh_deform_p6_eval_ms" in r:
+            print(f"{r['case']}: ours {r['gn_eval_ms']:.2f} ms against Mesh Deform p6 {r['mesh_deform_p6_eval_ms']:.2f} ms "
+                  f"({r['gn_eval_ms'] / r['mesh_deform_p6_eval_ms']:.2f}x)")
     a.json.parent.mkdir(parents=True, exist_ok=True)
     a.json.write_text(json.dumps(rows, indent=1))

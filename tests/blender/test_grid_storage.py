@@ -38,7 +38,7 @@ def test_grid_storage_deforms_as_the_core_grid_binding_does(bound, data):
     mesh, cage, mv, cv, cf, _ = bound
     from bl_ext.user_default.stokes_cage import storage
     meta = storage.metadata(mesh)
-    assert meta["storage"] == "GRID" and mesh.modifiers[0].node_group.name == "Stokes Cage Deformer (Grid)"
+    assert meta["storage"] == "GRID" and mesh.modifiers[0].node_group.name == f"Stokes Cage Deformer (Grid) {len(cv)}"
     holder = bpy.data.objects[meta["nodes_object"]]
     assert len(holder.data.vertices) == meta["grid_nodes"] > 0 and holder.hide_render and holder.hide_viewport
     # Fewer stored numbers than the dense weights, 16 per vertex and C + 3 per node: 0.42 of them on the
