@@ -69,21 +69,22 @@ def case(name, mv, mf, cv, cf, resolution, storage="DENSE", precisions=(5,), bak
     tmp.parent.mkdir(parents=True, exist_ok=True)
     row = {"case": f"{name} {STORAGE_NAMES[storage]}", "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
            "gn_eval_ms": 1e3 * ours, "saved_mb": saved_mb(mesh, tmp)}
-    md = twin.modifiers.new("md", "MESH_DEFORM")
-    md.object = cage
     for precision in precisions:
+        # A fresh modifier per precision: rebinding a bound one only toggles it off until the next update.
+        for old in list(twin.modifiers):
+            twin.modifiers.remove(old)
+        md = twin.modifiers.new("md", "MESH_DEFORM")
+        md.object = cage
         md.precision = precision
+        twin.hide_viewport, mesh.hide_viewport = False, True   # a hidden object is not evaluated: no bind
         bpy.context.view_layer.objects.active = twin
         t = time.perf_counter()
         with bpy.context.temp_override(object=twin, active_object=twin):
-            if md.is_bound:
-                bpy.ops.object.meshdeform_bind(modifier="md")   # unbind first: a bound modifier toggles
             bpy.ops.object.meshdeform_bind(modifier="md")
         bpy.context.view_layer.update()
         md_bind_s = time.perf_counter() - t
         # Each timed alone: with both visible the depsgraph evaluates them in parallel on the 2 cores and the
         # faster one looks slower.
-        twin.hide_viewport, mesh.hide_viewport = False, True
         theirs = exec_time(twin, cage, cv)
         twin.hide_viewport, mesh.hide_viewport = True, False
         row.update({f"mesh_deform_p{precision}_eval_ms": 1e3 * theirs, f"mesh_deform_bind_p{precision}_s": md_bind_s,
