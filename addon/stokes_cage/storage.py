@@ -201,6 +201,8 @@ def binding_problem(obj, meta=None):
     if m.get("format", 0) > FORMAT:
         return (f"bound by a newer Stokes Cage (format {m.get('format')}); it still evaluates, but update the "
                 "add-on to rebind or bake")
+    if m.get("storage") == "GRID" and grid_nodes(m) is None:
+        return f"the grid binding's nodes object '{m.get('nodes_object')}' was deleted: rebind"
     if obj.type != "MESH" or len(obj.data.vertices) != m.get("mesh_vertices"):
         return f"the mesh has {len(obj.data.vertices)} vertices, it had {m.get('mesh_vertices')} at bind: rebind"
     import bpy

@@ -154,8 +154,8 @@ def test_two_cages_add_their_offsets_and_unbind_separately(extension, data):
         assert [m.name for m in mesh.modifiers] == ["StokesCage Body", "StokesCage Head"]
         drawn = draw_panel(mesh)
         assert "Bound to Body" in drawn and "Bound to Head" in drawn and "Unbind All" in drawn
-        w_body = storage.read_weights(mesh.data, len(cv), ".sc_").astype(np.float64)
-        w_head = storage.read_weights(mesh.data, 8, ".sc1_").astype(np.float64)
+        w_body = storage.read_dense_weights(mesh.data, metas[0])
+        w_head = storage.read_dense_weights(mesh.data, metas[1])
         outside = np.abs(w_head).sum(1) == 0
         assert 0.5 < outside.mean() < 0.9                            # a local cage: most vertices left fixed
         set_cage(bpy.data.objects["Body"], pose)

@@ -67,7 +67,8 @@ def test_live_deformer_matches_native_deform_for_every_pose(armadillo, data):
     meta = dict(mesh["stokes_cage"])
     assert meta["cage_vertices"] == len(cv) and meta["mesh_vertices"] == len(mv)
     from bl_ext.user_default.stokes_cage import storage
-    w = storage.read_weights(mesh.data, len(cv)).astype(np.float64)
+    assert meta["storage"] == "GRID"                                   # the default storage
+    w = storage.read_dense_weights(mesh.data, storage.metadata(mesh))  # interpolated from the grid nodes
     np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-5)
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     # Rest pose: the deformer leaves the mesh where it was.

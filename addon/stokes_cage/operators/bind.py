@@ -43,7 +43,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
         ("DENSE", "Dense", "Every weight of every vertex (exact)"),
         ("GRID", "Grid", "Weights at the grid nodes the mesh's cells use, 8 per vertex interpolated (exact, far "
          "smaller and faster on dense meshes; grid methods only)"),
-        ("TOPK", "Top K", "The K largest weights per vertex, renormalised (approximate)")], default="DENSE")
+        ("TOPK", "Top K", "The K largest weights per vertex, renormalised (approximate)")], default="GRID")
     top_k: IntProperty(name="Top K", description="Weights kept per vertex with top-k storage",
                        default=16, min=4, max=32)
     outside: EnumProperty(**_option("outside"), items=OUTSIDE, default=OUTSIDE[0][0])
