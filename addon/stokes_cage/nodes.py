@@ -206,15 +206,7 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
 
-    def vmath(op, a, b=None, scale=None):
-        node = n.new("ShaderNodeVectorMath")
-        node.operation = op
-        link(a, node.inputs[0])
-        if b is not None:
-            link(b, node.inputs[1])
-        if scale is not None:
-            link(scale, node.inputs["Scale"])
-        return node.outputs["Vector"]
+    vmath = _vector_math(tree)
 
     def named(data_type, name=None, name_socket=None):
         node = n.new("GeometryNodeInputNamedAttribute")
@@ -303,15 +295,7 @@ def _grid_block() -> bpy.types.NodeTree:
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
 
-    def vmath(op, a, b=None, scale=None):
-        node = n.new("ShaderNodeVectorMath")
-        node.operation = op
-        link(a, node.inputs[0])
-        if b is not None:
-            link(b, node.inputs[1])
-        if scale is not None:
-            link(scale, node.inputs["Scale"])
-        return node.outputs["Vector"]
+    vmath = _vector_math(tree)
 
     position = n.new("GeometryNodeInputPosition")
     terms = []
@@ -341,6 +325,20 @@ def _grid_block() -> bpy.types.NodeTree:
     for i, node in enumerate(tree.nodes):
         node.location = (200 * (i % 14), -220 * (i // 14))
     return tree
+
+
+def _vector_math(tree):
+    """vmath(op, a, b=None, scale=None): a Vector Math node of ``tree`` on these sockets, its output."""
+    def vmath(op, a, b=None, scale=None):
+        node = tree.nodes.new("ShaderNodeVectorMath")
+        node.operation = op
+        tree.links.new(a, node.inputs[0])
+        if b is not None:
+            tree.links.new(b, node.inputs[1])
+        if scale is not None:
+            tree.links.new(scale, node.inputs["Scale"])
+        return node.outputs["Value" if op == "DOT_PRODUCT" else "Vector"]
+    return vmath
 
 
 def _balanced_sum(terms, vmath):
@@ -391,15 +389,7 @@ def ensure_edit_tree() -> bpy.types.NodeTree:
     link(pos.outputs["Position"], switch.inputs["False"])
     link(mean.outputs["Attribute"], switch.inputs["True"])
 
-    def vmath(op, a, b=None, scale=None):
-        node = n.new("ShaderNodeVectorMath")
-        node.operation = op
-        link(a, node.inputs[0])
-        if b is not None:
-            link(b, node.inputs[1])
-        if scale is not None:
-            link(scale, node.inputs["Scale"])
-        return node.outputs["Value" if op == "DOT_PRODUCT" else "Vector"]
+    vmath = _vector_math(tree)
 
     m = switch.outputs["Output"]
     e = vmath("ADD", m, vmath("SCALE", vmath("SUBTRACT", pos.outputs["Position"], m), scale=gi.outputs["Exaggerate"]))
