@@ -11,7 +11,7 @@ use crate::grid_form::GridForm;
 use crate::mesh::Cage;
 use crate::options::{Form, Options, MIN_RESOLUTION};
 use crate::progress::Progress;
-use crate::solve::free_boundary::{stokes_free_grid_form, stokes_free_weights};
+use crate::solve::free_boundary::{stokes_free_grid_form, stokes_free_weights, FreeBind};
 use crate::solve::{solve_blocks, Equation, SolveOptions, Solved, SolverKind};
 use crate::stencil::Domain;
 use crate::weights::SamplePlan;
@@ -180,12 +180,20 @@ pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, st
             }
             Ok(())
         };
-        let span = (PROGRESS_VOXELIZED, PROGRESS_SOLVED);
+        let bind = FreeBind {
+            cage,
+            pts,
+            outside: &input.outside,
+            dom: &dom,
+            progress,
+            progress_span: (PROGRESS_VOXELIZED, PROGRESS_SOLVED),
+            fits: &fits,
+        };
         let solved = if opts.form == Form::Grid {
-            let (g, free) = stokes_free_grid_form(cage, pts, &input.outside, &dom, progress, span, &fits)?;
+            let (g, free) = stokes_free_grid_form(&bind)?;
             (Free::Grid(g), free)
         } else {
-            let (w, free) = stokes_free_weights(cage, pts, &input.outside, &dom, progress, span, &fits)?;
+            let (w, free) = stokes_free_weights(&bind)?;
             (Free::Rows(w), free)
         };
         facts.estimated_bytes = estimated.get();

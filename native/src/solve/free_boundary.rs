@@ -43,18 +43,10 @@ fn cell(grid: &Grid, x: DVec3) -> Option<[(usize, f64); 8]> {
     Some(out)
 }
 
-/// Weights of every point (see the module header). `outside[p]`: point p lies outside the cage. `fits`
-/// judges the factorisation's memory before it is allocated (see `solve_point_constrained`).
-pub fn stokes_free_weights(
-    cage: &Cage,
-    pts: &[DVec3],
-    outside: &[bool],
-    dom: &Domain,
-    progress: &Progress,
-    progress_span: (f64, f64),
-    fits: &dyn Fn(usize, usize) -> Result<()>,
-) -> Result<(Vec<f64>, FreeReport)> {
-    let (solved, n) = solve_free(cage, pts, outside, dom, progress, progress_span, fits)?;
+/// Weights of every point (see the module header), dense: points x handles, row-major.
+pub fn stokes_free_weights(free: &FreeBind) -> Result<(Vec<f64>, FreeReport)> {
+    let (solved, n) = solve_free(free)?;
+    let FreeBind { cage, pts, dom, .. } = *free;
     let FreeSolved { code, handles, u } = &solved;
     let (grid, hcount) = (&dom.grid, cage.vertices.len());
     let mut w = vec![0.0; pts.len() * hcount];
@@ -88,16 +80,9 @@ pub fn stokes_free_weights(
 
 /// The same weights in grid form (`grid_form.rs`): the nodes the points' cells use, each with its solved
 /// row, or mean value coordinates where the node is off the node set.
-pub fn stokes_free_grid_form(
-    cage: &Cage,
-    pts: &[DVec3],
-    outside: &[bool],
-    dom: &Domain,
-    progress: &Progress,
-    progress_span: (f64, f64),
-    fits: &dyn Fn(usize, usize) -> Result<()>,
-) -> Result<(GridForm, FreeReport)> {
-    let (solved, n) = solve_free(cage, pts, outside, dom, progress, progress_span, fits)?;
+pub fn stokes_free_grid_form(free: &FreeBind) -> Result<(GridForm, FreeReport)> {
+    let (solved, n) = solve_free(free)?;
+    let FreeBind { cage, pts, dom, .. } = *free;
     let FreeSolved { code, handles, u } = &solved;
     let (grid, hcount) = (&dom.grid, cage.vertices.len());
     #[derive(Clone, Copy)]
@@ -150,6 +135,20 @@ pub fn stokes_free_grid_form(
     Ok((GridForm { corners, coefficients, node_weights, node_positions }, FreeReport { nodes: n, points_mvc }))
 }
 
+/// What the free bind works from: the cage, the points and which lie outside it, the voxel domain, the
+/// progress (and the span of the bar it fills), and `fits`, which judges the factorisation's memory
+/// before it is allocated (see `solve_point_constrained`).
+#[derive(Clone, Copy)]
+pub struct FreeBind<'a> {
+    pub cage: &'a Cage,
+    pub pts: &'a [DVec3],
+    pub outside: &'a [bool],
+    pub dom: &'a Domain,
+    pub progress: &'a Progress<'a>,
+    pub progress_span: (f64, f64),
+    pub fits: &'a dyn Fn(usize, usize) -> Result<()>,
+}
+
 /// The solve both forms share: the node set (`code`: box index → node, NONE off the set), the handles
 /// that carry a constraint, and U (nodes x those handles); with the number of nodes.
 struct FreeSolved {
@@ -158,15 +157,8 @@ struct FreeSolved {
     u: faer::Mat<f64>,
 }
 
-fn solve_free(
-    cage: &Cage,
-    pts: &[DVec3],
-    outside: &[bool],
-    dom: &Domain,
-    progress: &Progress,
-    progress_span: (f64, f64),
-    fits: &dyn Fn(usize, usize) -> Result<()>,
-) -> Result<(FreeSolved, usize)> {
+fn solve_free(free: &FreeBind) -> Result<(FreeSolved, usize)> {
+    let FreeBind { cage, pts, outside, dom, progress, progress_span, fits } = *free;
     let grid = &dom.grid;
     let hcount = cage.vertices.len();
     let mut code = vec![NONE; grid.len()];
