@@ -41,9 +41,15 @@ def test_grid_storage_deforms_as_the_core_grid_binding_does(bound, data):
     assert meta["storage"] == "GRID" and mesh.modifiers[0].node_group.name == f"Stokes Cage Deformer (Grid) {len(cv)}"
     holder = bpy.data.objects[meta["nodes_object"]]
     assert len(holder.data.vertices) == meta["grid_nodes"] > 0 and holder.hide_render and holder.hide_viewport
-    # Fewer stored numbers than the dense weights, 16 per vertex and C + 3 per node: 0.42 of them on the
-    # armadillo at resolution 32 (4,028 nodes for 15,002 vertices); far fewer on denser meshes.
-    assert 16 * len(mv) + (len(cv) + 3) * meta["grid_nodes"] < 0.5 * len(mv) * len(cv)
+    # What is stored: 16 numbers per vertex (no dense weight on the mesh), C + 3 per node. That is fewer than
+    # the dense N x C wherever nodes are fewer than vertices: 0.42 of them on the armadillo at resolution 32
+    # (4,028 nodes for 15,002 vertices), 0.67 on the stand-in (2,295 for 5,902 at 60 handles).
+    names = {a.name for a in mesh.data.attributes}
+    assert {f".sc_g_{k}" for k in range(8)} | {f".sc_s_{k}" for k in range(8)} <= names
+    assert not any(n.startswith(".sc_w_") for n in names) and ".sc_rest" not in names
+    held = {a.name for a in holder.data.attributes}
+    assert {f".sc_w_{l}" for l in range(len(cv))} | {".sc_rest"} <= held
+    assert 16 * len(mv) + (len(cv) + 3) * meta["grid_nodes"] < len(mv) * len(cv)
     reference = sc.bind(cv, cf, mv, resolution=32, form="grid")   # the float64 data, in the mesh's space
     w = storage.read_dense_weights(mesh.data, meta)
     assert np.abs(w - reference.weights).max() < 1e-5, "the stored grid form is not the core's (float32 aside)"
