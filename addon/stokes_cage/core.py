@@ -14,6 +14,7 @@ METHODS = _wheel.METHODS
 OPTIONS = {o["name"]: o for o in _wheel.OPTIONS}
 
 bind = _wheel.bind
+GridWeights = _wheel.GridWeights
 fit_skinning = _wheel.fit_skinning
 generate_cage = _wheel.generate_cage
 fit_cage_sequence = _wheel.fit_cage_sequence

@@ -11,7 +11,10 @@ the mesh or the .blend. It changes no geometry.
 
 The display state lives in this module, not in the .blend, so a saved file never carries it.
 """
+import dataclasses
+
 import bpy
+
 import numpy as np
 
 from . import storage
@@ -33,10 +36,9 @@ def weights_of(obj, meta, vertices) -> np.ndarray:
     if meta.get("storage") == "TOPK":   # every slot holds some cage vertex: scatter them all
         return storage.read_dense_weights(obj.data, meta)[:, list(vertices)].sum(1)
     if meta.get("storage") == "GRID":   # the chosen columns summed at the nodes, then interpolated
-        corners, coefficients, node_weights, _ = storage.read_grid(
-            obj.data, storage.grid_nodes(meta), int(meta["cage_vertices"]), prefix)
-        at_nodes = node_weights[:, list(vertices)].sum(1)
-        return (coefficients * at_nodes[corners]).sum(1)
+        grid, _ = storage.read_grid(obj.data, meta)
+        at_nodes = grid.node_weights[:, list(vertices)].sum(1, keepdims=True)
+        return dataclasses.replace(grid, node_weights=at_nodes).dense()[:, 0]
     buf = np.empty(n, dtype=np.float32)
     for v in vertices:                  # dense: only the attributes of the chosen cage vertices
         obj.data.attributes[f"{prefix}w_{v}"].data.foreach_get("value", buf)

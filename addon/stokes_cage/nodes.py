@@ -258,12 +258,13 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
         return join.outputs["String"]
 
     terms = []
+    displacement = named("FLOAT_VECTOR", _DISPLACEMENT)   # one field, read by all eight gathers
     for k in range(GRID_CORNERS):
         gather = n.new("GeometryNodeSampleIndex")
         gather.data_type = "FLOAT_VECTOR"
         gather.domain = "POINT"
         link(displaced, gather.inputs["Geometry"])
-        link(named("FLOAT_VECTOR", _DISPLACEMENT), gather.inputs["Value"])
+        link(displacement, gather.inputs["Value"])
         link(named("INT", name_socket=per_vertex(GRID_INDEX, k)), gather.inputs["Index"])
         terms.append(vmath("SCALE", gather.outputs["Value"], scale=named("FLOAT", name_socket=per_vertex(GRID_COEFF, k))))
     total = _balanced_sum(terms, vmath)

@@ -12,9 +12,12 @@ bound to several cages (layered: a body cage and a small face cage); binding k i
 - ``obj["stokes_cage"]`` (slot 0) or ``obj["stokes_cage.<k>"]``: what was bound to what, with which
   options, the rest cage, and the counts to detect a needed rebind; ``FORMAT`` versions it.
 """
+import dataclasses
 import re
 
 import numpy as np
+
+from . import core
 
 from .names import (FORMAT, GRID_COEFF, GRID_CORNERS, GRID_INDEX, META, NAMESPACE, REST, TOPK_INDEX, TOPK_WEIGHT,
                     WEIGHT)
@@ -65,8 +68,11 @@ def write_grid(mesh, nodes_mesh, corners: np.ndarray, coefficients: np.ndarray, 
     write_weights(nodes_mesh, node_weights, node_rest, NAMESPACE)
 
 
-def read_grid(mesh, nodes_mesh, cage_vertices: int, prefix: str = NAMESPACE):
-    """Grid storage back: (corners (N, 8) int, coefficients (N, 8), node weights (M, C), node rest (M, 3))."""
+def read_grid(mesh, meta: dict):
+    """Grid storage back: the core's ``GridWeights`` (each vertex's 8 nodes and coefficients, the nodes'
+    weights and positions) and the nodes' rest terms (M, 3); ValueError if the nodes object is gone."""
+    nodes_mesh = _nodes_or_raise(meta)
+    prefix = meta.get("prefix", NAMESPACE)
     n = len(mesh.vertices)
     corners, coefficients = np.empty((n, GRID_CORNERS), dtype=np.int32), np.empty((n, GRID_CORNERS), dtype=np.float32)
     ibuf, fbuf = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.float32)
@@ -74,8 +80,12 @@ def read_grid(mesh, nodes_mesh, cage_vertices: int, prefix: str = NAMESPACE):
         mesh.attributes[f"{prefix}{GRID_INDEX}{k}"].data.foreach_get("value", ibuf)
         mesh.attributes[f"{prefix}{GRID_COEFF}{k}"].data.foreach_get("value", fbuf)
         corners[:, k], coefficients[:, k] = ibuf, fbuf
-    return (corners, coefficients.astype(np.float64), read_weights(nodes_mesh, cage_vertices).astype(np.float64),
-            read_rest_term(nodes_mesh))
+    positions = np.empty(len(nodes_mesh.vertices) * 3, dtype=np.float32)
+    nodes_mesh.vertices.foreach_get("co", positions)
+    grid = core.GridWeights(corners, coefficients.astype(np.float64),
+                            read_weights(nodes_mesh, int(meta["cage_vertices"])).astype(np.float64),
+                            positions.reshape(-1, 3).astype(np.float64))
+    return grid, read_rest_term(nodes_mesh)
 
 
 def grid_nodes(meta):
@@ -119,8 +129,8 @@ def read_rest(mesh, meta: dict) -> np.ndarray:
     prefix = meta.get("prefix", NAMESPACE)
     if meta.get("storage") != "GRID":
         return read_rest_term(mesh, prefix)
-    corners, coefficients, _, node_rest = read_grid(mesh, _nodes_or_raise(meta), int(meta["cage_vertices"]), prefix)
-    return np.einsum("nk,nkd->nd", coefficients, node_rest[corners])
+    grid, node_rest = read_grid(mesh, meta)
+    return dataclasses.replace(grid, node_weights=node_rest).dense()   # interpolated as the weights are
 
 
 def _nodes_or_raise(meta):
@@ -136,11 +146,7 @@ def read_dense_weights(mesh, meta: dict) -> np.ndarray:
     c = int(meta["cage_vertices"])
     prefix = meta.get("prefix", NAMESPACE)
     if meta.get("storage") == "GRID":
-        corners, coefficients, node_weights, _ = read_grid(mesh, _nodes_or_raise(meta), c, prefix)
-        w = np.zeros((len(corners), c))
-        for k in range(corners.shape[1]):   # one corner at a time: never N x 8 x C
-            w += coefficients[:, k, None] * node_weights[corners[:, k]]
-        return w
+        return read_grid(mesh, meta)[0].dense()
     if meta.get("storage") != "TOPK":
         return read_weights(mesh, c, prefix).astype(np.float64)
     n = len(mesh.vertices)

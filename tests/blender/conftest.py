@@ -33,6 +33,25 @@ def extension():
     return name
 
 
+@pytest.fixture()
+def armadillo(extension, data):
+    """A clean scene with the armadillo and its cage, both under the same object transform (so a bind must
+    work in the mesh's local space): (mesh, cage, mesh vertices, cage vertices, cage faces)."""
+    import stokes_cage as sc
+    from helpers import clean_scene, mesh_object
+    clean_scene()
+    mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
+    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
+    mesh = mesh_object("Armadillo", mv, mf)
+    cage = mesh_object("Cage", cv, cf)
+    for ob in (mesh, cage):
+        ob.location = (3.0, -1.0, 0.5)
+        ob.rotation_euler = (0.2, 0.0, 0.4)
+        ob.scale = (0.01, 0.01, 0.01)
+    bpy.context.view_layer.update()
+    return mesh, cage, mv, cv, cf
+
+
 _exit_status = {}
 
 

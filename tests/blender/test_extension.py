@@ -14,25 +14,7 @@ import stokes_cage as sc  # noqa: E402
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 
 
-from helpers import clean_scene, evaluated_positions, mesh_object, select_for_bind, set_cage, undo_context  # noqa: E402
-
-
-@pytest.fixture()
-def armadillo(extension, data):
-    clean_scene()
-    mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
-    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
-    mesh = mesh_object("Armadillo", mv, mf)
-    cage = mesh_object("Cage", cv, cf)
-    # Object transforms on both, so the bind must work in the mesh's local space.
-    mesh.location = (3.0, -1.0, 0.5)
-    mesh.rotation_euler = (0.2, 0.0, 0.4)
-    mesh.scale = (0.01, 0.01, 0.01)
-    cage.location = (3.0, -1.0, 0.5)
-    cage.rotation_euler = (0.2, 0.0, 0.4)
-    cage.scale = (0.01, 0.01, 0.01)
-    bpy.context.view_layer.update()
-    return mesh, cage, mv, cv, cf
+from helpers import evaluated_positions, mesh_object, select_for_bind, set_cage, undo_context  # noqa: E402
 
 
 def snapshot(ob):

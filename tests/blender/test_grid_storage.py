@@ -13,19 +13,12 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import clean_scene, evaluated_positions, mesh_object, select_for_bind, set_cage  # noqa: E402
+from helpers import evaluated_positions, select_for_bind, set_cage  # noqa: E402
 
 
 @pytest.fixture()
-def bound(extension, data):
-    clean_scene()
-    mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
-    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
-    mesh = mesh_object("Armadillo", mv, mf)
-    cage = mesh_object("Cage", cv, cf)
-    mesh.location = cage.location = (3.0, -1.0, 0.5)   # object transforms: the bind works in local space
-    mesh.scale = cage.scale = (0.01, 0.01, 0.01)
-    bpy.context.view_layer.update()
+def bound(armadillo):
+    mesh, cage, mv, cv, cf = armadillo
     co = np.empty(len(mv) * 3, dtype=np.float32)
     mesh.data.vertices.foreach_get("co", co)
     before = co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())
