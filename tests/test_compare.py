@@ -82,7 +82,7 @@ def test_smoothness_is_zero_for_no_motion_and_positive_for_a_pose(reduced, data)
 def test_live_timings_tables_and_pictures_are_written(reduced):
     out, result = reduced
     live = result["models"]["sphere"]["live"]
-    assert live["ours_dense_ms"] > 0 and live["ours_top16_ms"] > 0 and live["mesh_deform_p3_ms"] > 0
+    assert live["ours_grid_ms"] > 0 and live["ours_dense_ms"] > 0 and live["ours_top16_ms"] > 0 and live["mesh_deform_p3_ms"] > 0
     md = (out / "compare.md").read_text()
     for heading in ("### Bind and reproduction", "### Poses", "### Live evaluation", "### Targets"):
         assert heading in md

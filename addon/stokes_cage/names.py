@@ -10,10 +10,13 @@ REST = "rest"
 TOPK_INDEX = "i_"
 TOPK_WEIGHT = "t_"
 # Grid storage: per mesh vertex the 8 grid nodes of its cell "g_<k>" and their coefficients "s_<k>"; the
-# nodes' weights ("w_<l>", unprefixed) and rest term ("rest": Σ_l u_l c_l) on a hidden vertices-only object,
-# named by grid_nodes_name, that the modifier reads.
+# nodes' weights and rest term ("rest": Σ_l u_l c_l) on a hidden vertices-only object, named by
+# grid_nodes_name, that the modifier reads. The node weights are packed three cage vertices to a vector,
+# "x_<m>" = (u_3m, u_3m+1, u_3m+2), unprefixed (the tree multiplies three at a time); files from before
+# the packing hold one float "w_<l>" per cage vertex there, and still read and evaluate.
 GRID_INDEX = "g_"
 GRID_COEFF = "s_"
+GRID_LANES = "x_"
 GRID_CORNERS = 8
 # Binding metadata on the object: META (slot 0) or "<META>.<k>"; FORMAT versions its layout.
 META = "stokes_cage"

@@ -11,7 +11,7 @@ name comes from Value to String + Join Strings (4.2 has no Format String node an
 """
 import bpy
 
-from .names import (EDIT_TREE_NAME, GRID_COEFF, GRID_CORNERS, GRID_INDEX, GRID_TREE_NAME, MEAN_ATTRIBUTE, NAMESPACE, REST,
+from .names import (EDIT_TREE_NAME, GRID_COEFF, GRID_CORNERS, GRID_INDEX, GRID_LANES, GRID_TREE_NAME, MEAN_ATTRIBUTE, NAMESPACE, REST,
                     TOPK_INDEX, TOPK_TREE_NAME, TOPK_WEIGHT, TREE_NAME, WEIGHT)
 
 TREE_VERSION = 2
@@ -154,9 +154,11 @@ def ensure_tree(topk: bool = False) -> bpy.types.NodeTree:
     return tree
 
 
-GRID_TREE_VERSION = 1
-# The node pass's running sum, an attribute of the nodes geometry inside the tree (never saved).
+GRID_TREE_VERSION = 2
+# The node pass's running sum, an attribute of the nodes geometry inside the tree (never saved), and the
+# evaluated cage's coordinates packed three points to a vector (attributes of the cage inside the tree).
 _DISPLACEMENT = ".sc_d"
+_CAGE_LANES = (".sc_lx", ".sc_ly", ".sc_lz")
 
 
 def ensure_grid_tree(cage_vertices: int) -> bpy.types.NodeTree:
@@ -164,10 +166,10 @@ def ensure_grid_tree(cage_vertices: int) -> bpy.types.NodeTree:
 
     The modifier's own tree only forwards its inputs to a group (GRID_TREE_NAME + " Core") that does the
     work: Blender logs the socket values of a modifier's root tree for the editor whenever the depsgraph
-    is active, and of a nested group only while an editor shows it. In the group, the node pass
-    is the dense tree's Repeat Zone over the cage points, building Σ_l w_l c'_l as a field, evaluated once
-    over the M nodes and stored as an attribute there; the vertex pass gathers each vertex's 8 nodes with
-    Sample Index and sums them in a balanced tree."""
+    is active, and of a nested group only while an editor shows it. In the group, the node pass builds D
+    as one field over the M nodes, three cage vertices per multiply-add (the node weights are packed that
+    way, ``x_<m>``), and stores it on the nodes; the vertex pass gathers each vertex's 8 nodes with Sample
+    Index and sums them in a balanced tree."""
     tree, current = _tree(f"{GRID_TREE_NAME} {cage_vertices}", GRID_TREE_VERSION)
     if current:
         return tree
@@ -198,6 +200,17 @@ def _grid_interface(tree) -> None:
     _socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
 
 
+def _named(tree, data_type, name=None, name_socket=None):
+    """A Named Attribute node of ``tree`` (a fixed name, or one from a socket), its Attribute output."""
+    node = tree.nodes.new("GeometryNodeInputNamedAttribute")
+    node.data_type = data_type
+    if name_socket is not None:
+        tree.links.new(name_socket, node.inputs["Name"])
+    else:
+        node.inputs["Name"].default_value = name
+    return node.outputs["Attribute"]
+
+
 def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     tree, current = _tree(f"{GRID_TREE_NAME} Core {cage_vertices}", GRID_TREE_VERSION)
     if current:
@@ -207,15 +220,6 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
 
     vmath = _vector_math(tree)
-
-    def named(data_type, name=None, name_socket=None):
-        node = n.new("GeometryNodeInputNamedAttribute")
-        node.data_type = data_type
-        if name_socket is not None:
-            link(name_socket, node.inputs["Name"])
-        else:
-            node.inputs["Name"].default_value = name
-        return node.outputs["Attribute"]
 
     def store(geometry, name, value):
         node = n.new("GeometryNodeStoreNamedAttribute")
@@ -234,19 +238,41 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     grid.transform_space = "ORIGINAL"
     link(gi.outputs["Nodes"], grid.inputs["Object"])
 
-    # Node pass: D = Σ_l w_l c'_l − rest as one field, its C terms written out (in blocks of
-    # _BLOCK, a group built once per file) and summed as a balanced tree (a chain of C additions costs
-    # the field evaluator far more), evaluated once over the M nodes and stored as an attribute there.
-    block = _grid_block()
+    # The cage's coordinates three points to a vector: at cage point m, (x_3m, x_3m+1, x_3m+2) and the same
+    # for y and z, so one multiply-add per node takes three cage vertices (past the last point: 0).
+    index, position = n.new("GeometryNodeInputIndex"), n.new("GeometryNodeInputPosition")
+    points = []
+    for k in range(3):
+        at = n.new("ShaderNodeMath")
+        at.operation = "MULTIPLY_ADD"
+        link(index.outputs["Index"], at.inputs[0])
+        at.inputs[1].default_value, at.inputs[2].default_value = 3.0, float(k)
+        sample = n.new("GeometryNodeSampleIndex")
+        sample.data_type, sample.domain = "FLOAT_VECTOR", "POINT"
+        link(cage.outputs["Geometry"], sample.inputs["Geometry"])
+        link(position.outputs["Position"], sample.inputs["Value"])
+        link(at.outputs["Value"], sample.inputs["Index"])
+        split = n.new("ShaderNodeSeparateXYZ")
+        link(sample.outputs["Value"], split.inputs[0])
+        points.append(split)
+    lanes = cage.outputs["Geometry"]
+    for axis, name in enumerate(_CAGE_LANES):
+        packed = n.new("ShaderNodeCombineXYZ")
+        for k in range(3):
+            link(points[k].outputs[axis], packed.inputs[k])
+        lanes = store(lanes, name, packed.outputs["Vector"])
+
+    # Node pass: D = Σ_l u_l c'_l − rest as one field, in blocks of _LANE_BLOCK packed groups (one small
+    # group each: Blender builds a large tree slowly), evaluated once over the M nodes and stored there.
+    groups = (cage_vertices + 2) // 3
     sums = []
-    for first in range(0, cage_vertices, _BLOCK):
+    for first in range(0, groups, _LANE_BLOCK):
         node = n.new("GeometryNodeGroup")
-        node.node_tree = block
-        link(cage.outputs["Geometry"], node.inputs["Cage"])
-        node.inputs["First"].default_value = first
+        node.node_tree = _lane_block(first, min(_LANE_BLOCK, groups - first))
+        link(lanes, node.inputs["Lanes"])
         sums.append(node.outputs["Sum"])
     displaced = store(grid.outputs["Geometry"], _DISPLACEMENT,
-                      vmath("SUBTRACT", _balanced_sum(sums, vmath), named("FLOAT_VECTOR", NAMESPACE + REST)))
+                      vmath("SUBTRACT", _balanced_sum(sums, vmath), _named(tree, "FLOAT_VECTOR", NAMESPACE + REST)))
 
     # Vertex pass: Σ_k s_k D(g_k), the eight terms summed as a balanced tree.
     def per_vertex(kind_name, k):
@@ -258,15 +284,16 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
         return join.outputs["String"]
 
     terms = []
-    displacement = named("FLOAT_VECTOR", _DISPLACEMENT)   # one field, read by all eight gathers
+    displacement = _named(tree, "FLOAT_VECTOR", _DISPLACEMENT)   # one field, read by all eight gathers
     for k in range(GRID_CORNERS):
         gather = n.new("GeometryNodeSampleIndex")
         gather.data_type = "FLOAT_VECTOR"
         gather.domain = "POINT"
         link(displaced, gather.inputs["Geometry"])
         link(displacement, gather.inputs["Value"])
-        link(named("INT", name_socket=per_vertex(GRID_INDEX, k)), gather.inputs["Index"])
-        terms.append(vmath("SCALE", gather.outputs["Value"], scale=named("FLOAT", name_socket=per_vertex(GRID_COEFF, k))))
+        link(_named(tree, "INT", name_socket=per_vertex(GRID_INDEX, k)), gather.inputs["Index"])
+        coefficient = _named(tree, "FLOAT", name_socket=per_vertex(GRID_COEFF, k))
+        terms.append(vmath("SCALE", gather.outputs["Value"], scale=coefficient))
     total = _balanced_sum(terms, vmath)
     gain = n.new("ShaderNodeMath")
     gain.operation = "MULTIPLY"
@@ -281,48 +308,47 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     return tree
 
 
-_BLOCK = 16
+_LANE_BLOCK = 16
 
 
-def _grid_block() -> bpy.types.NodeTree:
-    """Σ_{l = First}^{First + 15} w_l c'_l as a field: the weight attribute ".sc_w_<l>" times cage point l
-    (Sample Index), summed as a balanced tree. Past the cage's last point both read 0."""
-    tree, current = _tree(f"{GRID_TREE_NAME} Block", GRID_TREE_VERSION)
+def _lane_block(first: int, count: int) -> bpy.types.NodeTree:
+    """Σ_{m = first}^{first + count - 1} of the packed weights "x_<m>" (a field of the nodes) times the
+    cage's packed coordinates at point m (single values from Lanes): a chain of multiply-adds per axis (in
+    a nested group a chain costs the field evaluator no more than a balanced tree), each axis's three
+    lanes summed at the end. Built once per file for each (first, count)."""
+    tree, current = _tree(f"{GRID_TREE_NAME} Lanes {first}+{count}", GRID_TREE_VERSION)
     if current:
         return tree
-    _socket(tree, "Cage", "INPUT", "NodeSocketGeometry")
-    _socket(tree, "First", "INPUT", "NodeSocketInt", 0, 0)
+    _socket(tree, "Lanes", "INPUT", "NodeSocketGeometry")
     _socket(tree, "Sum", "OUTPUT", "NodeSocketVector")
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
-
-    vmath = _vector_math(tree)
-
-    position = n.new("GeometryNodeInputPosition")
-    terms = []
-    for i in range(_BLOCK):
-        index = n.new("ShaderNodeMath")
-        index.operation = "ADD"
-        link(gi.outputs["First"], index.inputs[0])
-        index.inputs[1].default_value = float(i)
-        corner = n.new("GeometryNodeSampleIndex")
-        corner.data_type = "FLOAT_VECTOR"
-        corner.domain = "POINT"
-        link(gi.outputs["Cage"], corner.inputs["Geometry"])
-        link(position.outputs["Position"], corner.inputs["Value"])
-        link(index.outputs["Value"], corner.inputs["Index"])
-        join = n.new("GeometryNodeStringJoin")   # joins in reverse link order: the number first
-        to_str = n.new("FunctionNodeValueToString")
-        link(index.outputs["Value"], to_str.inputs["Value"])
-        link(to_str.outputs["String"], join.inputs["Strings"])
-        kind = n.new("FunctionNodeInputString")
-        kind.string = NAMESPACE + WEIGHT
-        link(kind.outputs["String"], join.inputs["Strings"])
-        weight = n.new("GeometryNodeInputNamedAttribute")
-        weight.data_type = "FLOAT"
-        link(join.outputs["String"], weight.inputs["Name"])
-        terms.append(vmath("SCALE", corner.outputs["Value"], scale=weight.outputs["Attribute"]))
-    link(_balanced_sum(terms, vmath), go.inputs["Sum"])
+    lane_fields = [_named(tree, "FLOAT_VECTOR", name) for name in _CAGE_LANES]
+    weights = [_named(tree, "FLOAT_VECTOR", f"{NAMESPACE}{GRID_LANES}{m}") for m in range(first, first + count)]
+    total = n.new("ShaderNodeCombineXYZ")
+    for axis in range(3):
+        acc = None
+        for i, m in enumerate(range(first, first + count)):
+            coordinate = n.new("GeometryNodeSampleIndex")
+            coordinate.data_type, coordinate.domain = "FLOAT_VECTOR", "POINT"
+            link(gi.outputs["Lanes"], coordinate.inputs["Geometry"])
+            link(lane_fields[axis], coordinate.inputs["Value"])
+            coordinate.inputs["Index"].default_value = m
+            step = n.new("ShaderNodeVectorMath")
+            step.operation = "MULTIPLY_ADD"
+            link(weights[i], step.inputs[0])
+            link(coordinate.outputs["Value"], step.inputs[1])
+            if acc is None:
+                step.inputs[2].default_value = (0.0, 0.0, 0.0)
+            else:
+                link(acc, step.inputs[2])
+            acc = step.outputs["Vector"]
+        lanes_sum = n.new("ShaderNodeVectorMath")
+        lanes_sum.operation = "DOT_PRODUCT"
+        link(acc, lanes_sum.inputs[0])
+        lanes_sum.inputs[1].default_value = (1.0, 1.0, 1.0)
+        link(lanes_sum.outputs["Value"], total.inputs[axis])
+    link(total.outputs["Vector"], go.inputs["Sum"])
     for i, node in enumerate(tree.nodes):
         node.location = (200 * (i % 14), -220 * (i // 14))
     return tree

@@ -19,12 +19,12 @@ import numpy as np
 
 from . import core
 
-from .names import (FORMAT, GRID_COEFF, GRID_CORNERS, GRID_INDEX, META, NAMESPACE, REST, TOPK_INDEX, TOPK_WEIGHT,
-                    WEIGHT)
+from .names import (FORMAT, GRID_COEFF, GRID_CORNERS, GRID_INDEX, GRID_LANES, META, NAMESPACE, REST, TOPK_INDEX,
+                    TOPK_WEIGHT, WEIGHT)
 
 _META_KEY = re.compile(rf"^{re.escape(META)}(\.(\d+))?$")
 # What follows a binding's namespace in its attribute names.
-_KIND = rf"({WEIGHT}\d+|{TOPK_INDEX}\d+|{TOPK_WEIGHT}\d+|{GRID_INDEX}\d+|{GRID_COEFF}\d+|{REST})"
+_KIND = rf"({WEIGHT}\d+|{TOPK_INDEX}\d+|{TOPK_WEIGHT}\d+|{GRID_INDEX}\d+|{GRID_COEFF}\d+|{GRID_LANES}\d+|{REST})"
 _OURS = re.compile(r"^\.sc\d*_" + _KIND + "$")
 
 
@@ -65,7 +65,32 @@ def write_grid(mesh, nodes_mesh, corners: np.ndarray, coefficients: np.ndarray, 
             "value", np.ascontiguousarray(corners[:, k], dtype=np.int32))
         attrs.new(f"{prefix}{GRID_COEFF}{k}", "FLOAT", "POINT").data.foreach_set(
             "value", np.ascontiguousarray(coefficients[:, k], dtype=np.float32))
-    write_weights(nodes_mesh, node_weights, node_rest, NAMESPACE)
+    write_lanes(nodes_mesh, node_weights)
+    r = nodes_mesh.attributes.new(NAMESPACE + REST, "FLOAT_VECTOR", "POINT")
+    r.data.foreach_set("vector", np.ascontiguousarray(node_rest, dtype=np.float32).ravel())
+
+
+def write_lanes(mesh, weights: np.ndarray) -> None:
+    """Weights (M, C) as ceil(C / 3) vector attributes "x_<m>" = columns 3m, 3m + 1, 3m + 2 (zero past C)."""
+    m, c = weights.shape
+    for g in range((c + 2) // 3):
+        lanes = np.zeros((m, 3), dtype=np.float32)
+        block = weights[:, 3 * g:3 * g + 3]
+        lanes[:, :block.shape[1]] = block
+        mesh.attributes.new(f"{NAMESPACE}{GRID_LANES}{g}", "FLOAT_VECTOR", "POINT").data.foreach_set("vector", lanes.ravel())
+
+
+def read_lanes(mesh, cage_vertices: int) -> np.ndarray:
+    """The weights write_lanes wrote, (M, C) float32; a nodes object from before the packing holds "w_<l>"."""
+    if f"{NAMESPACE}{GRID_LANES}0" not in mesh.attributes:
+        return read_weights(mesh, cage_vertices)
+    m = len(mesh.vertices)
+    w = np.empty((m, 3 * ((cage_vertices + 2) // 3)), dtype=np.float32)
+    buf = np.empty(3 * m, dtype=np.float32)
+    for g in range(w.shape[1] // 3):
+        mesh.attributes[f"{NAMESPACE}{GRID_LANES}{g}"].data.foreach_get("vector", buf)
+        w[:, 3 * g:3 * g + 3] = buf.reshape(m, 3)
+    return w[:, :cage_vertices]
 
 
 def read_grid(mesh, meta: dict):
@@ -83,7 +108,7 @@ def read_grid(mesh, meta: dict):
     positions = np.empty(len(nodes_mesh.vertices) * 3, dtype=np.float32)
     nodes_mesh.vertices.foreach_get("co", positions)
     grid = core.GridWeights(corners, coefficients.astype(np.float64),
-                            read_weights(nodes_mesh, int(meta["cage_vertices"])).astype(np.float64),
+                            read_lanes(nodes_mesh, int(meta["cage_vertices"])).astype(np.float64),
                             positions.reshape(-1, 3).astype(np.float64))
     return grid, read_rest_term(nodes_mesh)
 

@@ -1,7 +1,8 @@
 """Live evaluation cost of the Geometry Nodes deformer against Blender's Mesh Deform, same process,
 same mesh and cage, and the time to bake 100 frames to shape keys.
 
-    .venv/bin/python scripts/bench_live.py [--data ../shared/data/armadillo]
+    .venv/bin/python scripts/bench_live.py [--data ../shared/data/armadillo] [--production] [--only armadillo]
+    taskset -c 0 .venv/bin/python scripts/bench_live.py --only armadillo     # the same on one core
 
 Cases: the armadillo (15,002 x 110) and a 50k-vertex UV sphere in a 98-vertex box cage, each with dense,
 grid and top-16 storage; with --production also the armadillo split twice (every triangle into four at its
@@ -116,30 +117,41 @@ def main():
     ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_live.json")
     ap.add_argument("--production", action="store_true",
                     help="also the armadillo split twice (240,002 vertices) in a generated 300-vertex cage")
+    ap.add_argument("--only", choices=("armadillo", "sphere", "production"),
+                    help="just this case (e.g. under taskset, to see what the cores are worth)")
     a = ap.parse_args()
     install_extension()
     import stokes_cage as sc
     rows = []
     mv, mf = sc.load_obj(a.data / "mesh.obj")
     cv, cf = sc.load_obj(a.data / "cage.obj")
-    if a.production:
+    if a.production or a.only == "production":
         pv, pf = subdivide(*subdivide(mv, mf))
         gv, gf = sc.generate_cage(pv, pf, target_vertices=300)
-        for storage in ("GRID", "DENSE"):
+        for storage in ("GRID", "DENSE") if a.only in (None, "production") else ():
             rows.append(case("armadillo x16", pv, pf, gv, gf, 64, storage, precisions=(5,), bake=False))
             print(rows[-1], flush=True)
-    for storage in ("DENSE", "GRID", "TOPK"):
+    for storage in ("DENSE", "GRID", "TOPK") if a.only in (None, "armadillo") else ():
         rows.append(case("armadillo", mv, mf, cv, cf, 48, storage, precisions=(5, 6)))
         print(rows[-1], flush=True)
+    for storage in ("DENSE", "GRID", "TOPK") if a.only in (None, "sphere") else ():
+        rows.append(sphere_case(storage))
+        print(rows[-1], flush=True)
+    report(rows, a.json)
+
+
+def sphere_case(storage):
+    """The 50k-vertex UV sphere in a 98-vertex box cage at resolution 32."""
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.ops.mesh.primitive_uv_sphere_add(segments=256, ring_count=196, radius=1.0)
     sph = bpy.context.active_object
     sv = np.array([v.co[:] for v in sph.data.vertices])
     sf = [list(p.vertices) for p in sph.data.polygons]
     bv, bf = box_cage(sv.min(0) - 0.1, sv.max(0) + 0.1, segs=(4, 4, 4))
-    for storage in ("DENSE", "GRID", "TOPK"):
-        rows.append(case("sphere 50k", sv, sf, bv, bf, 32, storage))
-        print(rows[-1], flush=True)
+    return case("sphere 50k", sv, sf, bv, bf, 32, storage)
+
+
+def report(rows, json_path):
     print("| case | vertices | cage | ours: GN ms/update | Mesh Deform p5 ms/update | ratio | .blend MB (ours / Mesh Deform p5) | our bind s | Mesh Deform bind (p5) s | bake 100 frames s |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
@@ -154,5 +166,5 @@ def main():
         if "mesh_deform_p6_eval_ms" in r:
             print(f"{r['case']}: ours {r['gn_eval_ms']:.2f} ms against Mesh Deform p6 {r['mesh_deform_p6_eval_ms']:.2f} ms "
                   f"({r['gn_eval_ms'] / r['mesh_deform_p6_eval_ms']:.2f}x)")
-    a.json.parent.mkdir(parents=True, exist_ok=True)
-    a.json.write_text(json.dumps(rows, indent=1))
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps(rows, indent=1))

@@ -6,8 +6,9 @@ the cage vertices C and the resolution.
 
 Per case, in one process: the mean modifier `execution_time` over 12 cage edits of the grid tree as bound
 ("full"); of the same tree with its vertex pass cut to one gather ("node pass"); and with its node pass
-replaced by a stored attribute on the nodes object ("gather"). The two parts run partly in parallel on
-the machine's cores, so they need not add up to the full update. Cases: the armadillo at resolutions 32,
+replaced by D read from an object that holds only D ("gather"); and with no offset at all ("empty": the
+Set Position any Geometry Nodes deformer pays). The two parts run partly in parallel on the machine's
+cores, so they need not add up to the full update. Cases: the armadillo at resolutions 32,
 48 and 64; split once (60k vertices) and twice (240k) at 64 in its own cage; and split twice in a
 generated 300-vertex cage. Prints a Markdown table; --update-docs writes it into docs/benchmarks.md.
 """
@@ -38,7 +39,8 @@ def split(name, mv, mf, cv, cf, resolution):
     core = bpy.data.node_groups[f"Stokes Cage Deformer (Grid) Core {len(cv)}"]
     setpos = next(n for n in core.nodes if n.bl_idname == "GeometryNodeSetPosition")
     full_offset = next(link for link in core.links if link.to_socket == setpos.inputs["Offset"]).from_socket
-    store = next(n for n in core.nodes if n.bl_idname == "GeometryNodeStoreNamedAttribute")
+    store = next(n for n in core.nodes if n.bl_idname == "GeometryNodeStoreNamedAttribute"
+                 and n.inputs["Name"].default_value == ".sc_d")      # D on the nodes (not the cage's lanes)
     # Node pass: the offset is D at node 0 only, so the vertex pass is one constant gather.
     one = core.nodes.new("GeometryNodeSampleIndex")
     one.data_type, one.domain = "FLOAT_VECTOR", "POINT"
@@ -49,16 +51,25 @@ def split(name, mv, mf, cv, cf, resolution):
     core.links.new(d.outputs["Attribute"], one.inputs["Value"])
     core.links.new(one.outputs["Value"], setpos.inputs["Offset"])
     row["node_pass_ms"] = 1e3 * exec_time(mesh, cage, cv, n=12)
-    # Gather: the 8 gathers read D stored on the nodes object, no node pass.
-    holder = bpy.data.objects[meta["nodes_object"]]
-    stored = holder.data.attributes.new(store.inputs["Name"].default_value, "FLOAT_VECTOR", "POINT")
-    stored.data.foreach_set("vector", np.zeros(3 * len(holder.data.vertices), dtype=np.float32))
-    grid = next(n for n in core.nodes if n.bl_idname == "GeometryNodeObjectInfo" and n.transform_space == "ORIGINAL")
+    # Gather: the 8 gathers read D from an object that holds only D, no node pass. (Gathering from the nodes
+    # object itself costs more the more weights it holds: 15 ms against 6 at 240k x 300, measured; the
+    # shipped tree gathers from the node pass's own output, which pays that once, in the node pass.)
+    bare_mesh = bpy.data.meshes.new("D only")
+    bare_mesh.vertices.add(meta["grid_nodes"])
+    bare_mesh.attributes.new(store.inputs["Name"].default_value, "FLOAT_VECTOR", "POINT").data.foreach_set(
+        "vector", np.zeros(3 * meta["grid_nodes"], dtype=np.float32))
+    bare = bpy.data.objects.new("D only", bare_mesh)
+    bare_info = core.nodes.new("GeometryNodeObjectInfo")
+    bare_info.transform_space = "ORIGINAL"
+    bare_info.inputs["Object"].default_value = bare
     for link in list(core.links):
         if link.from_node == store and link.to_node.bl_idname == "GeometryNodeSampleIndex" and link.to_node != one:
-            core.links.new(grid.outputs["Geometry"], link.to_socket)
+            core.links.new(bare_info.outputs["Geometry"], link.to_socket)
     core.links.new(full_offset, setpos.inputs["Offset"])
     row["gather_ms"] = 1e3 * exec_time(mesh, cage, cv, n=12)
+    # Empty: Set Position with no offset, what any Geometry Nodes deformer of this mesh costs at least.
+    core.links.remove(next(link for link in core.links if link.to_socket == setpos.inputs["Offset"]))
+    row["empty_ms"] = 1e3 * exec_time(mesh, cage, cv, n=12)
     print(row, flush=True)
     return row
 
@@ -79,10 +90,10 @@ def main():
     rows.append(split("armadillo x16", v16, f16, cv, cf, 64))
     gv, gf = sc.generate_cage(v16, f16, target_vertices=300)
     rows.append(split("armadillo x16, generated cage", v16, f16, gv, gf, 64))
-    table = ["| case | vertices N | cage C | resolution | nodes M | full ms | node pass ms | gather ms |",
-             "|---|---|---|---|---|---|---|---|"]
+    table = ["| case | vertices N | cage C | resolution | nodes M | full ms | node pass ms | gather ms | empty ms |",
+             "|---|---|---|---|---|---|---|---|---|"]
     table += [f"| {r['case']} | {r['vertices']:,} | {r['cage_vertices']} | {r['resolution']} | {r['nodes']:,} | "
-              f"{r['full_ms']:.2f} | {r['node_pass_ms']:.2f} | {r['gather_ms']:.2f} |" for r in rows]
+              f"{r['full_ms']:.2f} | {r['node_pass_ms']:.2f} | {r['gather_ms']:.2f} | {r['empty_ms']:.2f} |" for r in rows]
     print("\n".join(table))
     if a.update_docs:
         update_section(BEGIN, END, "\n".join(table) + "\n", DOCS / "benchmarks.md")

@@ -34,15 +34,17 @@ def test_grid_storage_deforms_as_the_core_grid_binding_does(bound, data):
     assert meta["storage"] == "GRID" and mesh.modifiers[0].node_group.name == f"Stokes Cage Deformer (Grid) {len(cv)}"
     holder = bpy.data.objects[meta["nodes_object"]]
     assert len(holder.data.vertices) == meta["grid_nodes"] > 0 and holder.hide_render and holder.hide_viewport
-    # What is stored: 16 numbers per vertex (no dense weight on the mesh), C + 3 per node. That is fewer than
+    # What is stored: 16 numbers per vertex (no dense weight on the mesh), C + 3 per node (the weights packed
+    # three cage vertices to a vector, the last padded with zeros). That is fewer than
     # the dense N x C wherever nodes are fewer than vertices: 0.42 of them on the armadillo at resolution 32
     # (4,028 nodes for 15,002 vertices), 0.67 on the stand-in (2,295 for 5,902 at 60 handles).
     names = {a.name for a in mesh.data.attributes}
     assert {f".sc_g_{k}" for k in range(8)} | {f".sc_s_{k}" for k in range(8)} <= names
     assert not any(n.startswith(".sc_w_") for n in names) and ".sc_rest" not in names
     held = {a.name for a in holder.data.attributes}
-    assert {f".sc_w_{l}" for l in range(len(cv))} | {".sc_rest"} <= held
-    assert 16 * len(mv) + (len(cv) + 3) * meta["grid_nodes"] < len(mv) * len(cv)
+    groups = (len(cv) + 2) // 3
+    assert {f".sc_x_{m}" for m in range(groups)} | {".sc_rest"} <= held and f".sc_x_{groups}" not in held
+    assert 16 * len(mv) + (3 * groups + 3) * meta["grid_nodes"] < len(mv) * len(cv)
     reference = sc.bind(cv, cf, mv, resolution=32, form="grid")   # the float64 data, in the mesh's space
     w = storage.read_dense_weights(mesh.data, meta)
     assert np.abs(w - reference.weights).max() < 1e-5, "the stored grid form is not the core's (float32 aside)"
@@ -55,6 +57,33 @@ def test_grid_storage_deforms_as_the_core_grid_binding_does(bound, data):
         err = np.abs(evaluated_positions(mesh) - expected).max() / diag
         assert err < 1e-5, f"{p.name}: grid deformer off rest + W (C' - C) by {err:.2e} of the diagonal"
         assert np.abs(expected - mv).max() > 1e-3 * diag
+
+
+def test_grid_deformer_is_rest_plus_w_on_every_model_and_pose(extension, data):
+    """Every model's every pose (the armadillo's above, with the modifier under an object transform): the
+    grid deformer's result is rest + W (C' - C) with the weights sc.bind returns for the same options, to
+    1e-5 of the diagonal (float32 in Blender's sums; the float64 reference has no such error)."""
+    from helpers import clean_scene, mesh_object
+    models = sorted(p.name for p in data.iterdir() if (p / "cage.obj").exists() and p.name != "armadillo")
+    assert len(models) >= 4, models
+    for model in models:
+        clean_scene()
+        mv, mf = sc.load_obj(data / model / "mesh.obj")
+        cv, cf = sc.load_obj(data / model / "cage.obj")
+        mesh, cage = mesh_object(model, mv, mf), mesh_object("Cage", cv, cf)
+        select_for_bind(mesh, cage)
+        assert bpy.ops.object.stokes_cage_bind(resolution=32, storage="GRID") == {"FINISHED"}, model
+        reference = sc.bind(cv, cf, mv, resolution=32, form="grid")
+        diag = np.linalg.norm(mv.max(0) - mv.min(0))
+        poses = sorted((data / model).glob("cage_deformed_*.obj"))
+        assert poses, model
+        for p in poses:
+            pose = sc.load_obj(p)[0]
+            set_cage(cage, pose)
+            expected = sc.deform(reference, pose, rest_points=mv, rest_cage=cv)
+            err = np.abs(evaluated_positions(mesh) - expected).max() / diag
+            assert err < 1e-5, f"{model}/{p.name}: grid deformer off rest + W (C' - C) by {err:.2e} of the diagonal"
+            assert np.abs(expected - mv).max() > 1e-3 * diag, f"{model}/{p.name} hardly moves the mesh"
 
 
 def test_grid_storage_saves_reopens_without_the_add_on_and_appends(bound, data, tmp_path):
