@@ -42,8 +42,12 @@ def test_every_bind_ran_and_was_measured(reduced):
         assert all(p["finite"] for p in r["poses"]) and len(r["poses"]) == 1
         assert 0.0 < r["locality_mean"] <= r["locality_max"] <= 1.0
     assert {r["deformer"] for r in result["models"]["sphere"]["rows"]} == {
-        "Projected Harmonic", "Stokes", "Harmonic", "Mean Value", "Mesh Deform"}
+        "Projected Harmonic", "Stokes", "Harmonic", "Mean Value", "Green", "Mesh Deform"}
     assert {r["boundary"] for r in rows(result, "Stokes")} == {"mvc", "clamped", "free"}
+    # Green coordinates reproduce the rest pose and a similarity (the affine test's rotation and uniform
+    # scale) from their vertex and face terms, in closed form, without being affine.
+    green = rows(result, "Green")[0]
+    assert green["table1"]["max"] < 1e-8 and green["affine"]["max"] < 1e-8
     for r in result["models"]["sphere"]["rows"]:
         assert all(p["conformal_rms"] >= 0 for p in r["poses"])
 

@@ -29,6 +29,8 @@ pub enum Error {
     AllOutside { points: usize },
     /// Points outside the cage with `outside = refuse`.
     PointsOutside { count: usize, total: usize, first: usize },
+    /// Points outside the cage with `outside = deform` for a method that has no extension past the cage.
+    NoExtension { method: &'static str, count: usize, total: usize, first: usize },
     /// The grid would need more memory than the budget allows.
     TooBig { resolution: usize, estimated: usize, budget: usize, max_resolution: usize },
     /// A resolution outside the supported range.
@@ -82,6 +84,7 @@ impl Error {
             EmptyInterior { .. } => "empty_interior",
             AllOutside { .. } => "all_outside",
             PointsOutside { .. } => "points_outside",
+            NoExtension { .. } => "no_extension",
             TooBig { .. } => "too_big",
             BadOption(_) => "bad_option",
             Cancelled => "cancelled",
@@ -116,7 +119,7 @@ impl Error {
             }
             OverlappingPieces { vertex, .. } => at.vertices = vec![*vertex],
             AllOutside { points } => at.count = Some(*points),
-            PointsOutside { count, first, .. } => {
+            PointsOutside { count, first, .. } | NoExtension { count, first, .. } => {
                 at.count = Some(*count);
                 at.point = Some(*first);
             }
@@ -195,6 +198,12 @@ impl fmt::Display for Error {
                 f,
                 "{count} of {total} mesh vertices lie outside the cage (the first is vertex {first}); enlarge the \
                  cage to enclose them, or bind with outside=\"deform\" or \"fixed\""
+            ),
+            NoExtension { method, count, total, first } => write!(
+                f,
+                "{count} of {total} mesh vertices lie outside the cage (the first is vertex {first}), and {method} \
+                 coordinates do not extend past it; enlarge the cage to enclose them, or bind with \
+                 outside=\"fixed\" (they stay where they are)"
             ),
             TooBig { resolution, estimated, budget, max_resolution } if *max_resolution > 0 => write!(
                 f,

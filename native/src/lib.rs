@@ -36,10 +36,11 @@ pub(crate) mod weights;
 #[cfg(feature = "python")]
 mod python;
 
-pub use bind::{bind, Binding, Report, Stage};
+pub use bind::{bind, Binding, FaceTerms, Report, Stage};
 pub use boundary::BoundaryKind;
 pub use error::{Error, Result};
 pub use grid_form::GridForm;
+pub use kernels::green::face_vectors;
 pub use method::{Method, MethodSpec, METHODS};
 pub use options::{Form, Options, Outside, DEFAULT_TOL, MAX_RESOLUTION, MIN_RESOLUTION, OPTIONS};
 pub use solve::{BlockReport, Equation, SolverKind};

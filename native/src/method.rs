@@ -21,6 +21,19 @@ pub enum Method {
     /// deformer measured (see docs/comparison.md).
     ProjectedHarmonic,
     Mvc,
+    /// Green coordinates: vertex and face coordinates in closed form; detail-preserving (conformal in
+    /// spirit), not affine.
+    Green,
+}
+
+/// The closed forms (no grid, no solve).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernel {
+    /// Mean value coordinates: one weight per cage vertex, exact for affine motions.
+    MeanValue,
+    /// Green coordinates: a weight per cage vertex and per cage triangle (the face terms follow the
+    /// deformed triangles' normals and stretch).
+    Green,
 }
 
 /// Where a method's boundary data come from.
@@ -46,7 +59,7 @@ pub enum Polish {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Needs {
     /// A closed form at every point: no grid, no solve.
-    ClosedForm,
+    ClosedForm(Kernel),
     /// A solve on the voxel grid of the cage's interior.
     Grid { equation: Equation, boundary: BoundarySource, polish: Polish },
 }
@@ -102,7 +115,16 @@ pub const METHODS: &[MethodSpec] = &[
         aliases: &["mean_value"],
         label: "Mean Value",
         description: "Mean value coordinates: closed form, no grid, fastest",
-        needs: Needs::ClosedForm,
+        needs: Needs::ClosedForm(Kernel::MeanValue),
+        options: &["outside"],
+    },
+    MethodSpec {
+        method: Method::Green,
+        name: "green",
+        aliases: &["green_coordinates"],
+        label: "Green",
+        description: "Green coordinates: closed form, keeps surface detail best (bends and shears least), but not affine: a sheared cage does not shear the mesh exactly",
+        needs: Needs::ClosedForm(Kernel::Green),
         options: &["outside"],
     },
 ];
@@ -110,8 +132,8 @@ pub const METHODS: &[MethodSpec] = &[
 /// How one bind runs: the method's [`Needs`] resolved against the options.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Plan {
-    /// Mean value coordinates at every point.
-    ClosedForm,
+    /// A closed form at every point (mean value or Green coordinates).
+    ClosedForm(Kernel),
     /// Boundary data on the exterior layer, a solve per handle, trilinear sampling, and the polish.
     Grid { equation: Equation, boundary: BoundaryKind, polish: bool },
     /// Least Hessian energy under the cage-vertex constraints: one factorisation for every handle
@@ -123,7 +145,7 @@ impl MethodSpec {
     /// The plan for these boundary data (ignored where the method fixes its own).
     pub fn plan(&self, boundary: BoundaryKind) -> Plan {
         match self.needs {
-            Needs::ClosedForm => Plan::ClosedForm,
+            Needs::ClosedForm(kernel) => Plan::ClosedForm(kernel),
             Needs::Grid { equation, boundary: source, polish } => {
                 let kind = match source {
                     BoundarySource::Fixed(kind) => kind,
@@ -144,6 +166,11 @@ impl MethodSpec {
 
     pub fn needs_grid(&self) -> bool {
         matches!(self.needs, Needs::Grid { .. })
+    }
+
+    /// Whether a binding of this method has face coordinates beside the vertex weights.
+    pub fn face_terms(&self) -> bool {
+        matches!(self.needs, Needs::ClosedForm(Kernel::Green))
     }
 }
 
@@ -201,7 +228,9 @@ mod tests {
     #[test]
     fn plans_follow_the_descriptions() {
         use BoundaryKind::*;
-        assert_eq!(Method::Mvc.spec().plan(Mvc), Plan::ClosedForm);
+        assert_eq!(Method::Mvc.spec().plan(Mvc), Plan::ClosedForm(Kernel::MeanValue));
+        assert_eq!(Method::Green.spec().plan(Free), Plan::ClosedForm(Kernel::Green));
+        assert!(Method::Green.spec().face_terms() && !Method::Mvc.spec().face_terms());
         assert_eq!(Method::Stokes.spec().plan(Free), Plan::FreeBoundary);
         assert_eq!(Method::Stokes.spec().plan(Mvc), Plan::Grid { equation: Equation::Biharmonic, boundary: Mvc, polish: true });
         assert_eq!(Method::Stokes.spec().plan(Clamped), Plan::Grid { equation: Equation::Biharmonic, boundary: Clamped, polish: false });

@@ -142,7 +142,40 @@ fn bind<'py>(
             PyArray2::from_owned_array(py, positions),
         )
     });
-    Ok((PyArray2::from_owned_array(py, b.weights), b.outside, report, grid))
+    let faces = b.faces.map(|f| {
+        let t = f.triangles.len();
+        let tris = ndarray::Array2::from_shape_vec((t, 3), f.triangles.into_iter().flatten().collect()).expect("shape");
+        (PyArray2::from_owned_array(py, f.weights), PyArray2::from_owned_array(py, tris))
+    });
+    Ok((PyArray2::from_owned_array(py, b.weights), b.outside, report, grid, faces))
+}
+
+/// s_j n'_j per cage triangle (Green coordinates' face vectors): the deformed triangle's unit normal times
+/// its stretch against the rest triangle.
+#[pyfunction]
+fn face_vectors<'py>(
+    py: Python<'py>,
+    rest_cage: PyReadonlyArray2<'py, f64>,
+    cage: PyReadonlyArray2<'py, f64>,
+    triangles: PyReadonlyArray2<'py, u32>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (rest, moved) = (points3(&rest_cage, "rest_cage")?, points3(&cage, "cage_positions")?);
+    if rest.len() != moved.len() {
+        return Err(StokesCageError::new_err(format!(
+            "the cage pose has {} vertices but the binding's cage has {}; pass positions of shape ({}, 3)",
+            moved.len(),
+            rest.len(),
+            rest.len()
+        )));
+    }
+    let t = triangles.as_array();
+    if t.ncols() != 3 || t.iter().any(|&i| i as usize >= rest.len()) {
+        return Err(StokesCageError::new_err("triangles must have shape (T, 3) and index the cage's vertices"));
+    }
+    let tris: Vec<[u32; 3]> = t.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
+    let to = |a: &[[f64; 3]]| a.iter().map(|p| glam::DVec3::from_array(*p)).collect::<Vec<_>>();
+    let f = crate::kernels::green::face_vectors(&to(rest), &to(moved), &tris);
+    Ok(PyArray2::from_owned_array(py, ndarray::Array2::from_shape_fn((f.len(), 3), |(j, a)| f[j][a])))
 }
 
 #[pyfunction]
@@ -310,13 +343,15 @@ fn fit_skinning<'py>(
     Ok((PyArray2::from_owned_array(py, idx), PyArray2::from_owned_array(py, w), report, bones))
 }
 
-/// The weights (empty in grid form), the outside flags, the report, and in grid form (corners (N, 8),
-/// coefficients (N, 8), node weights (M, C), node positions (M, 3)).
+/// The weights (empty in grid form), the outside flags, the report, in grid form (corners (N, 8),
+/// coefficients (N, 8), node weights (M, C), node positions (M, 3)), and with face terms (face weights
+/// (N, T), triangles (T, 3)).
 type BindResult<'py> = (
     Bound<'py, PyArray2<f64>>,
     Vec<bool>,
     Bound<'py, PyAny>,
     Option<(Bound<'py, PyArray2<u32>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)>,
+    Option<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<u32>>)>,
 );
 
 /// Indices, weights, the report (a dict) and, with a bone budget, (transforms (F, B, 4, 3): R's rows then T;
@@ -335,6 +370,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(deform, m)?)?;
     m.add_function(wrap_pyfunction!(deform_stack, m)?)?;
     m.add_function(wrap_pyfunction!(deform_offset, m)?)?;
+    m.add_function(wrap_pyfunction!(face_vectors, m)?)?;
     m.add_function(wrap_pyfunction!(load_obj, m)?)?;
     m.add_function(wrap_pyfunction!(generate_cage, m)?)?;
     m.add_function(wrap_pyfunction!(fit_cage_sequence, m)?)?;
@@ -383,6 +419,8 @@ struct MethodRow {
     boundary: Option<&'static str>,
     /// "always", "never", or the boundary data with which rows are projected onto the identities.
     polish: &'static str,
+    /// Whether its bindings have face coordinates beside the vertex weights (Green coordinates).
+    face_terms: bool,
     options: &'static [&'static str],
 }
 
@@ -391,7 +429,7 @@ impl From<&crate::MethodSpec> for MethodRow {
         use crate::method::{BoundarySource, Needs, Polish};
         let boundary_name = |k: crate::BoundaryKind| crate::BoundaryKind::NAMES.iter().find(|x| x.1 == k).map(|x| x.0).unwrap_or("?");
         let (equation, boundary, polish) = match s.needs {
-            Needs::ClosedForm => (None, None, "never"),
+            Needs::ClosedForm(_) => (None, None, "never"),
             Needs::Grid { equation, boundary, polish } => (
                 Some(match equation {
                     crate::Equation::Laplace => "laplace",
@@ -417,6 +455,7 @@ impl From<&crate::MethodSpec> for MethodRow {
             equation,
             boundary,
             polish,
+            face_terms: s.face_terms(),
             options: s.options,
         }
     }

@@ -51,7 +51,8 @@ from harness.paths import BENCH_OUT, DATA, DOCS, ROOT, SCRIPTS
 from harness.timing import Cost, cage_stretch, modifier_times
 
 OURS = (("projected_harmonic", "mvc"), ("stokes", "mvc"), ("stokes", "clamped"), ("stokes", "free"), ("harmonic", "mvc"))
-NAMES = {"stokes": "Stokes", "harmonic": "Harmonic", "projected_harmonic": "Projected Harmonic", "mvc": "Mean Value"}
+NAMES = {"stokes": "Stokes", "harmonic": "Harmonic", "projected_harmonic": "Projected Harmonic", "mvc": "Mean Value",
+         "green": "Green"}
 PEERS = ROOT / ".venv-peers"
 # About this many nodes in libigl's TetGen mesh (30k nodes and 159k tets on the armadillo: 50 s here).
 LIBIGL_NODES = 30000
@@ -82,10 +83,14 @@ def worker(task: dict, timeout: float):
 def work_ours(t):
     import stokes_cage as sc
     mv, mf, cv, cf, _ = load_model(Path(t["model"]))
+    # Green coordinates have no extension past the cage: points outside stay fixed (counted in "outside").
     with Cost() as cost:
         b = sc.bind(cv, cf, mv, method=t["method"], resolution=t.get("resolution") or 64,
-                    boundary=t.get("boundary") or "mvc")
-    np.save(t["weights"], np.asarray(b.weights))
+                    boundary=t.get("boundary") or "mvc", outside="fixed" if t["method"] == "green" else "deform")
+    if b.faces is not None:
+        np.savez(t["weights"], weights=np.asarray(b.weights), psi=b.faces.weights, triangles=b.faces.triangles)
+    else:
+        np.savez(t["weights"], weights=np.asarray(b.weights))
     r = b.report
     return {"bind_s": cost.seconds, "peak_rss_mb": cost.peak_mb, "heap_peak_mb": r.get("peak_bytes", 0) / 2 ** 20,
             "unknowns": r.get("unknowns"), "iterations": r.get("iterations_max"),
@@ -171,14 +176,18 @@ def work_live(t):
 
 # ------------------------------------------------------------------------------------------------ main
 
-def measure_ours(weights, mv, cv, poses, tris, edges, diag):
-    """The measures computed from the weights: raw coordinates and the offset form Blender evaluates."""
+def measure_ours(weights, mv, cv, poses, tris, edges, diag, faces=None):
+    """The measures computed from the weights: raw coordinates and the offset form Blender evaluates. With
+    ``faces`` (Green coordinates' stokes_cage.FaceTerms) each pose adds its face terms, psi F(c')."""
     w = weights
-    ident = np.linalg.norm(w @ cv - mv, axis=1) / diag
+
+    def face(co):
+        return faces.weights @ faces.vectors(co) if faces is not None else 0.0
+    ident = np.linalg.norm(w @ cv + face(cv) - mv, axis=1) / diag
     target = mv @ R_AFFINE.T
-    raw = np.linalg.norm(w @ (cv @ R_AFFINE.T) - target, axis=1) / diag
-    offset = np.linalg.norm(mv + w @ (cv @ R_AFFINE.T - cv) - target, axis=1) / diag
-    posed = [mv + w @ (co - cv) for _, co in poses]
+    raw = np.linalg.norm(w @ (cv @ R_AFFINE.T) + face(cv @ R_AFFINE.T) - target, axis=1) / diag
+    offset = np.linalg.norm(mv + w @ (cv @ R_AFFINE.T - cv) + face(cv @ R_AFFINE.T) - face(cv) - target, axis=1) / diag
+    posed = [mv + w @ (co - cv) + face(co) - face(cv) for _, co in poses]
     frac = (np.abs(w) * MOVE > MOVED).mean(axis=0)
     return ({"table1": stats(ident), "affine": stats(raw), "affine_offset": stats(offset),
              "locality_mean": float(frac.mean()), "locality_max": float(frac.max()),
@@ -206,16 +215,19 @@ def run(a):
         grids = [(m, b, r) for r in a.resolutions for m, b in OURS]
         if name == "armadillo" and a.paper_grid:
             grids += [("stokes", b, a.paper_grid) for b in ("mvc", "clamped")]
-        grids.append(("mvc", None, None))
+        grids += [("mvc", None, None), ("green", None, None)]
         for method, boundary, res in grids:
-            wpath = scratch / f"{name}_{method}_{boundary}_{res}.npy"
+            wpath = scratch / f"{name}_{method}_{boundary}_{res}.npz"
             r = worker({"kind": "ours", "model": str(folder), "method": method, "boundary": boundary,
                         "resolution": res, "weights": str(wpath)}, a.timeout)
             row = {"deformer": NAMES[method],
                    "boundary": boundary, "grid": res, **r}
             if "error" not in r:
-                w = np.load(wpath)
-                m, posed = measure_ours(w, mv, cv, poses, tris, edges, diag)
+                saved = np.load(wpath)
+                w = saved["weights"]
+                from stokes_cage import FaceTerms
+                faces = FaceTerms(saved["psi"], saved["triangles"], cv) if "psi" in saved else None
+                m, posed = measure_ours(w, mv, cv, poses, tris, edges, diag, faces)
                 row.update(m)
                 if (method, boundary, res) in (("stokes", "mvc", a.picture_resolution), ("harmonic", "mvc", a.picture_resolution),
                                                ("mvc", None, None), ("stokes", "clamped", a.picture_resolution),
@@ -345,6 +357,7 @@ def targets(result):
         out.append({"target": "mean value boundary data: affine test error below 1e-5 of the diagonal at every resolution",
                     "measured": f"worst {worst[0]:.1e} ({worst[1]}, resolution {worst[2]})", "met": worst[0] < 1e-5})
     out += fidelity_targets(result)
+    out += green_targets(result)
     for n, e in result["models"].items():
         live = e.get("live") or {}
         md = [v for k, v in live.items() if k.startswith("mesh_deform")]
@@ -400,6 +413,24 @@ def fidelity_targets(result, grid=64):
     return out
 
 
+def green_targets(result):
+    """The Green coordinates issue's targets: on the armadillo's poses bending <= 2.05 deg and shear <= 0.235,
+    rest reproduction within 1e-8 of the diagonal, the bind within 2 s; and on every model beside the default
+    and Mesh Deform p6 (a comparison, not a target: Green coordinates are not affine)."""
+    out = []
+    for n, e in result["models"].items():
+        g = _row(e, "Green")
+        if not (g and _pose_means(g)):
+            continue
+        gd, gc = _pose_means(g)
+        if n == "armadillo":
+            out.append({"target": "armadillo, Green coordinates: bending <= 2.05 deg, conformal <= 0.235, rest within "
+                                  "1e-8 of the diagonal, bind <= 2 s",
+                        "measured": f"{gd:.2f} deg, {gc:.3f}, rest {g['table1']['max']:.0e}, bind {g['bind_s']:.2f} s",
+                        "met": gd <= 2.05 and gc <= 0.235 and g["table1"]["max"] <= 1e-8 and g["bind_s"] <= 2.0})
+    return out
+
+
 def md7_reason(result):
     """Why precision 7 was skipped, with the cost measured on a model where it ran, if any."""
     for n, e in result["models"].items():
@@ -418,6 +449,8 @@ def _data(r):
         return "hat"
     if r["deformer"] == "libigl biharmonic":
         return "free (tet mesh)"
+    if r["deformer"] == "Green":
+        return "closed form (+ faces)"
     return r.get("boundary") or ""
 
 

@@ -6,7 +6,8 @@ from .. import binding, core, scene_io, storage, worker
 
 # Menus, defaults and ranges come from the core's own tables (native/src/method.rs, options.rs): a method
 # or a choice added there shows up here with nothing to copy.
-METHODS = core.enum_items(core.METHODS)
+# Methods with face terms (Green coordinates) bind in the core but have no live tree here yet: not offered.
+METHODS = core.enum_items([m for m in core.METHODS if not m["face_terms"]])
 BOUNDARY = core.enum_items(core.OPTIONS["boundary"]["choices"])
 OUTSIDE = core.enum_items(core.OPTIONS["outside"]["choices"])
 

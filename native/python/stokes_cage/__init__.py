@@ -27,7 +27,7 @@ from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage,
                       rebuild_frames, smooth_trajectory, squash_stretch)
 from .skinning import SkinningFit, fit_skinning, skin, skin_bones  # noqa: E402
 
-__all__ = ["bind", "deform", "load_obj", "Binding", "GridWeights", "StokesCageError", "Cancelled",
+__all__ = ["bind", "deform", "load_obj", "Binding", "GridWeights", "FaceTerms", "StokesCageError", "Cancelled",
            "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "METHODS", "OPTIONS", "generate_cage", "fit_cage_sequence", "SequenceFit",
            "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume",
            "fit_skinning", "skin", "skin_bones", "SkinningFit"]
@@ -63,13 +63,35 @@ class GridWeights:
         return out + np.asarray(rest_points, dtype=np.float64) if rest_points is not None else out
 
 
+@dataclass
+class FaceTerms:
+    """The face part of Green coordinates (``method="green"``): ``weights`` psi (N, T) over the cage's
+    ``triangles`` (T, 3) uint32, fanned and oriented outward as the bind did it, and the ``rest_cage`` (C, 3)
+    each triangle's stretch is measured against. A pose c' moves a point to
+    sum_i phi_i c'_i + sum_j psi_j s_j n'_j (n'_j the deformed triangle's unit normal, s_j its stretch)."""
+
+    weights: np.ndarray
+    triangles: np.ndarray
+    rest_cage: np.ndarray
+
+    def vectors(self, cage_positions) -> np.ndarray:
+        """s_j n'_j (T, 3) for one pose (C, 3), or (F, T, 3) for a stack (F, C, 3); at rest, the unit normals."""
+        c = np.asarray(cage_positions, dtype=np.float64)
+        if c.ndim == 3:
+            return np.stack([self.vectors(pose) for pose in c])
+        return _native.face_vectors(self.rest_cage, _points(c, "cage_positions"), self.triangles)
+
+
 class Binding:
     """Result of :func:`bind`: ``weights`` (points x cage vertices, rows sum to 1), ``outside`` (per point:
-    outside the cage), ``report`` (a dict; its keys are ``_native.BindReport``'s) and, with ``form="grid"``,
-    ``grid`` (:class:`GridWeights`), from which ``weights`` is interpolated on first use."""
+    outside the cage), ``report`` (a dict; its keys are ``_native.BindReport``'s), with ``form="grid"``
+    ``grid`` (:class:`GridWeights`), from which ``weights`` is interpolated on first use, and with
+    ``method="green"`` ``faces`` (:class:`FaceTerms`): then ``weights`` are the vertex coordinates phi, and
+    :func:`deform` adds the face terms."""
 
-    def __init__(self, weights=None, report=None, outside=None, grid: Optional[GridWeights] = None):
-        self._weights, self.grid = weights, grid
+    def __init__(self, weights=None, report=None, outside=None, grid: Optional[GridWeights] = None,
+                 faces: Optional[FaceTerms] = None):
+        self._weights, self.grid, self.faces = weights, grid, faces
         self.report: "BindReport" = report if report is not None else {}  # type: ignore[assignment]
         self.outside = np.zeros(0, dtype=bool) if outside is None else outside
 
@@ -84,7 +106,7 @@ class Binding:
         self._weights = value
 
     def __repr__(self) -> str:
-        form = "grid" if self.grid is not None else "dense"
+        form = "grid" if self.grid is not None else "dense" if self.faces is None else "green"
         n = len(self.outside)
         return f"Binding({n} points, {self.report.get('cage_vertices', '?')} cage vertices, {form})"
 
@@ -102,6 +124,9 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     resolution: grid cells along the cage's longest axis (16 to 256).
     boundary (Stokes only): "mvc" (mean value slopes: exactly linearly precise), "clamped" (zero slope) or
     "free" (only the cage vertices constrained, exact from the energy; one sparse factorisation).
+    method "green": Green coordinates in closed form (no grid), vertex and face coordinates (``faces``);
+    detail-preserving, not affine. Points outside the cage: outside="fixed" or "refuse" ("deform" raises
+    when any point is outside: they have no extension past the cage here).
     solver: "multigrid" (fast, default), "direct" (sparse Cholesky, small grids), "jacobi" (reference).
     tol: relative residual of every handle's solve (DEFAULT_TOL, 1e-8: every weight within 1.5e-7 of a
     tol=1e-13 solve on the shipped models at 64 and 128).
@@ -115,9 +140,13 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     ``weights`` interpolates it on first use). The grid form's interpolation equals the dense weights to
     round-off.
     """
-    w, out, report, grid = _native.bind(_points(cage_vertices, "cage_vertices"), _faces(cage_faces),
-                                        _points(points, "points"), method, int(resolution), boundary, solver,
-                                        float(tol), max_iterations, progress, outside, memory_budget, form)
+    cage = _points(cage_vertices, "cage_vertices")
+    w, out, report, grid, faces = _native.bind(cage, _faces(cage_faces), _points(points, "points"), method,
+                                               int(resolution), boundary, solver, float(tol), max_iterations,
+                                               progress, outside, memory_budget, form)
+    if faces is not None:
+        return Binding(weights=w, report=report, outside=np.asarray(out, dtype=bool),
+                       faces=FaceTerms(np.asarray(faces[0]), np.asarray(faces[1]), np.array(cage, dtype=np.float64)))
     if grid is not None:
         return Binding(report=report, outside=np.asarray(out, dtype=bool),
                        grid=GridWeights(*(np.asarray(a) for a in grid)))
@@ -130,7 +159,11 @@ def deform(weights, cage_positions, *, rest_points=None, rest_cage=None) -> np.n
     stack (F, C, 3) -> (F, N, 3).
 
     With ``rest_points`` and ``rest_cage`` the offset form p' = p + W (c' - c) is used (rest pose exact).
+    A Green coordinates binding adds its face terms: p' = W c' + Psi F(c') with F the triangles' stretched
+    normals (:meth:`FaceTerms.vectors`), or p + W (c' - c) + Psi (F(c') - F(c)) in the offset form.
     """
+    if isinstance(weights, Binding) and weights.faces is not None:
+        return _deform_green(weights, cage_positions, rest_points, rest_cage)
     if isinstance(weights, Binding):
         if weights.grid is not None:
             if (rest_points is None) != (rest_cage is None):
@@ -156,6 +189,22 @@ def deform(weights, cage_positions, *, rest_points=None, rest_cage=None) -> np.n
         return _native.deform_offset(w, _points(rest_points, "rest_points"),
                                      np.ascontiguousarray(rest_cage, dtype=np.float64), c)
     return _native.deform(w, c)
+
+
+def _deform_green(b: Binding, cage_positions, rest_points, rest_cage) -> np.ndarray:
+    if (rest_points is None) != (rest_cage is None):
+        raise StokesCageError("the offset form needs both rest_points and rest_cage")
+    c = np.asarray(cage_positions, dtype=np.float64)
+    if c.ndim not in (2, 3) or c.shape[-1] != 3 or c.shape[-2] != b.faces.rest_cage.shape[0]:
+        raise StokesCageError(f"cage_positions must have shape (C, 3) or (F, C, 3) with C = "
+                              f"{b.faces.rest_cage.shape[0]}; got {c.shape}")
+    psi, w = b.faces.weights, b.weights
+    face = np.einsum("nt,...td->...nd", psi, b.faces.vectors(c))
+    if rest_points is None:
+        return np.einsum("nc,...cd->...nd", w, c) + face
+    rc = np.asarray(rest_cage, dtype=np.float64)
+    rest_face = psi @ b.faces.vectors(rc)
+    return np.asarray(rest_points, dtype=np.float64) + np.einsum("nc,...cd->...nd", w, c - rc) + face - rest_face
 
 
 def load_obj(path) -> tuple[np.ndarray, list[list[int]]]:

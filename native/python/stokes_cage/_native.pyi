@@ -5,14 +5,14 @@ from typing import Callable, Literal, Optional, TypedDict, Union
 import numpy as np
 import numpy.typing as npt
 
-Method = Literal["projected_harmonic", "stokes", "harmonic", "mvc", "mean_value"]
+Method = Literal["projected_harmonic", "stokes", "harmonic", "mvc", "green", "mean_value", "green_coordinates"]
 Boundary = Literal["mvc", "clamped", "free"]
 Solver = Literal["multigrid", "mg", "auto", "direct", "cholesky", "jacobi"]
 Outside = Literal["deform", "fixed", "refuse"]
 Form = Literal["dense", "grid"]
 ErrorKind = Literal["bad_input", "non_finite", "index_out_of_range", "too_small", "degenerate_face", "open_edge",
                     "non_manifold_edge", "inconsistent_orientation", "overlapping_pieces", "empty_interior",
-                    "all_outside", "points_outside", "too_big", "bad_option", "internal", "io", "parse"]
+                    "all_outside", "points_outside", "no_extension", "too_big", "bad_option", "internal", "io", "parse"]
 Progress = Optional[Callable[[float], Optional[bool]]]
 F64 = npt.NDArray[np.float64]
 
@@ -32,6 +32,7 @@ class MethodInfo(TypedDict):
     equation: Optional[Literal["laplace", "biharmonic"]]   # None: closed form
     boundary: Optional[Boundary]     # the data it always uses; None: the `boundary` option chooses
     polish: str                      # "always", "never", or the boundary data with which rows are projected
+    face_terms: bool                 # its bindings have face coordinates too (Green coordinates)
     options: list[str]               # the bind options that change its weights (names in OPTIONS)
 
 
@@ -183,10 +184,12 @@ def bind(cage_vertices: F64, cage_faces: list[list[int]], points: F64, method: M
          boundary: Boundary, solver: Solver, tol: float, max_iterations: Optional[int] = None,
          progress: Progress = None, outside: Outside = "deform",
          memory_budget: Optional[int] = None, form: Form = "dense"
-         ) -> tuple[F64, list[bool], BindReport, Optional[tuple[npt.NDArray[np.uint32], F64, F64, F64]]]: ...
+         ) -> tuple[F64, list[bool], BindReport, Optional[tuple[npt.NDArray[np.uint32], F64, F64, F64]],
+                    Optional[tuple[F64, npt.NDArray[np.uint32]]]]: ...
 def deform(weights: F64, cage: F64) -> F64: ...
 def deform_stack(weights: F64, poses: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def deform_offset(weights: F64, rest_points: F64, rest_cage: F64, cage: F64) -> F64: ...
+def face_vectors(rest_cage: F64, cage: F64, triangles: npt.NDArray[np.uint32]) -> F64: ...
 def load_obj(path: str) -> tuple[F64, list[list[int]]]: ...
 def generate_cage(points: F64, faces: list[list[int]], target_vertices: int = 100, offset: Optional[float] = None,
                   progress: Progress = None) -> tuple[F64, npt.NDArray[np.uint32], CageReport]: ...

@@ -129,7 +129,7 @@ fn sample(
         share_welded(&input.cage, &mut weights);
         (weights, None, polished)
     };
-    Ok(Computed { weights, form, solve: Some(facts_solve), polished, grid: None, warnings })
+    Ok(Computed { weights, form, faces: None, solve: Some(facts_solve), polished, grid: None, warnings })
 }
 
 /// Projects every node row of the grid form onto Σu = 1, Σu c = x_j at its node.
@@ -227,7 +227,7 @@ pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, st
             Some(g) => share_welded(cage, &mut g.node_weights),
             None => share_welded(cage, &mut weights),
         }
-        Ok(Computed { weights, form, solve: None, polished: Some(polished), grid: Some(facts), warnings })
+        Ok(Computed { weights, form, faces: None, solve: None, polished: Some(polished), grid: Some(facts), warnings })
     })
 }
 

@@ -14,10 +14,10 @@ pub use report::{Report, Stage};
 
 use crate::boundary::BoundaryKind;
 use crate::grid_form::GridForm;
-use crate::kernels::mvc;
+use crate::kernels::{green, mvc};
 use crate::memory;
 use crate::mesh::{validate_cage, Cage};
-use crate::method::Plan;
+use crate::method::{Kernel, Plan};
 use crate::options::{self, Options, Outside, MIN_RESOLUTION};
 use crate::progress::Progress;
 use crate::stencil::Domain;
@@ -44,7 +44,17 @@ pub struct Binding {
     pub grid: Option<GridForm>,
     /// Per point: outside the cage (winding number below 1/2).
     pub outside: Vec<bool>,
+    /// The face coordinates of a method with face terms (Green coordinates).
+    pub faces: Option<FaceTerms>,
     pub report: Report,
+}
+
+/// Face coordinates: ψ (points x triangles) over the cage's triangles as the bind oriented them
+/// (outward; a polygon face fanned from its first corner), which the deformation must use.
+#[derive(Debug, Clone)]
+pub struct FaceTerms {
+    pub weights: Array2<f64>,
+    pub triangles: Vec<[u32; 3]>,
 }
 
 /// The validated input: the cage, the points, and which points lie outside the cage.
@@ -80,6 +90,7 @@ struct GridFacts {
 struct Computed {
     weights: Array2<f64>,
     form: Option<GridForm>,
+    faces: Option<FaceTerms>,
     solve: Option<SolveFacts>,
     polished: Option<Polished>,
     grid: Option<GridFacts>,
@@ -111,7 +122,8 @@ pub fn bind(
     progress.report(PROGRESS_VALIDATED)?;
     let plan = opts.method.spec().plan(opts.boundary);
     let computed = match plan {
-        Plan::ClosedForm => closed_form(&input, &mut stages)?,
+        Plan::ClosedForm(Kernel::MeanValue) => closed_form(&input, &mut stages)?,
+        Plan::ClosedForm(Kernel::Green) => green_form(&input, opts, &mut stages, progress)?,
         Plan::Grid { equation, boundary, polish } => {
             let vox = voxelized(&input, opts, &mut stages, progress)?;
             grid::solved_weights(&input, vox, equation, boundary, polish, opts, &mut stages, progress)?
@@ -123,7 +135,7 @@ pub fn bind(
     };
     let extends_mvc = match plan {
         Plan::Grid { boundary, .. } => boundary == BoundaryKind::Mvc,
-        Plan::ClosedForm | Plan::FreeBoundary => true,
+        Plan::ClosedForm(_) | Plan::FreeBoundary => true,
     };
     finish(opts, input, computed, stages, extends_mvc, t0, progress)
 }
@@ -160,7 +172,33 @@ fn closed_form(input: &Validated, stages: &mut Stages) -> Result<Computed> {
     let w = stages.time("mvc", || Ok(mvc::mvc_matrix(&input.cage, &input.pts)))?;
     let mut weights = grid::shaped(w, input)?;
     share_welded(&input.cage, &mut weights);
-    Ok(Computed { weights, form: None, solve: None, polished: None, grid: None, warnings: Vec::new() })
+    Ok(Computed { weights, form: None, faces: None, solve: None, polished: None, grid: None, warnings: Vec::new() })
+}
+
+/// Stage "green": vertex and face coordinates of every point inside the cage (points outside get zero
+/// rows, so `outside = fixed` leaves them in place; with `deform` they are refused: no extension).
+fn green_form(input: &Validated, opts: &Options, stages: &mut Stages, progress: &Progress) -> Result<Computed> {
+    if opts.outside == Outside::Deform && input.points_outside > 0 {
+        let first = input.outside.iter().position(|&f| f).unwrap_or(0);
+        return Err(Error::NoExtension { method: "Green", count: input.points_outside, total: input.pts.len(), first });
+    }
+    let cage = &input.cage;
+    let inside: Vec<DVec3> = input.pts.iter().zip(&input.outside).filter(|(_, o)| !**o).map(|(p, _)| *p).collect();
+    let span = PROGRESS_SOLVED - PROGRESS_VALIDATED;
+    let (phi, psi) = stages.time("green", || {
+        green::green_matrices(&cage.vertices, &cage.triangles, &inside, &|f| progress.report(PROGRESS_VALIDATED + span * f))
+    })?;
+    let (n, c, t) = (input.pts.len(), cage.vertices.len(), cage.triangles.len());
+    let mut weights = Array2::zeros((n, c));
+    let mut faces = Array2::zeros((n, t));
+    let rows = input.outside.iter().enumerate().filter(|(_, o)| !**o).map(|(i, _)| i);
+    for (k, i) in rows.enumerate() {
+        weights.row_mut(i).assign(&ndarray::ArrayView1::from(&phi[k * c..(k + 1) * c]));
+        faces.row_mut(i).assign(&ndarray::ArrayView1::from(&psi[k * t..(k + 1) * t]));
+    }
+    share_welded(cage, &mut weights);
+    let faces = Some(FaceTerms { weights: faces, triangles: cage.triangles.clone() });
+    Ok(Computed { weights, form: None, faces, solve: None, polished: None, grid: None, warnings: Vec::new() })
 }
 
 /// Stage "voxelize", timed, and its share of the progress bar.
@@ -223,9 +261,10 @@ fn finish(
     t0: Instant,
     progress: &Progress,
 ) -> Result<Binding> {
+    // Rows that `outside = fixed` zeroes (or that a closed form left zero) are not held to Σw = 1.
     let err = match &computed.form {
-        Some(g) => partition_of_unity_error(&g.node_weights),
-        None => partition_of_unity_error(&computed.weights),
+        Some(g) => partition_of_unity_error(&g.node_weights, None),
+        None => partition_of_unity_error(&computed.weights, (opts.outside == Outside::Fixed).then_some(&input.outside[..])),
     };
     // A capped solve (max_iterations) stopped above the tolerance; the grid-free MVC path has no solve.
     let capped = computed.solve.as_ref().is_some_and(|s| s.rel_residual_max() > opts.tol);
@@ -241,7 +280,8 @@ fn finish(
     }
     let weights = std::mem::replace(&mut computed.weights, Array2::zeros((0, 0)));
     let grid = computed.form.take();
+    let faces = computed.faces.take();
     let report = Report::assemble(opts, &input, computed, grid.as_ref(), stages, err, extends_mvc, t0);
     progress.report(1.0)?;
-    Ok(Binding { weights, grid, outside: input.outside, report })
+    Ok(Binding { weights, grid, outside: input.outside, faces, report })
 }

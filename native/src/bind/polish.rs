@@ -69,8 +69,13 @@ pub(super) fn checked([pou, defect, change]: [f64; 3], tol: f64) -> Result<Polis
 
 /// The largest |Σ_l w_l − 1| over the rows, in parallel (a serial pass over a million points' weights
 /// took 0.15 s), NaN as infinity so that folding by `max` keeps it.
-pub(super) fn partition_of_unity_error(w: &Array2<f64>) -> f64 {
-    w.axis_iter(ndarray::Axis(0)).into_par_iter().map(|r| nan_as_infinity((r.sum() - 1.0).abs())).reduce(|| 0.0, f64::max)
+pub(super) fn partition_of_unity_error(w: &Array2<f64>, skip: Option<&[bool]>) -> f64 {
+    w.axis_iter(ndarray::Axis(0))
+        .into_par_iter()
+        .enumerate()
+        .filter(|(i, _)| !skip.is_some_and(|s| s[*i]))
+        .map(|(_, r)| nan_as_infinity((r.sum() - 1.0).abs()))
+        .reduce(|| 0.0, f64::max)
 }
 
 /// Welded duplicates carry no faces, so their weight went to the vertex the faces use: share it equally,

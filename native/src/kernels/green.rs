@@ -1,0 +1,224 @@
+//! Green coordinates (Lipman, Levin & Cohen-Or, "Green Coordinates", SIGGRAPH 2008), in closed form.
+//!
+//! For a point η inside a closed, outward-oriented triangle cage (C vertices v_i, T triangles t_j with
+//! unit outward normals n_j), vertex coordinates φ_i(η) and face coordinates ψ_j(η) with
+//!
+//! ```text
+//! η = Σ_i φ_i(η) v_i + Σ_j ψ_j(η) n_j,     Σ_i φ_i(η) = 1,
+//! ```
+//!
+//! the exact integrals over each triangle of the Green function's normal derivative against the hat
+//! functions (φ) and of the Green function (ψ): the paper's Algorithm 1 and its GCTriInt. The deformation
+//! is η' = Σ φ_i v'_i + Σ ψ_j s_j n'_j ([`face_vectors`]: s_j the triangle's stretch, which makes the map
+//! conformal-ish rather than affine, so a shear of the cage is not reproduced: by design).
+//!
+//! Shapes: cage (C vertices, T triangles), N points -> φ (N x C) and ψ (N x T), row-major. Outside the cage
+//! the same integrals reproduce 0 instead of η (Σ φ = 0 there); [`bind`](crate::bind::bind) keeps such
+//! points fixed or refuses them.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// Sign with sign(0) = 0 (f64::signum gives ±1 at ±0), as the paper's s_ℓ needs.
+#[inline]
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// GCTriInt(p, v1, v2, η): the integral over the triangle (p, v1, v2) of 1 / |ξ − η| against the
+/// geometry of η's projection p (the paper's Algorithm 1, signed by its convention). A degenerate triangle
+/// (p on the line through v1 and v2, or on one of them) contributes 0.
+fn tri_int(p: DVec3, v1: DVec3, v2: DVec3, eta: DVec3) -> f64 {
+    let (e, pv1) = (v2 - v1, p - v1);
+    let (le, lp) = (e.length(), pv1.length());
+    let (a1, a2) = (v1 - p, v2 - p);
+    let (l1, l2) = (a1.length(), a2.length());
+    let scale = le.max(lp).max(l2);
+    if lp <= 1e-14 * scale || l2 <= 1e-14 * scale || le <= 1e-14 * scale {
+        return 0.0;
+    }
+    let cos_alpha = (e.dot(pv1) / (le * lp)).clamp(-1.0, 1.0);
+    let cos_beta = (a1.dot(a2) / (l1 * l2)).clamp(-1.0, 1.0);
+    let sin_alpha = (1.0 - cos_alpha * cos_alpha).max(0.0).sqrt();
+    let sin_beta = (1.0 - cos_beta * cos_beta).max(0.0).sqrt();
+    let lambda = lp * lp * sin_alpha * sin_alpha;
+    if lambda <= 1e-28 * scale * scale {
+        return 0.0;
+    }
+    let c = (p - eta).length_squared();
+    let beta = if c > 0.0 { cos_beta.acos() } else { 0.0 }; // only √c β needs it
+    let (sc, sl) = (c.sqrt(), lambda.sqrt());
+    // θ = π − α and θ = π − α − β, their sines and cosines from α's and β's without a trig call.
+    let thetas = [
+        (sin_alpha, -cos_alpha),
+        (sin_alpha * cos_beta + cos_alpha * sin_beta, -(cos_alpha * cos_beta - sin_alpha * sin_beta)),
+    ];
+    let mut it = [0.0; 2];
+    for (k, &(s, co)) in thetas.iter().enumerate() {
+        let one_minus = 1.0 - co;
+        if s.abs() <= 1e-15 || one_minus <= 1e-300 {
+            continue; // θ = 0 or π: that edge of the fan is degenerate and contributes 0
+        }
+        let s2 = s * s;
+        let at = if c > 0.0 { 2.0 * sc * (sc * co / (lambda + s2 * c).sqrt()).atan() } else { 0.0 };
+        let inner = 1.0 - 2.0 * c * co / (c * (1.0 + co) + lambda + (lambda * lambda + lambda * c * s2).sqrt());
+        let lg = sl * (2.0 * sl * s2 / (one_minus * one_minus) * inner).ln();
+        it[k] = -sign(s) / 2.0 * (at + lg);
+    }
+    -1.0 / (4.0 * PI) * (it[0] - it[1] - sc * beta).abs()
+}
+
+/// Adds one triangle's contributions at the point η = 0 (the triangle's vertices given relative to η):
+/// to φ at its three corners and to ψ of the triangle. `n` is the triangle's unit outward normal.
+#[inline]
+fn triangle_terms(v: [DVec3; 3], n: DVec3) -> ([f64; 3], f64) {
+    let p = v[0].dot(n) * n;
+    let mut sum = 0.0;
+    let mut w = DVec3::ZERO;
+    let mut normals = [DVec3::ZERO; 3];
+    for l in 0..3 {
+        let (a, b) = (v[l], v[(l + 1) % 3]);
+        let s = sign((a - p).cross(b - p).dot(n));
+        sum += s * tri_int(p, a, b, DVec3::ZERO);
+        let q = b.cross(a);
+        let ql = q.length();
+        normals[l] = if ql > 0.0 { q / ql } else { DVec3::ZERO };
+        w += normals[l] * tri_int(DVec3::ZERO, b, a, DVec3::ZERO);
+    }
+    let i = -sum.abs();
+    w += n * i;
+    let mut phi = [0.0; 3];
+    if w.length_squared() > 1e-300 {
+        for l in 0..3 {
+            let nn = normals[(l + 1) % 3];
+            let den = nn.dot(v[l]);
+            if den != 0.0 {
+                phi[l] = nn.dot(w) / den;
+            }
+        }
+    }
+    (phi, -i)
+}
+
+/// Unit normal of triangle (a, b, c), oriented by its winding (zero for a degenerate triangle).
+#[inline]
+pub fn unit_normal(a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    (b - a).cross(c - a).normalize_or_zero()
+}
+
+/// Writes φ (length C) and ψ (length T) of the point η.
+pub fn green_into(vertices: &[DVec3], triangles: &[[u32; 3]], normals: &[DVec3], eta: DVec3, phi: &mut [f64], psi: &mut [f64]) {
+    phi.iter_mut().for_each(|x| *x = 0.0);
+    for (j, (t, n)) in triangles.iter().zip(normals).enumerate() {
+        let idx = t.map(|i| i as usize);
+        let (f, g) = triangle_terms(idx.map(|i| vertices[i] - eta), *n);
+        for k in 0..3 {
+            phi[idx[k]] += f[k];
+        }
+        psi[j] = g;
+    }
+}
+
+/// φ (N x C) and ψ (N x T) of every point, row-major, in parallel over points. `cancelled` is polled
+/// between blocks of points; `progress` gets the fraction of points done.
+pub fn green_matrices(
+    vertices: &[DVec3],
+    triangles: &[[u32; 3]],
+    points: &[DVec3],
+    progress: &(dyn Fn(f64) -> crate::Result<()> + Sync),
+) -> crate::Result<(Vec<f64>, Vec<f64>)> {
+    let (c, t) = (vertices.len(), triangles.len());
+    let normals: Vec<DVec3> = triangles
+        .iter()
+        .map(|tri| unit_normal(vertices[tri[0] as usize], vertices[tri[1] as usize], vertices[tri[2] as usize]))
+        .collect();
+    let mut phi = vec![0.0; points.len() * c];
+    let mut psi = vec![0.0; points.len() * t];
+    const BLOCK: usize = 1024;
+    let blocks = points.len().div_ceil(BLOCK).max(1);
+    for (b, ((pc, sc), pts)) in phi.chunks_mut(BLOCK * c.max(1)).zip(psi.chunks_mut(BLOCK * t.max(1))).zip(points.chunks(BLOCK)).enumerate() {
+        pc.par_chunks_mut(c.max(1)).zip(sc.par_chunks_mut(t.max(1))).zip(pts.par_iter()).for_each(|((f, g), p)| {
+            green_into(vertices, triangles, &normals, *p, f, g)
+        });
+        progress((b + 1) as f64 / blocks as f64)?;
+    }
+    Ok((phi, psi))
+}
+
+/// s_j n'_j for every triangle: the deformed triangle's unit normal times its stretch against the rest
+/// triangle, s = sqrt(|u'|² |v|² − 2 (u'·v')(u·v) + |v'|² |u|²) / (sqrt(8) area), with u, v two edges of
+/// the rest triangle and u', v' the same edges deformed (the paper's 3D stretch; 1 under a rotation).
+pub fn face_vectors(rest: &[DVec3], deformed: &[DVec3], triangles: &[[u32; 3]]) -> Vec<DVec3> {
+    triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| i as usize);
+            let (u, v) = (rest[b] - rest[a], rest[c] - rest[a]);
+            let (u2, v2) = (deformed[b] - deformed[a], deformed[c] - deformed[a]);
+            let area = 0.5 * u.cross(v).length();
+            if area <= 0.0 {
+                return DVec3::ZERO;
+            }
+            let s2 = u2.length_squared() * v.length_squared() - 2.0 * u2.dot(v2) * u.dot(v) + v2.length_squared() * u.length_squared();
+            let s = s2.max(0.0).sqrt() / (8f64.sqrt() * area);
+            s * unit_normal(deformed[a], deformed[b], deformed[c])
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cube() -> (Vec<DVec3>, Vec<[u32; 3]>) {
+        let (v, f) = crate::mesh::cage::tests::cube();
+        let cage = crate::mesh::validate_cage(&v, &f).unwrap();
+        (cage.vertices, cage.triangles)
+    }
+
+    fn coords(v: &[DVec3], t: &[[u32; 3]], p: DVec3) -> (Vec<f64>, Vec<f64>) {
+        let (phi, psi) = green_matrices(v, t, &[p], &|_| Ok(())).unwrap();
+        (phi, psi)
+    }
+
+    fn reproduce(v: &[DVec3], t: &[[u32; 3]], phi: &[f64], psi: &[f64]) -> DVec3 {
+        let rest = face_vectors(v, v, t);
+        phi.iter().zip(v).map(|(w, c)| *w * *c).sum::<DVec3>() + psi.iter().zip(&rest).map(|(w, n)| *w * *n).sum::<DVec3>()
+    }
+
+    #[test]
+    fn inside_a_cube_they_reproduce_the_point_and_sum_to_one() {
+        let (v, t) = cube();
+        for p in [DVec3::splat(0.5), DVec3::new(0.1, 0.7, 0.35), DVec3::new(0.97, 0.02, 0.5)] {
+            let (phi, psi) = coords(&v, &t, p);
+            assert!((phi.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{p}: Σφ = {}", phi.iter().sum::<f64>());
+            assert!((reproduce(&v, &t, &phi, &psi) - p).length() < 1e-12, "{p}");
+        }
+    }
+
+    #[test]
+    fn outside_the_cage_they_reproduce_zero() {
+        let (v, t) = cube();
+        let (phi, psi) = coords(&v, &t, DVec3::new(1.6, 0.4, -0.3));
+        assert!(phi.iter().sum::<f64>().abs() < 1e-12);
+        assert!(reproduce(&v, &t, &phi, &psi).length() < 1e-12);
+    }
+
+    #[test]
+    fn the_stretch_is_one_under_a_similarity_and_the_normal_turns_with_it() {
+        let (v, t) = cube();
+        let q = glam::DQuat::from_axis_angle(DVec3::new(1.0, 2.0, 0.5).normalize(), 0.7);
+        let moved: Vec<DVec3> = v.iter().map(|c| 2.5 * (q * *c) + DVec3::new(1.0, -2.0, 3.0)).collect();
+        let rest = face_vectors(&v, &v, &t);
+        for (f, r) in face_vectors(&v, &moved, &t).iter().zip(&rest) {
+            assert!((*f - 2.5 * (q * *r)).length() < 1e-12);
+        }
+    }
+}
