@@ -29,7 +29,10 @@ def apply_all(jobs, options: dict) -> None:
     if any(j.result is None for j in jobs):
         raise RuntimeError("not every mesh has bound; nothing was written")
     for j in jobs:
-        if j.result.grid is not None:
+        if j.result.faces is not None:
+            apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, dict(options, storage="GREEN"),
+                          faces=j.result.faces)
+        elif j.result.grid is not None:
             apply_binding(j.obj, j.cage, None, j.cage_local, options, grid=j.result.grid)
         else:
             apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, dict(options, storage=_dense(options)))
@@ -41,10 +44,10 @@ def _dense(options: dict) -> str:
     return "DENSE" if options.get("storage", "DENSE") == "GRID" else options.get("storage", "DENSE")
 
 
-def apply_binding(obj, cage, weights, cage_local, options: dict, grid=None) -> None:
+def apply_binding(obj, cage, weights, cage_local, options: dict, grid=None, faces=None) -> None:
     """Writes a binding to this cage: in place of an earlier binding to the same cage, else beside the
     mesh's other bindings (their offsets add), in the lowest free slot. ``grid`` (the core's GridWeights)
-    writes grid storage instead of ``weights``."""
+    writes grid storage instead of ``weights``; ``faces`` (the core's FaceTerms) Green storage beside them."""
     slot = storage.free_slot(obj, cage.name)
     old = storage.metadata(obj, cage.name)
     if old is not None:
@@ -52,6 +55,9 @@ def apply_binding(obj, cage, weights, cage_local, options: dict, grid=None) -> N
     prefix = storage.namespace(slot)
     if grid is not None:
         _apply_grid(obj, cage, grid, cage_local, options, slot, prefix)
+        return
+    if faces is not None:
+        _apply_green(obj, cage, weights, faces, cage_local, options, slot, prefix)
         return
     topk = options.get("storage") == "TOPK"
     if topk:
@@ -94,10 +100,7 @@ def _apply_grid(obj, cage, grid, cage_local, options, slot, prefix) -> None:
     data = bpy.data.meshes.new(name)
     data.vertices.add(len(grid.node_weights))
     data.vertices.foreach_set("co", np.ascontiguousarray(grid.node_positions, dtype=np.float32).ravel())
-    holder = bpy.data.objects.new(name, data)
-    for collection in obj.users_collection:
-        collection.objects.link(holder)
-    holder.hide_viewport = holder.hide_render = holder.hide_select = True   # data only, never drawn
+    holder = _hidden_mesh_object(obj, name, data)
     storage.write_grid(obj.data, data, grid.corners, grid.coefficients, grid.node_weights, node_rest, prefix)
     tree = nodes.ensure_grid_tree(int(grid.node_weights.shape[1]))
     mod, position = _add_modifier(obj, cage, tree, prefix)
@@ -105,6 +108,33 @@ def _apply_grid(obj, cage, grid, cage_local, options, slot, prefix) -> None:
     scene_io.move_modifier(obj, mod, position)
     _write_meta(obj, slot, cage, mod, prefix, int(grid.node_weights.shape[1]), cage_local, options,
                 nodes_object=holder.name, grid_nodes=int(len(grid.node_weights)))
+
+
+def _hidden_mesh_object(obj, name, data):
+    """A hidden object for ``data`` in the mesh's collections (so appending the mesh brings it along)."""
+    holder = bpy.data.objects.new(name, data)
+    for collection in obj.users_collection:
+        collection.objects.link(holder)
+    holder.hide_viewport = holder.hide_render = holder.hide_select = True   # data only, never drawn
+    return holder
+
+
+def _apply_green(obj, cage, phi, faces, cage_local, options, slot, prefix) -> None:
+    """Green storage: the vertex and face coordinates on the mesh, the cage's triangles (as the bind
+    oriented them) on a hidden mesh the modifier names, whose points the tree moves with the cage."""
+    triangles = np.asarray(faces.triangles, dtype=np.int64)
+    rest = phi @ cage_local + faces.weights @ faces.vectors(cage_local)
+    name = names.green_faces_name(obj.name, cage.name)
+    data = bpy.data.meshes.new(name)
+    data.from_pydata([tuple(p) for p in cage_local], [], [tuple(t) for t in triangles])
+    holder = _hidden_mesh_object(obj, name, data)
+    storage.write_green(obj.data, data, phi, faces.weights, rest, np.asarray(cage_local, dtype=np.float64), triangles, prefix)
+    tree = nodes.ensure_green_tree(int(phi.shape[1]), len(triangles), prefix)
+    mod, position = _add_modifier(obj, cage, tree, prefix)
+    mod[nodes.input_identifier(tree, "Faces")] = holder
+    scene_io.move_modifier(obj, mod, position)
+    _write_meta(obj, slot, cage, mod, prefix, int(phi.shape[1]), cage_local, options,
+                nodes_object=holder.name, cage_triangles=len(triangles))
 
 
 def remove_binding(obj, meta=None) -> bool:
@@ -133,8 +163,8 @@ def remove_binding(obj, meta=None) -> bool:
 
 
 def _remove_nodes_object(meta) -> None:
-    """A grid binding's hidden nodes object and its mesh go with the binding."""
-    holder = bpy.data.objects.get(meta.get("nodes_object", "")) if meta.get("storage") == "GRID" else None
+    """A grid or Green binding's hidden object and its mesh go with the binding."""
+    holder = bpy.data.objects.get(meta.get("nodes_object", "")) if meta.get("storage") in storage.HELPED else None
     if holder is not None:
         data = holder.data
         bpy.data.objects.remove(holder)

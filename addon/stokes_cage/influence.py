@@ -28,12 +28,13 @@ _shading = []     # (space, previous color_type) for the 3D views switched to At
 
 
 def weights_of(obj, meta, vertices) -> np.ndarray:
-    """The sum of the stored weights of these cage vertices at every mesh vertex (N,), dense, top-k or grid."""
+    """The sum of the stored weights of these cage vertices at every mesh vertex (N,), dense, top-k, grid or
+    Green (its vertex terms)."""
     n, prefix = len(obj.data.vertices), meta["prefix"]
     out = np.zeros(n)
     if not len(vertices):
         return out
-    if meta.get("storage") == "TOPK":   # every slot holds some cage vertex: scatter them all
+    if meta.get("storage") in ("TOPK", "GREEN"):   # packed or scattered: read them all, sum the chosen
         return storage.read_dense_weights(obj.data, meta)[:, list(vertices)].sum(1)
     if meta.get("storage") == "GRID":   # the chosen columns summed at the nodes, then interpolated
         grid, _ = storage.read_grid(obj.data, meta)

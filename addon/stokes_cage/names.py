@@ -18,6 +18,13 @@ GRID_INDEX = "g_"
 GRID_COEFF = "s_"
 GRID_LANES = "x_"
 GRID_CORNERS = 8
+# Green storage (Green coordinates): on the mesh, in the binding's namespace, the vertex coordinates packed
+# as "x_<m>" (three cage vertices to a vector) and the face coordinates as "y_<m>" (three cage triangles),
+# and "rest"; on a hidden mesh of the cage's triangles (green_faces_name) each triangle's rest edge data,
+# FACE_REST = (|u|², |v|², u·v) and FACE_SCALE = 1 / (sqrt(8) area), for its stretch.
+GREEN_FACE_LANES = "y_"
+FACE_REST = ".sc_ruv"
+FACE_SCALE = ".sc_ria"
 # Binding metadata on the object: META (slot 0) or "<META>.<k>"; FORMAT versions its layout.
 META = "stokes_cage"
 FORMAT = 1
@@ -26,6 +33,8 @@ FORMAT = 1
 TREE_NAME = "Stokes Cage Deformer"
 TOPK_TREE_NAME = "Stokes Cage Deformer (Top K)"
 GRID_TREE_NAME = "Stokes Cage Deformer (Grid)"
+GREEN_TREE_NAME = "Stokes Cage Deformer (Green)"
+LANES_TREE_NAME = "Stokes Cage Lanes"
 MODIFIER_PREFIX = "StokesCage "
 
 # Bakes: shape keys "<prefix> <frame>", a Mesh Cache modifier, the armature (rig.py).
@@ -57,3 +66,8 @@ def modifier_name(cage_name: str) -> str:
 def grid_nodes_name(mesh_name: str, cage_name: str) -> str:
     """The hidden object holding the grid nodes' weights of the binding of this mesh to this cage."""
     return f"{mesh_name} Stokes Nodes {cage_name}"
+
+
+def green_faces_name(mesh_name: str, cage_name: str) -> str:
+    """The hidden mesh of the cage's triangles (as the bind oriented them) of a Green coordinates binding."""
+    return f"{mesh_name} Stokes Faces {cage_name}"

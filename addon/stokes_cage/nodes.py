@@ -11,8 +11,9 @@ name comes from Value to String + Join Strings (4.2 has no Format String node an
 """
 import bpy
 
-from .names import (EDIT_TREE_NAME, GRID_COEFF, GRID_CORNERS, GRID_INDEX, GRID_LANES, GRID_TREE_NAME, MEAN_ATTRIBUTE, NAMESPACE, REST,
-                    TOPK_INDEX, TOPK_TREE_NAME, TOPK_WEIGHT, TREE_NAME, WEIGHT)
+from .names import (EDIT_TREE_NAME, FACE_REST, FACE_SCALE, GREEN_FACE_LANES, GREEN_TREE_NAME, GRID_COEFF, GRID_CORNERS,
+                    GRID_INDEX, GRID_LANES, GRID_TREE_NAME, LANES_TREE_NAME, MEAN_ATTRIBUTE, NAMESPACE, REST, TOPK_INDEX,
+                    TOPK_TREE_NAME, TOPK_WEIGHT, TREE_NAME, WEIGHT)
 
 TREE_VERSION = 2
 # A binding's attributes are "<namespace>w_<i>", "<namespace>rest" (and "<namespace>i_<j>", "t_<j>" for
@@ -173,31 +174,41 @@ def ensure_grid_tree(cage_vertices: int) -> bpy.types.NodeTree:
     tree, current = _tree(f"{GRID_TREE_NAME} {cage_vertices}", GRID_TREE_VERSION)
     if current:
         return tree
-    core = _grid_core(cage_vertices)
-    _grid_interface(tree)
-    n, link = tree.nodes, tree.links.new
-    gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
-    group = n.new("GeometryNodeGroup")
-    group.node_tree = core
-    for name in ("Geometry", "Cage", "Nodes", "Strength", "Mask", "Namespace"):
-        link(gi.outputs[name], group.inputs[name])
-    link(group.outputs["Geometry"], go.inputs["Geometry"])
-    for i, node in enumerate(tree.nodes):
-        node.location = (260 * i, 0)
-    return tree
+    return _forwarding(tree, _grid_core(cage_vertices), GRID_HELPER)
 
 
-def _grid_interface(tree) -> None:
+# The hidden object each helped deformer reads: its input's name and description.
+GRID_HELPER = ("Nodes", "The hidden object holding this binding's grid nodes (set by Bind)")
+GREEN_HELPER = ("Faces", "The hidden mesh of the cage's triangles of this binding (set by Bind)")
+
+
+def _helped_interface(tree, helper) -> None:
+    """The interface of the grid and Green deformers: the dense one's, plus the hidden helper object."""
     _socket(tree, "Geometry", "INPUT", "NodeSocketGeometry")
     _socket(tree, "Cage", "INPUT", "NodeSocketObject")
-    nodes = _socket(tree, "Nodes", "INPUT", "NodeSocketObject")
-    nodes.description = "The hidden object holding this binding's grid nodes (set by Bind)"
+    _socket(tree, helper[0], "INPUT", "NodeSocketObject").description = helper[1]
     _socket(tree, "Strength", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
     mask = _socket(tree, "Mask", "INPUT", "NodeSocketFloat", 1.0, 0.0, 1.0)
     mask.description = "Pick a vertex group here (the arrow next to the value) to limit the deformation"
     ns = _socket(tree, "Namespace", "INPUT", "NodeSocketString", NAMESPACE)
     ns.description = "Prefix of this binding's attributes (set by Bind; several cages on one mesh differ here)"
     _socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
+
+
+def _forwarding(tree, core, helper):
+    """The modifier's own tree: every input forwarded to ``core``, a nested group, where Blender does not
+    log socket values unless an editor shows it."""
+    _helped_interface(tree, helper)
+    n, link = tree.nodes, tree.links.new
+    gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
+    group = n.new("GeometryNodeGroup")
+    group.node_tree = core
+    for name in ("Geometry", "Cage", helper[0], "Strength", "Mask", "Namespace"):
+        link(gi.outputs[name], group.inputs[name])
+    link(group.outputs["Geometry"], go.inputs["Geometry"])
+    for i, node in enumerate(tree.nodes):
+        node.location = (260 * i, 0)
+    return tree
 
 
 def _named(tree, data_type, name=None, name_socket=None):
@@ -215,7 +226,7 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     tree, current = _tree(f"{GRID_TREE_NAME} Core {cage_vertices}", GRID_TREE_VERSION)
     if current:
         return tree
-    _grid_interface(tree)
+    _helped_interface(tree, GRID_HELPER)
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
 
@@ -238,41 +249,13 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     grid.transform_space = "ORIGINAL"
     link(gi.outputs["Nodes"], grid.inputs["Object"])
 
-    # The cage's coordinates three points to a vector: at cage point m, (x_3m, x_3m+1, x_3m+2) and the same
-    # for y and z, so one multiply-add per node takes three cage vertices (past the last point: 0).
-    index, position = n.new("GeometryNodeInputIndex"), n.new("GeometryNodeInputPosition")
-    points = []
-    for k in range(3):
-        at = n.new("ShaderNodeMath")
-        at.operation = "MULTIPLY_ADD"
-        link(index.outputs["Index"], at.inputs[0])
-        at.inputs[1].default_value, at.inputs[2].default_value = 3.0, float(k)
-        sample = n.new("GeometryNodeSampleIndex")
-        sample.data_type, sample.domain = "FLOAT_VECTOR", "POINT"
-        link(cage.outputs["Geometry"], sample.inputs["Geometry"])
-        link(position.outputs["Position"], sample.inputs["Value"])
-        link(at.outputs["Value"], sample.inputs["Index"])
-        split = n.new("ShaderNodeSeparateXYZ")
-        link(sample.outputs["Value"], split.inputs[0])
-        points.append(split)
-    lanes = cage.outputs["Geometry"]
-    for axis, name in enumerate(_CAGE_LANES):
-        packed = n.new("ShaderNodeCombineXYZ")
-        for k in range(3):
-            link(points[k].outputs[axis], packed.inputs[k])
-        lanes = store(lanes, name, packed.outputs["Vector"])
-
-    # Node pass: D = Σ_l u_l c'_l − rest as one field, in blocks of _LANE_BLOCK packed groups (one small
-    # group each: Blender builds a large tree slowly), evaluated once over the M nodes and stored there.
-    groups = (cage_vertices + 2) // 3
-    sums = []
-    for first in range(0, groups, _LANE_BLOCK):
-        node = n.new("GeometryNodeGroup")
-        node.node_tree = _lane_block(first, min(_LANE_BLOCK, groups - first))
-        link(lanes, node.inputs["Lanes"])
-        sums.append(node.outputs["Sum"])
+    # Node pass: D = Σ_l u_l c'_l − rest as one field, three cage vertices per multiply-add, evaluated once
+    # over the M nodes and stored there.
+    lanes = _packed(tree, cage.outputs["Geometry"], "POINT", n.new("GeometryNodeInputPosition").outputs["Position"],
+                    _CAGE_LANES)
+    weighted = _lane_sum(tree, lanes, cage_vertices, NAMESPACE + GRID_LANES, _CAGE_LANES, "POINT")
     displaced = store(grid.outputs["Geometry"], _DISPLACEMENT,
-                      vmath("SUBTRACT", _balanced_sum(sums, vmath), _named(tree, "FLOAT_VECTOR", NAMESPACE + REST)))
+                      vmath("SUBTRACT", weighted, _named(tree, "FLOAT_VECTOR", NAMESPACE + REST)))
 
     # Vertex pass: Σ_k s_k D(g_k), the eight terms summed as a balanced tree.
     def per_vertex(kind_name, k):
@@ -308,35 +291,82 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     return tree
 
 
+def _packed(tree, geometry, domain: str, value, names) -> "bpy.types.NodeSocket":
+    """``geometry`` with ``value`` (a vector field on ``domain``) packed three elements to a vector per axis:
+    attribute names[a] at element m is (value_3m, value_3m+1, value_3m+2)[a] (past the last element: 0),
+    so one multiply-add takes three handles."""
+    n, link = tree.nodes, tree.links.new
+    index = n.new("GeometryNodeInputIndex")
+    parts = []
+    for k in range(3):
+        at = n.new("ShaderNodeMath")
+        at.operation = "MULTIPLY_ADD"
+        link(index.outputs["Index"], at.inputs[0])
+        at.inputs[1].default_value, at.inputs[2].default_value = 3.0, float(k)
+        sample = n.new("GeometryNodeSampleIndex")
+        sample.data_type, sample.domain = "FLOAT_VECTOR", domain
+        link(geometry, sample.inputs["Geometry"])
+        link(value, sample.inputs["Value"])
+        link(at.outputs["Value"], sample.inputs["Index"])
+        split = n.new("ShaderNodeSeparateXYZ")
+        link(sample.outputs["Value"], split.inputs[0])
+        parts.append(split)
+    for axis, name in enumerate(names):
+        packed = n.new("ShaderNodeCombineXYZ")
+        for k in range(3):
+            link(parts[k].outputs[axis], packed.inputs[k])
+        node = n.new("GeometryNodeStoreNamedAttribute")
+        node.data_type, node.domain = "FLOAT_VECTOR", domain
+        link(geometry, node.inputs["Geometry"])
+        node.inputs["Name"].default_value = name
+        link(packed.outputs["Vector"], node.inputs["Value"])
+        geometry = node.outputs["Geometry"]
+    return geometry
+
+
+def _lane_sum(tree, lanes, handles: int, weights: str, lane_names, domain: str) -> "bpy.types.NodeSocket":
+    """Σ_h w_h x_h as a field: the packed weights "<weights><m>" (fields of the geometry evaluating it) times
+    the packed handle values ``lane_names`` of ``lanes`` (on ``domain``), in blocks of _LANE_BLOCK groups (one
+    small group each: Blender builds a large node tree slowly), the blocks summed as a balanced tree."""
+    groups = (handles + 2) // 3
+    sums = []
+    for first in range(0, groups, _LANE_BLOCK):
+        node = tree.nodes.new("GeometryNodeGroup")
+        node.node_tree = _lane_block(first, min(_LANE_BLOCK, groups - first), weights, lane_names, domain)
+        tree.links.new(lanes, node.inputs["Lanes"])
+        sums.append(node.outputs["Sum"])
+    return _balanced_sum(sums, _vector_math(tree))
+
+
 _LANE_BLOCK = 16
 
 
-def _lane_block(first: int, count: int) -> bpy.types.NodeTree:
-    """Σ_{m = first}^{first + count - 1} of the packed weights "x_<m>" (a field of the nodes) times the
-    cage's packed coordinates at point m (single values from Lanes): a chain of multiply-adds per axis (in
-    a nested group a chain costs the field evaluator no more than a balanced tree), each axis's three
-    lanes summed at the end. Built once per file for each (first, count)."""
-    tree, current = _tree(f"{GRID_TREE_NAME} Lanes {first}+{count}", GRID_TREE_VERSION)
+def _lane_block(first: int, count: int, weights: str, lane_names, domain: str) -> bpy.types.NodeTree:
+    """Σ_{m = first}^{first + count - 1} of the packed weights "<weights><m>" (a field) times the handles'
+    packed values at element m of Lanes (single values): a chain of multiply-adds per axis (in a nested
+    group a chain costs the field evaluator no more than a balanced tree), each axis's three lanes summed
+    at the end. Built once per file for each (first, count, weights, lanes)."""
+    tree, current = _tree(f"{LANES_TREE_NAME} {first}+{count} {weights} {domain.lower()}", GRID_TREE_VERSION)
     if current:
         return tree
     _socket(tree, "Lanes", "INPUT", "NodeSocketGeometry")
     _socket(tree, "Sum", "OUTPUT", "NodeSocketVector")
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
-    lane_fields = [_named(tree, "FLOAT_VECTOR", name) for name in _CAGE_LANES]
-    weights = [_named(tree, "FLOAT_VECTOR", f"{NAMESPACE}{GRID_LANES}{m}") for m in range(first, first + count)]
+    lane_fields = [_named(tree, "FLOAT_VECTOR", name) for name in lane_names]
+    packed = [_named(tree, "FLOAT_VECTOR", f"{weights}{m}") for m in range(first, first + count)]
     total = n.new("ShaderNodeCombineXYZ")
     for axis in range(3):
         acc = None
         for i, m in enumerate(range(first, first + count)):
             coordinate = n.new("GeometryNodeSampleIndex")
-            coordinate.data_type, coordinate.domain = "FLOAT_VECTOR", "POINT"
+            coordinate.data_type, coordinate.domain = "FLOAT_VECTOR", domain
             link(gi.outputs["Lanes"], coordinate.inputs["Geometry"])
             link(lane_fields[axis], coordinate.inputs["Value"])
             coordinate.inputs["Index"].default_value = m
             step = n.new("ShaderNodeVectorMath")
             step.operation = "MULTIPLY_ADD"
-            link(weights[i], step.inputs[0])
+            link(packed[i], step.inputs[0])
             link(coordinate.outputs["Value"], step.inputs[1])
             if acc is None:
                 step.inputs[2].default_value = (0.0, 0.0, 0.0)
@@ -352,6 +382,112 @@ def _lane_block(first: int, count: int) -> bpy.types.NodeTree:
     for i, node in enumerate(tree.nodes):
         node.location = (200 * (i % 14), -220 * (i // 14))
     return tree
+
+
+GREEN_TREE_VERSION = 1
+_FACE_LANES = (".sc_fx", ".sc_fy", ".sc_fz")
+_FACE_VECTOR = ".sc_fv"
+
+
+def ensure_green_tree(cage_vertices: int, triangles: int, prefix: str) -> bpy.types.NodeTree:
+    """Green coordinates' deformer: p' = p + Σ_i φ_i c'_i + Σ_j ψ_j s_j n'_j − (Σ φ c + Σ ψ n), evaluated
+    on the mesh. The cage triangles' stretched normals s_j n'_j are computed in the tree from the evaluated
+    cage (its points moved onto the hidden triangles mesh the modifier names, whose faces hold each rest
+    triangle's edge data), then both sums take three handles per multiply-add, as the grid deformer's node
+    pass does. The modifier's own tree forwards to a nested group (socket logging: see ensure_grid_tree);
+    the attribute names are the binding's (``prefix``), so the group is built per namespace."""
+    tree, current = _tree(f"{GREEN_TREE_NAME} {cage_vertices}x{triangles} {prefix}", GREEN_TREE_VERSION)
+    if current:
+        return tree
+    return _forwarding(tree, _green_core(cage_vertices, triangles, prefix), GREEN_HELPER)
+
+
+def _green_core(cage_vertices: int, triangles: int, prefix: str) -> bpy.types.NodeTree:
+    tree, current = _tree(f"{GREEN_TREE_NAME} Core {cage_vertices}x{triangles} {prefix}", GREEN_TREE_VERSION)
+    if current:
+        return tree
+    _helped_interface(tree, GREEN_HELPER)
+    n, link = tree.nodes, tree.links.new
+    gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
+    vmath = _vector_math(tree)
+    position = n.new("GeometryNodeInputPosition").outputs["Position"]
+    index = n.new("GeometryNodeInputIndex").outputs["Index"]
+
+    cage = n.new("GeometryNodeObjectInfo")
+    cage.transform_space = "RELATIVE"
+    link(gi.outputs["Cage"], cage.inputs["Object"])
+    faces = n.new("GeometryNodeObjectInfo")
+    faces.transform_space = "ORIGINAL"
+    link(gi.outputs["Faces"], faces.inputs["Object"])
+
+    # The triangles mesh's points where the evaluated cage's are (it has the cage's vertices, in order).
+    at_cage = n.new("GeometryNodeSampleIndex")
+    at_cage.data_type, at_cage.domain = "FLOAT_VECTOR", "POINT"
+    link(cage.outputs["Geometry"], at_cage.inputs["Geometry"])
+    link(position, at_cage.inputs["Value"])
+    link(index, at_cage.inputs["Index"])
+    moved = n.new("GeometryNodeSetPosition")
+    link(faces.outputs["Geometry"], moved.inputs["Geometry"])
+    link(at_cage.outputs["Value"], moved.inputs["Position"])
+
+    # Per triangle (its corners are 3j, 3j + 1, 3j + 2): u' and v', its stretch s against the rest triangle,
+    # s = sqrt(|u'|² |v|² − 2 (u'·v')(u·v) + |v'|² |u|²) / (sqrt(8) area), and s n'.
+    corners = []
+    for k in range(3):
+        corner = n.new("ShaderNodeMath")
+        corner.operation = "MULTIPLY_ADD"
+        link(index, corner.inputs[0])
+        corner.inputs[1].default_value, corner.inputs[2].default_value = 3.0, float(k)
+        vertex = n.new("GeometryNodeVertexOfCorner")
+        link(corner.outputs["Value"], vertex.inputs["Corner Index"])
+        at = n.new("GeometryNodeFieldAtIndex")
+        at.data_type, at.domain = "FLOAT_VECTOR", "POINT"
+        link(vertex.outputs["Vertex Index"], at.inputs["Index"])
+        link(position, at.inputs["Value"])
+        corners.append(at.outputs["Value"])
+    u2, v2 = vmath("SUBTRACT", corners[1], corners[0]), vmath("SUBTRACT", corners[2], corners[0])
+    rest = n.new("ShaderNodeSeparateXYZ")      # (|u|², |v|², u·v)
+    link(_named(tree, "FLOAT_VECTOR", FACE_REST), rest.inputs[0])
+
+    def fmath(op, a, b=None):
+        node = n.new("ShaderNodeMath")
+        node.operation = op
+        link(a, node.inputs[0])
+        if b is not None:
+            link(b, node.inputs[1])
+        return node.outputs["Value"]
+    s2 = fmath("ADD", fmath("MULTIPLY", vmath("DOT_PRODUCT", u2, u2), rest.outputs["Y"]),
+               fmath("MULTIPLY", vmath("DOT_PRODUCT", v2, v2), rest.outputs["X"]))
+    s2 = fmath("SUBTRACT", s2, fmath("MULTIPLY", fmath("MULTIPLY", vmath("DOT_PRODUCT", u2, v2), rest.outputs["Z"]),
+                                     _constant(tree, 2.0)))
+    stretch = fmath("MULTIPLY", fmath("SQRT", fmath("MAXIMUM", s2, _constant(tree, 0.0))),
+                    _named(tree, "FLOAT", FACE_SCALE))
+    vector = vmath("SCALE", vmath("NORMALIZE", vmath("CROSS_PRODUCT", u2, v2)), scale=stretch)
+    store = n.new("GeometryNodeStoreNamedAttribute")
+    store.data_type, store.domain = "FLOAT_VECTOR", "FACE"
+    link(moved.outputs["Geometry"], store.inputs["Geometry"])
+    store.inputs["Name"].default_value = _FACE_VECTOR
+    link(vector, store.inputs["Value"])
+
+    vertex_lanes = _packed(tree, cage.outputs["Geometry"], "POINT", position, _CAGE_LANES)
+    face_lanes = _packed(tree, store.outputs["Geometry"], "FACE", _named(tree, "FLOAT_VECTOR", _FACE_VECTOR), _FACE_LANES)
+    total = vmath("ADD", _lane_sum(tree, vertex_lanes, cage_vertices, prefix + GRID_LANES, _CAGE_LANES, "POINT"),
+                  _lane_sum(tree, face_lanes, triangles, prefix + GREEN_FACE_LANES, _FACE_LANES, "FACE"))
+    offset = vmath("SUBTRACT", total, _named(tree, "FLOAT_VECTOR", prefix + REST))
+    gain = fmath("MULTIPLY", gi.outputs["Strength"], gi.outputs["Mask"])
+    setpos = n.new("GeometryNodeSetPosition")
+    link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
+    link(vmath("SCALE", offset, scale=gain), setpos.inputs["Offset"])
+    link(setpos.outputs["Geometry"], go.inputs["Geometry"])
+    for i, node in enumerate(tree.nodes):
+        node.location = (220 * (i % 12), -240 * (i // 12))
+    return tree
+
+
+def _constant(tree, value: float):
+    node = tree.nodes.new("ShaderNodeValue")
+    node.outputs[0].default_value = value
+    return node.outputs[0]
 
 
 def _vector_math(tree):

@@ -19,12 +19,12 @@ import numpy as np
 
 from . import core
 
-from .names import (FORMAT, GRID_COEFF, GRID_CORNERS, GRID_INDEX, GRID_LANES, META, NAMESPACE, REST, TOPK_INDEX,
-                    TOPK_WEIGHT, WEIGHT)
+from .names import (FACE_REST, FACE_SCALE, FORMAT, GREEN_FACE_LANES, GRID_COEFF, GRID_CORNERS, GRID_INDEX,
+                    GRID_LANES, META, NAMESPACE, REST, TOPK_INDEX, TOPK_WEIGHT, WEIGHT)
 
 _META_KEY = re.compile(rf"^{re.escape(META)}(\.(\d+))?$")
 # What follows a binding's namespace in its attribute names.
-_KIND = rf"({WEIGHT}\d+|{TOPK_INDEX}\d+|{TOPK_WEIGHT}\d+|{GRID_INDEX}\d+|{GRID_COEFF}\d+|{GRID_LANES}\d+|{REST})"
+_KIND = rf"({WEIGHT}\d+|{TOPK_INDEX}\d+|{TOPK_WEIGHT}\d+|{GRID_INDEX}\d+|{GRID_COEFF}\d+|{GRID_LANES}\d+|{GREEN_FACE_LANES}\d+|{REST})"
 _OURS = re.compile(r"^\.sc\d*_" + _KIND + "$")
 
 
@@ -70,27 +70,46 @@ def write_grid(mesh, nodes_mesh, corners: np.ndarray, coefficients: np.ndarray, 
     r.data.foreach_set("vector", np.ascontiguousarray(node_rest, dtype=np.float32).ravel())
 
 
-def write_lanes(mesh, weights: np.ndarray) -> None:
-    """Weights (M, C) as ceil(C / 3) vector attributes "x_<m>" = columns 3m, 3m + 1, 3m + 2 (zero past C)."""
+def write_lanes(mesh, weights: np.ndarray, name: str = NAMESPACE + GRID_LANES) -> None:
+    """Weights (M, H) as ceil(H / 3) vector attributes "<name><m>" = columns 3m, 3m + 1, 3m + 2 (zero past H)."""
     m, c = weights.shape
     for g in range((c + 2) // 3):
         lanes = np.zeros((m, 3), dtype=np.float32)
         block = weights[:, 3 * g:3 * g + 3]
         lanes[:, :block.shape[1]] = block
-        mesh.attributes.new(f"{NAMESPACE}{GRID_LANES}{g}", "FLOAT_VECTOR", "POINT").data.foreach_set("vector", lanes.ravel())
+        mesh.attributes.new(f"{name}{g}", "FLOAT_VECTOR", "POINT").data.foreach_set("vector", lanes.ravel())
 
 
-def read_lanes(mesh, cage_vertices: int) -> np.ndarray:
-    """The weights write_lanes wrote, (M, C) float32; a nodes object from before the packing holds "w_<l>"."""
-    if f"{NAMESPACE}{GRID_LANES}0" not in mesh.attributes:
-        return read_weights(mesh, cage_vertices)
+def read_lanes(mesh, handles: int, name: str = NAMESPACE + GRID_LANES) -> np.ndarray:
+    """The weights write_lanes wrote, (M, H) float32; a nodes object from before the packing holds "w_<l>"."""
+    if f"{name}0" not in mesh.attributes:
+        return read_weights(mesh, handles)
     m = len(mesh.vertices)
-    w = np.empty((m, 3 * ((cage_vertices + 2) // 3)), dtype=np.float32)
+    w = np.empty((m, 3 * ((handles + 2) // 3)), dtype=np.float32)
     buf = np.empty(3 * m, dtype=np.float32)
     for g in range(w.shape[1] // 3):
-        mesh.attributes[f"{NAMESPACE}{GRID_LANES}{g}"].data.foreach_get("vector", buf)
+        mesh.attributes[f"{name}{g}"].data.foreach_get("vector", buf)
         w[:, 3 * g:3 * g + 3] = buf.reshape(m, 3)
-    return w[:, :cage_vertices]
+    return w[:, :handles]
+
+
+def write_green(mesh, faces_mesh, phi: np.ndarray, psi: np.ndarray, rest_term: np.ndarray, rest_cage: np.ndarray,
+                triangles: np.ndarray, prefix: str = NAMESPACE) -> None:
+    """Green storage: the vertex and face coordinates packed on the mesh with the rest term Σ φ c + Σ ψ n;
+    on ``faces_mesh`` (the cage's triangles, already built) each triangle's rest edge data for its stretch."""
+    write_lanes(mesh, phi, prefix + GRID_LANES)
+    write_lanes(mesh, psi, prefix + GREEN_FACE_LANES)
+    mesh.attributes.new(prefix + REST, "FLOAT_VECTOR", "POINT").data.foreach_set(
+        "vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
+    a, b, c = (rest_cage[triangles[:, k]] for k in range(3))
+    u, v = b - a, c - a
+    rest = np.stack([(u * u).sum(1), (v * v).sum(1), (u * v).sum(1)], axis=1)
+    area = 0.5 * np.linalg.norm(np.cross(u, v), axis=1)
+    scale = np.where(area > 0, 1.0 / (np.sqrt(8.0) * np.maximum(area, 1e-300)), 0.0)
+    faces_mesh.attributes.new(FACE_REST, "FLOAT_VECTOR", "FACE").data.foreach_set(
+        "vector", np.ascontiguousarray(rest, dtype=np.float32).ravel())
+    faces_mesh.attributes.new(FACE_SCALE, "FLOAT", "FACE").data.foreach_set(
+        "value", np.ascontiguousarray(scale, dtype=np.float32))
 
 
 def read_grid(mesh, meta: dict):
@@ -116,8 +135,13 @@ def read_grid(mesh, meta: dict):
 def grid_nodes(meta):
     """The mesh of a grid binding's nodes object, or None (not grid storage, or the object is gone)."""
     import bpy
-    ob = bpy.data.objects.get(meta.get("nodes_object", "")) if meta.get("storage") == "GRID" else None
+    ob = bpy.data.objects.get(meta.get("nodes_object", "")) if meta.get("storage") in HELPED else None
     return None if ob is None else ob.data
+
+
+# Storages whose binding keeps a hidden helper object (named by the metadata's "nodes_object"): the grid
+# nodes, or Green coordinates' cage triangles.
+HELPED = ("GRID", "GREEN")
 
 
 def remove_weights(mesh, prefix=None) -> int:
@@ -153,7 +177,7 @@ def read_rest(mesh, meta: dict) -> np.ndarray:
     """Every vertex's rest term Σ_l w_l c_l, (N, 3) float64, whichever storage the bind used."""
     prefix = meta.get("prefix", NAMESPACE)
     if meta.get("storage") != "GRID":
-        return read_rest_term(mesh, prefix)
+        return read_rest_term(mesh, prefix)   # Green: Σ φ c + Σ ψ n, the rest of its offset form
     grid, node_rest = read_grid(mesh, meta)
     return dataclasses.replace(grid, node_weights=node_rest).dense()   # interpolated as the weights are
 
@@ -172,6 +196,8 @@ def read_dense_weights(mesh, meta: dict) -> np.ndarray:
     prefix = meta.get("prefix", NAMESPACE)
     if meta.get("storage") == "GRID":
         return read_grid(mesh, meta)[0].dense()
+    if meta.get("storage") == "GREEN":   # the vertex coordinates φ (the face terms are not weights)
+        return read_lanes(mesh, c, prefix + GRID_LANES).astype(np.float64)
     if meta.get("storage") != "TOPK":
         return read_weights(mesh, c, prefix).astype(np.float64)
     n = len(mesh.vertices)
@@ -232,8 +258,8 @@ def binding_problem(obj, meta=None):
     if m.get("format", 0) > FORMAT:
         return (f"bound by a newer Stokes Cage (format {m.get('format')}); it still evaluates, but update the "
                 "add-on to rebind or bake")
-    if m.get("storage") == "GRID" and grid_nodes(m) is None:
-        return f"the grid binding's nodes object '{m.get('nodes_object')}' was deleted: rebind"
+    if m.get("storage") in HELPED and grid_nodes(m) is None:
+        return f"the binding's hidden object '{m.get('nodes_object')}' was deleted: rebind"
     if obj.type != "MESH" or len(obj.data.vertices) != m.get("mesh_vertices"):
         return f"the mesh has {len(obj.data.vertices)} vertices, it had {m.get('mesh_vertices')} at bind: rebind"
     import bpy

@@ -411,6 +411,7 @@ struct MethodRow {
     aliases: &'static [&'static str],
     label: &'static str,
     description: &'static str,
+    when: &'static str,
     /// Whether it solves on the voxel grid (and so takes `resolution`).
     grid: bool,
     /// "laplace", "biharmonic" or None (closed form).
@@ -451,6 +452,7 @@ impl From<&crate::MethodSpec> for MethodRow {
             aliases: s.aliases,
             label: s.label,
             description: s.description,
+            when: s.when,
             grid: s.needs_grid(),
             equation,
             boundary,

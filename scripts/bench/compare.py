@@ -495,7 +495,10 @@ def markdown(result, a):
             grid = f"p{r['precision']}" if r["deformer"] == "Mesh Deform" else (r["grid"] or "none")
             L.append(f"| {n} | {r['deformer']} | {_data(r)} | {grid} | {fin}/{len(ps)} | {np.mean(d):.2f} | {max(d):.2f} | "
                      f"{np.mean(c):.3f} | {max(c):.3f} | {r['locality_mean']:.2f} | {r['locality_max']:.2f} |")
-    L += ["", f"### Live evaluation in Blender (ms per update; ours bound at {a.live_resolution})", "",
+    L += ["", f"### Live evaluation in Blender (ms per update; ours bound at {a.live_resolution})", ""]
+    if result.get("live_command"):
+        L += [f"(Measured again by `{result['live_command']}`, each deformer alone in a fresh scene.)", ""]
+    L += [
           "| model | vertices | cage | ours, grid (default) | ours, dense | ours, top-16 | " + " | ".join(
               f"Mesh Deform p{p}" for p in ([p for p in a.md_precisions if p >= 5] or a.md_precisions)) + " |",
           "|---|---|---|---|---|---|" + "---|" * len([p for p in a.md_precisions if p >= 5] or a.md_precisions)]
@@ -560,6 +563,8 @@ def main():
     ap.add_argument("--picture-models", nargs="+", default=["armadillo", "cactus", "botijo"])
     ap.add_argument("--pictures-only", action="store_true", help="redraw the pictures from the last run in --out")
     ap.add_argument("--from-json", action="store_true", help="rewrite the Markdown (and docs/comparison.md) from the last run")
+    ap.add_argument("--live-only", action="store_true",
+                    help="measure the live evaluation again (a quiet machine matters most there) into the last run")
     ap.add_argument("--out", type=Path, default=BENCH_OUT / "compare")
     ap.add_argument("--docs", type=Path, default=DOCS, help="where the pictures go")
     ap.add_argument("--update-docs", "--update-docs", dest="update_docs", action="store_true",
@@ -579,8 +584,17 @@ def main():
         a.picture_md = a.md_precisions[-1]
     if not (a.data / "MANIFEST.json").exists() and not a.models:
         raise SystemExit(f"no data at {a.data}: pass --data (the models of ../shared/data)")
-    if a.from_json:
+    if a.from_json or a.live_only:
         result = json.loads((a.out / "compare.json").read_text())
+        if a.live_only:
+            for name in result["models"]:
+                result["models"][name]["live"] = worker(
+                    {"kind": "live", "model": str(a.data / name), "resolution": a.live_resolution,
+                     "precisions": [p for p in a.md_precisions if p >= 5] or list(a.md_precisions)}, a.timeout)
+                print(f"{name} live: {result['models'][name]['live']}", flush=True)
+            result["targets"] = targets(result)
+            result["live_command"] = " ".join([Path(sys.executable).name] + sys.argv)
+            (a.out / "compare.json").write_text(json.dumps(result, indent=1))
         md = markdown(result, a)
         (a.out / "compare.md").write_text(md)
         if a.update_docs:

@@ -5,7 +5,7 @@ same mesh and cage, and the time to bake 100 frames to shape keys.
     taskset -c 0 .venv/bin/python scripts/bench_live.py --only armadillo     # the same on one core
 
 Cases: the armadillo (15,002 x 110) and a 50k-vertex UV sphere in a 98-vertex box cage, each with dense,
-grid and top-16 storage; with --production also the armadillo split twice (every triangle into four at its
+grid and top-16 storage, and the armadillo bound with Green coordinates; with --production also the armadillo split twice (every triangle into four at its
 edge midpoints: 240,002 vertices) in a generated 300-vertex cage, dense and grid. Per case: the mean
 modifier `execution_time` over 20 cage edits for our deformer and for Mesh Deform (precision 5, and 6 on
 the plain armadillo), each timed with the other hidden; the size of a .blend holding only the mesh (and
@@ -54,21 +54,22 @@ def subdivide(v, f):
     return v, np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
 
 
-def case(name, mv, mf, cv, cf, resolution, storage="DENSE", precisions=(5,), bake=True):
+def case(name, mv, mf, cv, cf, resolution, storage="DENSE", precisions=(5,), bake=True, method=None):
     bpy.ops.wm.read_homefile(use_empty=True)
     mesh = mesh_object(name, mv, mf)
     twin = mesh_object(name + " (Mesh Deform)", mv, mf)
     cage = mesh_object("Cage", cv, cf)
     select_for_bind(mesh, cage)
     t = time.perf_counter()
-    assert bpy.ops.object.stokes_cage_bind(resolution=resolution, storage=storage, top_k=16) == {"FINISHED"}
+    extra = dict(method=method, outside="FIXED") if method else {}
+    assert bpy.ops.object.stokes_cage_bind(resolution=resolution, storage=storage, top_k=16, **extra) == {"FINISHED"}
     bind_s = time.perf_counter() - t
     twin.hide_viewport = True
     ours = exec_time(mesh, cage, cv)
     twin.hide_viewport = False
     tmp = BENCH_OUT / "bench_live_size.blend"
     tmp.parent.mkdir(parents=True, exist_ok=True)
-    row = {"case": f"{name} {STORAGE_NAMES[storage]}", "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
+    row = {"case": f"{name} {'Green coordinates' if method == 'GREEN' else STORAGE_NAMES[storage]}", "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
            "gn_eval_ms": 1e3 * ours, "saved_mb": saved_mb(mesh, tmp)}
     for precision in precisions:
         # A fresh modifier per precision: rebinding a bound one only toggles it off until the next update.
@@ -133,6 +134,9 @@ def main():
             print(rows[-1], flush=True)
     for storage in ("DENSE", "GRID", "TOPK") if a.only in (None, "armadillo") else ():
         rows.append(case("armadillo", mv, mf, cv, cf, 48, storage, precisions=(5, 6)))
+        print(rows[-1], flush=True)
+    if a.only in (None, "armadillo"):    # Green coordinates (their own storage), against the default above
+        rows.append(case("armadillo", mv, mf, cv, cf, 48, "GRID", precisions=(5, 6), method="GREEN"))
         print(rows[-1], flush=True)
     for storage in ("DENSE", "GRID", "TOPK") if a.only in (None, "sphere") else ():
         rows.append(sphere_case(storage))

@@ -5,7 +5,7 @@ import numpy as np
 from harness.scene_data import evaluated_positions, mesh_object, select_for_bind, set_positions as set_cage
 
 __all__ = ["blob_scene", "box_cage", "clean_scene", "draw_panel", "evaluated_positions", "key_cage_poses", "mesh_object",
-           "procedural_poses", "select_for_bind", "set_cage", "undo_context"]
+           "procedural_poses", "reopened_and_appended", "select_for_bind", "set_cage", "undo_context", "bind_recording"]
 
 
 def clean_scene():
@@ -109,3 +109,48 @@ def procedural_poses(cv):
     a = 0.6 * z
     twist = np.column_stack([cv[:, 0] * np.cos(a) - cv[:, 1] * np.sin(a), cv[:, 0] * np.sin(a) + cv[:, 1] * np.cos(a), cv[:, 2]])
     return [cv, bend, squash, twist]
+
+
+def reopened_and_appended(path, name: str, helper_prefix: str, tmp_path) -> dict:
+    """In a fresh Blender without the add-on: the evaluated positions of object ``name`` in the .blend at
+    ``path`` as reopened, and appended alone into an empty file (which must bring an object whose name
+    starts with ``helper_prefix`` along): {"reopened": (N, 3), "appended": (N, 3)}."""
+    import os
+    import subprocess
+    import sys
+    import textwrap
+    out = tmp_path / "positions.npz"
+    script = textwrap.dedent(f"""
+        import bpy, numpy as np, addon_utils
+        def positions(ob):
+            me = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+            a = np.empty(len(me.vertices) * 3, dtype=np.float32)
+            me.attributes["position"].data.foreach_get("vector", a)
+            return a.reshape(-1, 3)
+        bpy.ops.wm.open_mainfile(filepath={str(path)!r})
+        assert not any(m.__name__.endswith("stokes_cage") for m in addon_utils.modules() if addon_utils.check(m.__name__)[1])
+        reopened = positions(bpy.data.objects[{name!r}])
+        bpy.ops.wm.read_homefile(use_empty=True)
+        with bpy.data.libraries.load({str(path)!r}, link=False) as (src, dst):
+            dst.objects = [{name!r}]
+        bpy.context.scene.collection.objects.link(dst.objects[0])
+        assert any(o.name.startswith({helper_prefix!r}) for o in bpy.data.objects)
+        np.savez({str(out)!r}, reopened=reopened, appended=positions(dst.objects[0]))
+    """)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "fresh_user"))
+    run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-3000:]
+    return dict(np.load(out))
+
+
+def bind_recording(armadillo, **bind_options):
+    """Binds the armadillo fixture's mesh to its cage with these Bind options, after recording what an
+    unbind must restore (vertex bytes, attribute names, the objects in the file):
+    (mesh, cage, mesh vertices, cage vertices, cage faces, that record)."""
+    mesh, cage, mv, cv, cf = armadillo
+    co = np.empty(len(mv) * 3, dtype=np.float32)
+    mesh.data.vertices.foreach_get("co", co)
+    before = co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())
+    select_for_bind(mesh, cage)
+    assert bpy.ops.object.stokes_cage_bind(**bind_options) == {"FINISHED"}
+    return mesh, cage, mv, cv, cf, before

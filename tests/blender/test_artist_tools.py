@@ -36,12 +36,15 @@ def select_cage_vertices(cage, indices):
     bpy.context.view_layer.update()   # a depsgraph update, as a click in the viewport makes
 
 
-@pytest.mark.parametrize("storage_kind", ["DENSE", "TOPK", "GRID"])
+@pytest.mark.parametrize("storage_kind", ["DENSE", "TOPK", "GRID", "GREEN"])
 def test_influence_is_the_stored_weight_and_follows_the_selection(extension, storage_kind):
     from bl_ext.user_default.stokes_cage import influence, storage
     mesh, cage = blob_scene()
     select_for_bind(mesh, cage)
-    assert bpy.ops.object.stokes_cage_bind(resolution=16, storage=storage_kind, top_k=6) == {"FINISHED"}
+    # Green coordinates have their own storage; Show Influence shows their vertex terms.
+    kind = dict(method="GREEN", outside="FIXED") if storage_kind == "GREEN" else dict(storage=storage_kind, top_k=6)
+    assert bpy.ops.object.stokes_cage_bind(resolution=16, **kind) == {"FINISHED"}
+    assert storage.metadata(mesh)["storage"] == storage_kind
     before, rest = traces(mesh), evaluated_positions(mesh)
     meta = storage.metadata(mesh)
     w = storage.read_dense_weights(mesh.data, meta)          # dense, or the top-k weights scattered back
@@ -129,14 +132,20 @@ def head_box(mv, fraction=0.25, margin=0.02):
     return v, f
 
 
-def test_two_cages_add_their_offsets_and_unbind_separately(extension, data):
-    from bl_ext.user_default.stokes_cage import storage
+def body_and_head(data):
+    """A clean scene: the armadillo, its cage ("Body") and a box around its head ("Head"):
+    (mesh, body, head, (mv, mf), (cv, cf), (bv, bf), diagonal)."""
     clean_scene()
     mv, mf = sc.load_obj(data / "armadillo" / "mesh.obj")
     cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
     bv, bf = head_box(mv)
     mesh, body, head = mesh_object("Armadillo", mv, mf), mesh_object("Body", cv, cf), mesh_object("Head", bv, bf)
-    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    return mesh, body, head, (mv, mf), (cv, cf), (bv, bf), np.linalg.norm(mv.max(0) - mv.min(0))
+
+
+def test_two_cages_add_their_offsets_and_unbind_separately(extension, data):
+    from bl_ext.user_default.stokes_cage import storage
+    mesh, body, head, (mv, mf), (cv, cf), (bv, bf), diag = body_and_head(data)
     pose = sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0]
     centre = bv.mean(0)
     head_pose = centre + (bv - centre) @ np.array([[1.2, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.9]]).T + [0.0, 0.02 * diag, 0.0]
@@ -215,6 +224,36 @@ def test_two_cages_add_their_offsets_and_unbind_separately(extension, data):
     co = np.empty(len(mv) * 3, dtype=np.float32)
     mesh.data.vertices.foreach_get("co", co)
     assert np.array_equal(co, mv.astype(np.float32).ravel())
+
+
+def test_a_green_cage_layers_over_the_default_and_unbinds_alone(extension, data):
+    """A Green coordinates binding in slot 1 (its tree reads the ".sc1_" names) over the default in slot 0."""
+    from bl_ext.user_default.stokes_cage import storage
+    mesh, body, head, (mv, mf), (cv, cf), (bv, bf), diag = body_and_head(data)
+    select_for_bind(mesh, body)
+    assert bpy.ops.object.stokes_cage_bind(resolution=32) == {"FINISHED"}
+    select_for_bind(mesh, head)
+    assert bpy.ops.object.stokes_cage_bind(method="GREEN", outside="FIXED") == {"FINISHED"}
+    metas = storage.bindings(mesh)
+    assert [(m["cage"], m["prefix"], m["storage"]) for m in metas] == [("Body", ".sc_", "GRID"), ("Head", ".sc1_", "GREEN")]
+    pose = sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0]
+    centre = bv.mean(0)
+    head_pose = centre + (bv - centre) @ np.array([[1.1, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.95]]).T
+    set_cage(body, pose)
+    set_cage(head, head_pose)
+    body_ref = sc.bind(cv, cf, mv, resolution=32)
+    head_ref = sc.bind(bv, bf, mv, method="green", outside="fixed")
+    body_only = sc.deform(body_ref, pose, rest_points=mv, rest_cage=cv)
+    both = body_only + sc.deform(head_ref, head_pose, rest_points=mv, rest_cage=bv) - mv
+    assert np.abs(evaluated_positions(mesh) - both).max() < 1e-5 * diag
+    assert np.abs(both - body_only).max() > 1e-3 * diag
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_unbind(cage="Head") == {"FINISHED"}
+    assert not any(a.name.startswith(".sc1_") for a in mesh.data.attributes)
+    assert not any(o.name.startswith("Armadillo Stokes Faces") for o in bpy.data.objects)
+    assert np.abs(evaluated_positions(mesh) - body_only).max() < 1e-5 * diag
 
 
 def test_two_rigs_on_one_mesh_chain_and_come_apart(extension):

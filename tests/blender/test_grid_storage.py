@@ -2,29 +2,18 @@
 vertices-only object the nodes' weights, and the grid deformer gathers through the nodes. It must move the
 mesh as rest + W (C' - C) with the weights the core returns, survive saving, reopening without the add-on and
 appending into another file, and unbind to the mesh as it was."""
-import os
-import subprocess
-import sys
-import textwrap
-
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import evaluated_positions, select_for_bind, set_cage  # noqa: E402
+from helpers import bind_recording, evaluated_positions, reopened_and_appended, select_for_bind, set_cage  # noqa: E402
 
 
 @pytest.fixture()
 def bound(armadillo):
-    mesh, cage, mv, cv, cf = armadillo
-    co = np.empty(len(mv) * 3, dtype=np.float32)
-    mesh.data.vertices.foreach_get("co", co)
-    before = co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())
-    select_for_bind(mesh, cage)
-    assert bpy.ops.object.stokes_cage_bind(resolution=32, storage="GRID") == {"FINISHED"}
-    return mesh, cage, mv, cv, cf, before
+    return bind_recording(armadillo, resolution=32, storage="GRID")
 
 
 def test_grid_storage_deforms_as_the_core_grid_binding_does(bound, data):
@@ -92,29 +81,7 @@ def test_grid_storage_saves_reopens_without_the_add_on_and_appends(bound, data, 
     here = evaluated_positions(mesh)
     path = tmp_path / "bound.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    out = tmp_path / "positions.npz"
-    script = textwrap.dedent(f"""
-        import bpy, numpy as np, addon_utils
-        def positions(ob):
-            me = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
-            a = np.empty(len(me.vertices) * 3, dtype=np.float32)
-            me.attributes["position"].data.foreach_get("vector", a)
-            return a.reshape(-1, 3)
-        bpy.ops.wm.open_mainfile(filepath={str(path)!r})
-        assert not any(m.__name__.endswith("stokes_cage") for m in addon_utils.modules() if addon_utils.check(m.__name__)[1])
-        reopened = positions(bpy.data.objects["Armadillo"])
-        # Appended alone into an empty file, the mesh brings its cage and its nodes object along.
-        bpy.ops.wm.read_homefile(use_empty=True)
-        with bpy.data.libraries.load({str(path)!r}, link=False) as (src, dst):
-            dst.objects = ["Armadillo"]
-        bpy.context.scene.collection.objects.link(dst.objects[0])
-        assert any(o.name.startswith("Armadillo Stokes Nodes") for o in bpy.data.objects)
-        np.savez({str(out)!r}, reopened=reopened, appended=positions(dst.objects[0]))
-    """)
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "fresh_user"))
-    run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr[-3000:]
-    got = np.load(out)
+    got = reopened_and_appended(path, "Armadillo", "Armadillo Stokes Nodes", tmp_path)
     np.testing.assert_array_equal(got["reopened"], here)
     np.testing.assert_array_equal(got["appended"], here)
 

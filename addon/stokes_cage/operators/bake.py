@@ -62,6 +62,10 @@ class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.O
         problem = storage.binding_problem(obj, meta)
         if problem:
             return f"{obj.name}: {problem}"
+        if meta.get("storage") == "GREEN":
+            # The rig's fit reads the vertex weights; Green coordinates' face terms are not in them.
+            return (f"{obj.name}: the armature bake cannot fit Green coordinates yet (their face terms are not "
+                    "vertex weights); bake to shape keys or a point cache, or bind with another method")
         self._cage = bpy.data.objects[meta["cage"]]
         weights = storage.read_dense_weights(obj.data, meta)
         self._rest = rig.bind_rest_cage(obj, meta, weights)

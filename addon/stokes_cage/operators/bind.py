@@ -6,8 +6,7 @@ from .. import binding, core, scene_io, storage, worker
 
 # Menus, defaults and ranges come from the core's own tables (native/src/method.rs, options.rs): a method
 # or a choice added there shows up here with nothing to copy.
-# Methods with face terms (Green coordinates) bind in the core but have no live tree here yet: not offered.
-METHODS = core.enum_items([m for m in core.METHODS if not m["face_terms"]])
+METHODS = core.enum_items(core.METHODS)
 BOUNDARY = core.enum_items(core.OPTIONS["boundary"]["choices"])
 OUTSIDE = core.enum_items(core.OPTIONS["outside"]["choices"])
 
@@ -57,7 +56,9 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
         layout = self.layout
         layout.use_property_split = True
         layout.prop(self, "method")
-        applies = core.method_info(self.method)["options"]   # only what changes this method's weights
+        info = core.method_info(self.method)
+        layout.label(text=info["when"], icon="INFO")
+        applies = info["options"]   # only what changes this method's weights
         for prop, option in self._per_method.items():
             if option in applies:
                 layout.prop(self, prop)

@@ -78,6 +78,9 @@ class OBJECT_OT_stokes_cage_fit_sequence(BoundMeshFrameRange, worker.Worker, bpy
             return f"the cage '{meta.get('cage')}' of {obj.name} no longer exists: bind again"
         if meta.get("storage") == "TOPK":
             return f"{obj.name} is bound with Top K storage: rebind with Dense storage to fit a sequence"
+        if meta.get("storage") == "GREEN":   # the fit solves a linear system in the cage; the face terms are not
+            return (f"{obj.name} is bound with Green coordinates, whose face terms are not linear in the cage: "
+                    "rebind with Projected Harmonic (the default) to fit a sequence")
         problem = storage.binding_problem(obj, meta)
         if problem:
             return f"{obj.name}: {problem}"

@@ -28,6 +28,7 @@ class MethodInfo(TypedDict):
     aliases: list[str]
     label: str
     description: str
+    when: str                        # when to pick it, in a few words (the Bind panel shows it)
     grid: bool                       # solves on the voxel grid (takes `resolution`)
     equation: Optional[Literal["laplace", "biharmonic"]]   # None: closed form
     boundary: Optional[Boundary]     # the data it always uses; None: the `boundary` option chooses

@@ -35,44 +35,55 @@ fn sign(x: f64) -> f64 {
 /// GCTriInt(p, v1, v2, η): the integral over the triangle (p, v1, v2) of 1 / |ξ − η| against the
 /// geometry of η's projection p (the paper's Algorithm 1, signed by its convention). A degenerate triangle
 /// (p on the line through v1 and v2, or on one of them) contributes 0.
+///
+/// The paper's θ = π − α and θ = π − α − β are the triangle's exterior angle at v1 and its angle γ at v2;
+/// their sines and cosines come from cross and dot products at those corners, and 1 − cos θ without
+/// cancellation, so a sliver (p all but on an edge's line: α near π, γ near 0) stays accurate where
+/// arccos and 1 − cos would lose every digit.
 fn tri_int(p: DVec3, v1: DVec3, v2: DVec3, eta: DVec3) -> f64 {
-    let (e, pv1) = (v2 - v1, p - v1);
-    let (le, lp) = (e.length(), pv1.length());
-    let (a1, a2) = (v1 - p, v2 - p);
-    let (l1, l2) = (a1.length(), a2.length());
-    let scale = le.max(lp).max(l2);
-    if lp <= 1e-14 * scale || l2 <= 1e-14 * scale || le <= 1e-14 * scale {
+    let (e, pv1, pv2) = (v2 - v1, p - v1, p - v2);
+    let (le, lp, l2) = (e.length(), pv1.length(), pv2.length());
+    let twice_area = e.cross(pv1).length();
+    if twice_area == 0.0 || le == 0.0 || lp == 0.0 || l2 == 0.0 {
         return 0.0;
     }
-    let cos_alpha = (e.dot(pv1) / (le * lp)).clamp(-1.0, 1.0);
-    let cos_beta = (a1.dot(a2) / (l1 * l2)).clamp(-1.0, 1.0);
-    let sin_alpha = (1.0 - cos_alpha * cos_alpha).max(0.0).sqrt();
-    let sin_beta = (1.0 - cos_beta * cos_beta).max(0.0).sqrt();
-    let lambda = lp * lp * sin_alpha * sin_alpha;
-    if lambda <= 1e-28 * scale * scale {
-        return 0.0;
-    }
+    // At v1: α between e and p − v1. At v2: γ between −e and p − v2. At p: β = π − α − γ.
+    let (cos_a, sin_a) = (e.dot(pv1) / (le * lp), twice_area / (le * lp));
+    let (cos_g, sin_g) = (-e.dot(pv2) / (le * l2), twice_area / (le * l2));
+    let lambda = (twice_area / le).powi(2); // squared distance from p to the line through v1 and v2
     let c = (p - eta).length_squared();
-    let beta = if c > 0.0 { cos_beta.acos() } else { 0.0 }; // only √c β needs it
+    // The angle at p (accurate near 0 and π), which only √c β needs.
+    let beta = if c > 0.0 { twice_area.atan2(pv1.dot(pv2)) } else { 0.0 };
     let (sc, sl) = (c.sqrt(), lambda.sqrt());
-    // θ = π − α and θ = π − α − β, their sines and cosines from α's and β's without a trig call.
-    let thetas = [
-        (sin_alpha, -cos_alpha),
-        (sin_alpha * cos_beta + cos_alpha * sin_beta, -(cos_alpha * cos_beta - sin_alpha * sin_beta)),
-    ];
+    // (sin θ, cos θ, 1 − cos θ, 1 + cos θ) for θ = π − α and θ = γ.
+    let (a_minus, a_plus) = one_minus_plus(cos_a, sin_a);
+    let (g_minus, g_plus) = one_minus_plus(cos_g, sin_g);
+    let thetas = [(sin_a, -cos_a, a_plus, a_minus), (sin_g, cos_g, g_minus, g_plus)];
     let mut it = [0.0; 2];
-    for (k, &(s, co)) in thetas.iter().enumerate() {
-        let one_minus = 1.0 - co;
-        if s.abs() <= 1e-15 || one_minus <= 1e-300 {
-            continue; // θ = 0 or π: that edge of the fan is degenerate and contributes 0
+    for (k, &(s, co, one_minus, one_plus)) in thetas.iter().enumerate() {
+        if s == 0.0 || one_minus == 0.0 {
+            continue;
         }
         let s2 = s * s;
         let at = if c > 0.0 { 2.0 * sc * (sc * co / (lambda + s2 * c).sqrt()).atan() } else { 0.0 };
-        let inner = 1.0 - 2.0 * c * co / (c * (1.0 + co) + lambda + (lambda * lambda + lambda * c * s2).sqrt());
+        // The paper's 1 − 2cC / (c(1 + C) + λ + R) with the subtraction done exactly: (c(1 − C) + λ + R) /
+        // (c(1 + C) + λ + R), every term non-negative.
+        let r = (lambda * lambda + lambda * c * s2).sqrt();
+        let inner = (c * one_minus + lambda + r) / (c * one_plus + lambda + r);
         let lg = sl * (2.0 * sl * s2 / (one_minus * one_minus) * inner).ln();
         it[k] = -sign(s) / 2.0 * (at + lg);
     }
     -1.0 / (4.0 * PI) * (it[0] - it[1] - sc * beta).abs()
+}
+
+/// (1 − cos θ, 1 + cos θ) without cancellation, from cos θ and sin θ ≥ 0.
+#[inline]
+fn one_minus_plus(cos: f64, sin: f64) -> (f64, f64) {
+    if cos > 0.0 {
+        (sin * sin / (1.0 + cos), 1.0 + cos)
+    } else {
+        (1.0 - cos, sin * sin / (1.0 - cos))
+    }
 }
 
 /// Adds one triangle's contributions at the point η = 0 (the triangle's vertices given relative to η):
@@ -222,3 +233,4 @@ mod tests {
         }
     }
 }
+

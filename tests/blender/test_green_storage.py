@@ -1,0 +1,94 @@
+"""Green coordinates in Blender (Bind's Coordinates: Green): the vertex and face coordinates on the mesh, the
+cage's triangles on a hidden mesh, and a tree that computes each triangle's stretched normal from the
+evaluated cage. It must move the mesh as the core's Green deformation (rest + Phi (C' - C) + Psi (F(C') -
+F(C))), survive saving, reopening without the add-on and appending, bake, show the vertex terms' influence,
+and unbind to the mesh as it was."""
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import stokes_cage as sc  # noqa: E402
+
+from helpers import bind_recording, evaluated_positions, reopened_and_appended, set_cage  # noqa: E402
+
+
+@pytest.fixture()
+def bound(armadillo):
+    return bind_recording(armadillo, method="GREEN", outside="FIXED")
+
+
+def test_green_deforms_as_the_core_does_on_every_pose(bound, data):
+    mesh, cage, mv, cv, cf, _ = bound
+    from bl_ext.user_default.stokes_cage import storage
+    meta = storage.metadata(mesh)
+    assert meta["storage"] == "GREEN" and meta["method"] == "GREEN"
+    faces = bpy.data.objects[meta["nodes_object"]]
+    reference = sc.bind(cv, cf, mv, method="green", outside="fixed")
+    assert len(faces.data.polygons) == meta["cage_triangles"] == len(reference.faces.triangles)
+    assert faces.hide_render and faces.hide_viewport
+    names = {a.name for a in mesh.data.attributes}
+    groups = (len(cv) + 2) // 3, (len(reference.faces.triangles) + 2) // 3
+    assert {f".sc_x_{m}" for m in range(groups[0])} | {f".sc_y_{m}" for m in range(groups[1])} | {".sc_rest"} <= names
+    # The stored vertex terms are the core's, and Show Influence reads them. Blender holds the mesh and the
+    # weights in float32: relative to the largest weight, 1e-5 is about a hundred float32 roundings.
+    stored = storage.read_dense_weights(mesh.data, meta)
+    assert np.abs(stored - reference.weights).max() < 1e-5 * np.abs(reference.weights).max()
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    assert np.abs(evaluated_positions(mesh) - mv).max() < 1e-5 * diag     # rest pose: in place
+    for p in sorted((data / "armadillo").glob("cage_deformed_*.obj")):
+        pose = sc.load_obj(p)[0]
+        set_cage(cage, pose)
+        expected = sc.deform(reference, pose, rest_points=mv, rest_cage=cv)
+        err = np.abs(evaluated_positions(mesh) - expected).max() / diag
+        assert err < 1e-5, f"{p.name}: Green deformer off the core's by {err:.2e} of the diagonal"
+        # ... and not the vertex terms alone: the face terms move the mesh too.
+        assert np.abs(mv + reference.weights @ (pose - cv) - expected).max() > 1e-3 * diag
+
+
+def test_green_saves_reopens_without_the_add_on_and_appends(bound, data, tmp_path):
+    mesh, cage, *_ = bound
+    set_cage(cage, sc.load_obj(data / "armadillo" / "cage_deformed_04.obj")[0])
+    here = evaluated_positions(mesh)
+    path = tmp_path / "green.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    got = reopened_and_appended(path, "Armadillo", "Armadillo Stokes Faces", tmp_path)
+    np.testing.assert_array_equal(got["reopened"], here)
+    np.testing.assert_array_equal(got["appended"], here)
+
+
+def test_green_bakes_to_shape_keys_and_unbinds_to_the_mesh_as_it_was(bound):
+    mesh, cage, mv, cv, cf, before = bound
+    scene = bpy.context.scene
+    for f, s in ((1, 0.01), (3, 0.013)):
+        cage.scale = (s, 0.01, s)
+        cage.keyframe_insert("scale", frame=f)
+    live = []
+    for f in range(1, 4):
+        scene.frame_set(f)
+        live.append(evaluated_positions(mesh))
+    assert np.abs(live[2] - live[0]).max() > 1.0
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=3, target="SHAPE_KEYS") == {"FINISHED"}
+    diag = np.linalg.norm(mv.max(0) - mv.min(0))
+    for f in range(1, 4):
+        scene.frame_set(f)
+        assert np.abs(evaluated_positions(mesh) - live[f - 1]).max() < 1e-6 * diag
+    # Unbind (the shape keys are the user's now): the binding's attributes and triangles mesh go.
+    if mesh.data.shape_keys is not None:
+        mesh.shape_key_clear()
+    cage.animation_data_clear()
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
+    co = np.empty(len(mesh.data.vertices) * 3, dtype=np.float32)
+    mesh.data.vertices.foreach_get("co", co)
+    assert (co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())) == before
+
+
+def test_green_armature_bake_is_refused_with_the_way_out(bound):
+    mesh, *_ = bound
+    bpy.context.view_layer.objects.active = mesh
+    with pytest.raises(RuntimeError, match="shape keys"):
+        bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=2, target="ARMATURE")
+    assert not any(o.type == "ARMATURE" for o in bpy.data.objects)
