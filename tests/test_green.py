@@ -160,3 +160,26 @@ def test_a_quad_cage_binds_through_its_triangles_and_rejects_a_wrong_pose():
     stack = np.stack([cv, cv * 2.0])
     out = sc.deform(b, stack)
     assert out.shape == (2, 2, 3) and np.abs(out[1] - 2.0 * pts).max() < 1e-9
+
+
+def test_a_rig_fits_green_coordinates_own_frames():
+    """fit_skinning(targets=...): the offsets a deformer that is not linear in the cage makes. Given W (c' - c)
+    as targets it is the default fit exactly; given Green's offsets it fits them better than the default,
+    which only sees the vertex terms."""
+    cv, cf = l_cage()
+    pts = inside_points(cv, cf, 120, np.random.default_rng(11))
+    b = sc.bind(cv, cf, pts, method="green")
+    rng = np.random.default_rng(12)
+    frames = np.stack([cv + rng.normal(scale=0.08, size=cv.shape) for _ in range(4)])
+    linear = np.einsum("nc,fcd->fnd", b.weights, frames - cv[None])
+    plain = sc.fit_skinning(b.weights, frames, cv, rest_points=pts)
+    same = sc.fit_skinning(b.weights, frames, cv, rest_points=pts, targets=linear)
+    assert np.array_equal(plain[0], same[0]) and np.allclose(plain[1], same[1])
+    green = sc.deform(b, frames, rest_points=pts, rest_cage=cv) - pts[None]
+    fit = sc.fit_skinning(b.weights, frames, cv, rest_points=pts, targets=green)
+    def error(f):
+        return np.linalg.norm(sc.skin(pts, f[0], f[1], frames, cv) - (pts[None] + green), axis=2).max()
+    assert error(fit) < error(plain)
+    assert abs(fit.report["max_all"] * np.linalg.norm(pts.max(0) - pts.min(0)) - error(fit)) < 1e-9
+    with pytest.raises(sc.StokesCageError, match="targets must have shape"):
+        sc.fit_skinning(b.weights, frames, cv, targets=green[:2])

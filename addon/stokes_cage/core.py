@@ -15,6 +15,7 @@ OPTIONS = {o["name"]: o for o in _wheel.OPTIONS}
 
 bind = _wheel.bind
 GridWeights = _wheel.GridWeights
+FaceTerms = _wheel.FaceTerms
 fit_skinning = _wheel.fit_skinning
 generate_cage = _wheel.generate_cage
 fit_cage_sequence = _wheel.fit_cage_sequence

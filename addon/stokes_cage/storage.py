@@ -132,6 +132,21 @@ def read_grid(mesh, meta: dict):
     return grid, read_rest_term(nodes_mesh)
 
 
+def read_green(mesh, meta: dict):
+    """A Green binding back: its vertex coordinates (N, C) float64 and the core's ``FaceTerms`` (the face
+    coordinates, the cage's triangles as the bind oriented them, the rest cage); ValueError if its
+    triangles mesh is gone."""
+    faces_mesh = _nodes_or_raise(meta)
+    prefix = meta.get("prefix", NAMESPACE)
+    c, t = int(meta["cage_vertices"]), len(faces_mesh.polygons)
+    phi = read_lanes(mesh, c, prefix + GRID_LANES).astype(np.float64)
+    psi = read_lanes(mesh, t, prefix + GREEN_FACE_LANES).astype(np.float64)
+    corners = np.empty(3 * t, dtype=np.int32)
+    faces_mesh.polygons.foreach_get("vertices", corners)   # every face a triangle, in the bind's order
+    rest = np.array(list(meta["rest_cage"]), dtype=np.float64).reshape(-1, 3)
+    return phi, core.FaceTerms(psi, corners.reshape(-1, 3).astype(np.uint32), rest)
+
+
 def grid_nodes(meta):
     """The mesh of a grid binding's nodes object, or None (not grid storage, or the object is gone)."""
     import bpy

@@ -292,7 +292,7 @@ fn fit_cage_sequence<'py>(
 }
 
 #[pyfunction]
-#[pyo3(signature = (weights, cage_frames, rest_cage, max_influences, static_bone, regularization, rest_points=None, progress=None, max_bones=None))]
+#[pyo3(signature = (weights, cage_frames, rest_cage, max_influences, static_bone, regularization, rest_points=None, progress=None, max_bones=None, targets=None))]
 #[allow(clippy::too_many_arguments)]
 fn fit_skinning<'py>(
     py: Python<'py>,
@@ -305,6 +305,7 @@ fn fit_skinning<'py>(
     rest_points: Option<PyReadonlyArray2<'py, f64>>,
     progress: Option<Py<PyAny>>,
     max_bones: Option<usize>,
+    targets: Option<PyReadonlyArray3<'py, f64>>,
 ) -> PyResult<SkinningResult<'py>> {
     use crate::skinning::fit_skinning::{fit_skinning as core, SkinningInput, SkinningOptions};
     let shape = weights.as_array().shape().to_vec();
@@ -318,6 +319,10 @@ fn fit_skinning<'py>(
         rest_cage: rest_cage.as_slice().map_err(|_| contiguous("rest_cage"))?,
         rest_points: match &rest_points {
             Some(p) => Some(p.as_slice().map_err(|_| contiguous("rest_points"))?),
+            None => None,
+        },
+        targets: match &targets {
+            Some(t) => Some(t.as_slice().map_err(|_| contiguous("targets"))?),
             None => None,
         },
     };

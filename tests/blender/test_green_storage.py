@@ -84,11 +84,3 @@ def test_green_bakes_to_shape_keys_and_unbinds_to_the_mesh_as_it_was(bound):
     co = np.empty(len(mesh.data.vertices) * 3, dtype=np.float32)
     mesh.data.vertices.foreach_get("co", co)
     assert (co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())) == before
-
-
-def test_green_armature_bake_is_refused_with_the_way_out(bound):
-    mesh, *_ = bound
-    bpy.context.view_layer.objects.active = mesh
-    with pytest.raises(RuntimeError, match="shape keys"):
-        bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=2, target="ARMATURE")
-    assert not any(o.type == "ARMATURE" for o in bpy.data.objects)

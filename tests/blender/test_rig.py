@@ -44,11 +44,14 @@ def blob(extension):
     return blob_scene()
 
 
-@pytest.mark.parametrize("storage_kind", ["DENSE", "GRID"])
+@pytest.mark.parametrize("storage_kind", ["DENSE", "GRID", "GREEN"])
 def test_armature_bake_on_a_primitive_reproduces_the_live_deformer(blob, storage_kind):
+    """Green coordinates, not linear in the cage, are fitted to their own deformed frames (their face terms
+    included); the last check's truncated weights are then their vertex terms alone."""
     mesh, cage = blob
     select_for_bind(mesh, cage)
-    assert bpy.ops.object.stokes_cage_bind(resolution=24, storage=storage_kind) == {"FINISHED"}
+    kind = dict(method="GREEN", outside="FIXED") if storage_kind == "GREEN" else dict(storage=storage_kind)
+    assert bpy.ops.object.stokes_cage_bind(resolution=24, **kind) == {"FINISHED"}
     frames = [1, 2, 3, 4]
     live = frames_of(mesh, frames, world=False)
     rig = bake_rig(mesh, 1, 4, k=4)

@@ -62,15 +62,15 @@ class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.O
         problem = storage.binding_problem(obj, meta)
         if problem:
             return f"{obj.name}: {problem}"
-        if meta.get("storage") == "GREEN":
-            # The rig's fit reads the vertex weights; Green coordinates' face terms are not in them.
-            return (f"{obj.name}: the armature bake cannot fit Green coordinates yet (their face terms are not "
-                    "vertex weights); bake to shape keys or a point cache, or bind with another method")
         self._cage = bpy.data.objects[meta["cage"]]
-        weights = storage.read_dense_weights(obj.data, meta)
+        # Green coordinates are not linear in the cage: the fit gets their own offsets per frame (work), and
+        # their vertex terms only for its pull.
+        self._green = storage.read_green(obj.data, meta) if meta.get("storage") == "GREEN" else None
+        weights = self._green[0] if self._green else storage.read_dense_weights(obj.data, meta)
         self._rest = rig.bind_rest_cage(obj, meta, weights)
         # The deformer's Strength and Mask scale its offsets: scaled rows put the rest on the static bone.
-        self._scaled = weights * rig.deformer_gain(obj, mod)[:, None]
+        self._gain = rig.deformer_gain(obj, mod)
+        self._scaled = weights * self._gain[:, None]
         self._points = scene_io.mesh_points(obj)
         return None
 
@@ -91,9 +91,15 @@ class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.O
             self._frames = np.array(self._read, dtype=np.float32)   # writing them is apply's
             return
         self._cages = np.array(self._read)
+        targets = None
+        if self._green:
+            phi, faces = self._green
+            rest_faces = faces.vectors(self._rest)
+            targets = np.stack([phi @ (c - self._rest) + faces.weights @ (faces.vectors(c) - rest_faces)
+                                for c in self._cages]) * self._gain[None, :, None]
         self._fit = core.fit_skinning(self._scaled, self._cages, self._rest, max_influences=self.max_influences,
                                     static_bone=True, rest_points=self._points, progress=progress,
-                                    max_bones=self.max_bones or None)
+                                    max_bones=self.max_bones or None, targets=targets)
 
     def report_failure(self, error):
         if isinstance(error, ValueError):   # a frame whose vertex count differs: a modifier adds or removes some

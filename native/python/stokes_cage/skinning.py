@@ -48,7 +48,7 @@ class SkinningFit(tuple):
 
 def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, static_bone: bool = False,
                  regularization: float = 0.03, rest_points=None, max_bones: Optional[int] = None,
-                 progress: Optional[Callable[[float], Optional[bool]]] = None) -> SkinningFit:
+                 progress: Optional[Callable[[float], Optional[bool]]] = None, targets=None) -> SkinningFit:
     """Fits at most ``max_influences`` non-negative weights per vertex, summing to 1, to bones that translate
     with the cage vertices: min over s of sum_f |sum_j s_j (c'_fj - c_j) - (W (c'_f - c))_i|^2 per vertex, over
     the given frames (include poses the rig must hold; the rest pose adds nothing).
@@ -67,6 +67,10 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
     rest positions p (default W times the rest cage) and ``regularization`` does not apply. The result's
     ``transforms`` and ``heads`` give the bones.
 
+    ``targets`` (F, N, 3): the offsets the rig must reproduce in each frame, for a deformer that is not linear
+    in the cage (Green coordinates: ``deform(b, frames, rest_points=p, rest_cage=c) - p``); ``weights`` then
+    only set the fit's pull (Green's vertex terms). Default: W (c'_f - c).
+
     Returns a :class:`SkinningFit`, ``(indices (N, k) int32, skin_weights (N, k) float64, report)``; rows are
     sorted largest first and unused slots repeat the first index with weight 0. The report has the error per
     frame (``rms``, ``max``) and overall (``rms_all``, ``max_all``) as fractions of the diagonal, ``bones``,
@@ -81,9 +85,16 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
     rp = None if rest_points is None else points3(rest_points, "rest_points")
     if max_bones is not None and int(max_bones) < 1:
         raise StokesCageError(f"max_bones must be at least 1 (engines budget 50 to 150 per mesh); got {max_bones}")
-    idx, s, rep, bones = _native.fit_skinning(w, _frames(cage_frames, rc.shape[0]), rc, int(max_influences),
-                                              bool(static_bone), float(regularization), rp, progress,
-                                              None if max_bones is None else int(max_bones))
+    frames = _frames(cage_frames, rc.shape[0])
+    tg = None
+    if targets is not None:
+        tg = np.ascontiguousarray(targets, dtype=np.float64)
+        if tg.shape != (frames.shape[0], w.shape[0], 3):
+            raise StokesCageError(f"targets must have shape ({frames.shape[0]}, {w.shape[0]}, 3): an offset per frame "
+                                  f"and vertex; got {tg.shape}")
+    idx, s, rep, bones = _native.fit_skinning(w, frames, rc, int(max_influences), bool(static_bone),
+                                              float(regularization), rp, progress,
+                                              None if max_bones is None else int(max_bones), tg)
     transforms, heads = (None, None) if bones is None else (np.asarray(bones[0]), np.asarray(bones[1]))
     return SkinningFit(np.asarray(idx), np.asarray(s), rep, transforms, heads)
 

@@ -106,6 +106,9 @@ pub struct SkinningInput<'a> {
     pub cage_frames: &'a [f64],
     pub rest_cage: &'a [f64],
     pub rest_points: Option<&'a [f64]>,
+    /// The offsets the rig must reproduce, F x N x 3 (frame-major): d_fi of a deformer that is not linear
+    /// in the cage (Green coordinates' face terms). None: (W t_f)_i.
+    pub targets: Option<&'a [f64]>,
 }
 
 /// Fits skinning weights; see the module documentation.
@@ -117,7 +120,7 @@ pub struct SkinningInput<'a> {
 /// let (weights, rest) = ([0.5, 0.5], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
 /// let frames = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 0.0, 2.0, 0.0, 0.0];
 /// let input = SkinningInput { weights: &weights, vertices: 1, cage_vertices: 2, cage_frames: &frames,
-///                             rest_cage: &rest, rest_points: None };
+///                             rest_cage: &rest, rest_points: None, targets: None };
 /// let fit = fit_skinning(&input, &SkinningOptions::default(), &Progress::none()).unwrap();
 /// assert!((fit.weights[0] - 0.5).abs() < 1e-6 && fit.report.max_all < 1e-6);
 /// ```
@@ -178,7 +181,10 @@ pub fn fit_skinning(input: &SkinningInput, opts: &SkinningOptions, progress: &Pr
                 let w = &input.weights[i * c..(i + 1) * c];
                 for f in 0..nf {
                     for d in 0..3 {
-                        target[f * 3 + d] = (0..c).map(|j| w[j] * t[(f * b + j) * 3 + d]).sum();
+                        target[f * 3 + d] = match input.targets {
+                            Some(tg) => tg[(f * n + i) * 3 + d],
+                            None => (0..c).map(|j| w[j] * t[(f * b + j) * 3 + d]).sum(),
+                        };
                     }
                 }
                 // The pull's target: the dense row, and what it leaves at rest for the static bone.
@@ -229,7 +235,10 @@ fn fit_with_budget(input: &SkinningInput, opts: &SkinningOptions, budget: usize,
         for i in 0..n {
             let w = &input.weights[i * c..(i + 1) * c];
             for d in 0..3 {
-                let offset: f64 = (0..c).map(|j| w[j] * (input.cage_frames[(f * c + j) * 3 + d] - input.rest_cage[j * 3 + d])).sum();
+                let offset: f64 = match input.targets {
+                    Some(tg) => tg[(f * n + i) * 3 + d],
+                    None => (0..c).map(|j| w[j] * (input.cage_frames[(f * c + j) * 3 + d] - input.rest_cage[j * 3 + d])).sum(),
+                };
                 frame[i * 3 + d] = rest[i * 3 + d] + offset;
             }
         }
@@ -368,6 +377,14 @@ fn check(input: &SkinningInput, opts: &SkinningOptions) -> Result<usize> {
         )));
     }
     let nf = input.cage_frames.len() / (c * 3);
+    if let Some(tg) = input.targets {
+        if tg.len() != nf * n * 3 {
+            return Err(Error::BadInput(format!(
+                "targets must be ({nf}, {n}, 3): an offset per frame and mesh vertex; got {} values",
+                tg.len()
+            )));
+        }
+    }
     if let Some(p) = input.rest_points {
         if p.len() != n * 3 {
             return Err(Error::BadInput(format!("rest points must be ({n}, 3); got {} values", p.len())));
@@ -455,7 +472,7 @@ mod tests {
     fn unlimited_influences_reproduce_nonnegative_weights() {
         let (w, corners, p) = cube();
         let frames = stretch_frames(&corners);
-        let input = SkinningInput { weights: &w, vertices: 64, cage_vertices: 8, cage_frames: &frames, rest_cage: &corners, rest_points: Some(&p) };
+        let input = SkinningInput { weights: &w, vertices: 64, cage_vertices: 8, cage_frames: &frames, rest_cage: &corners, rest_points: Some(&p), targets: None };
         let fit = fit_skinning(&input, &SkinningOptions { max_influences: 8, ..Default::default() }, &Progress::none()).unwrap();
         assert!(fit.report.max_all < 1e-6, "{:?}", fit.report);
         for row in fit.weights.chunks(8) {
@@ -467,7 +484,7 @@ mod tests {
     fn four_influences_fit_better_than_truncation() {
         let (w, corners, p) = cube();
         let frames = stretch_frames(&corners);
-        let input = SkinningInput { weights: &w, vertices: 64, cage_vertices: 8, cage_frames: &frames, rest_cage: &corners, rest_points: Some(&p) };
+        let input = SkinningInput { weights: &w, vertices: 64, cage_vertices: 8, cage_frames: &frames, rest_cage: &corners, rest_points: Some(&p), targets: None };
         let fit = fit_skinning(&input, &SkinningOptions { max_influences: 2, ..Default::default() }, &Progress::none()).unwrap();
         // Truncation to the two largest weights, renormalised, measured the same way.
         let nf = frames.len() / 24;
@@ -499,7 +516,7 @@ mod tests {
         for (i, x) in w.iter_mut().enumerate() {
             *x *= if i / 8 < 32 { 0.5 } else { 0.0 };
         }
-        let input = SkinningInput { weights: &w, vertices: 64, cage_vertices: 8, cage_frames: &frames, rest_cage: &corners, rest_points: Some(&p) };
+        let input = SkinningInput { weights: &w, vertices: 64, cage_vertices: 8, cage_frames: &frames, rest_cage: &corners, rest_points: Some(&p), targets: None };
         let opts = SkinningOptions { max_influences: 9, static_bone: true, ..Default::default() };
         let fit = fit_skinning(&input, &opts, &Progress::none()).unwrap();
         assert!(fit.report.max_all < 1e-6, "{:?}", fit.report);
@@ -511,7 +528,7 @@ mod tests {
 
     #[test]
     fn bad_input_is_named() {
-        let input = SkinningInput { weights: &[1.0], vertices: 1, cage_vertices: 1, cage_frames: &[0.0; 4], rest_cage: &[0.0; 3], rest_points: None };
+        let input = SkinningInput { weights: &[1.0], vertices: 1, cage_vertices: 1, cage_frames: &[0.0; 4], rest_cage: &[0.0; 3], rest_points: None, targets: None };
         let e = fit_skinning(&input, &SkinningOptions::default(), &Progress::none()).err().unwrap();
         assert!(e.to_string().contains("cage frames must be (frames, 1, 3)"), "{e}");
         let input = SkinningInput { cage_frames: &[0.0; 3], ..input };
