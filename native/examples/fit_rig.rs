@@ -25,7 +25,7 @@ fn main() {
     let points: Vec<f64> = mesh.vertices.iter().flatten().copied().collect();
     let weights: Vec<f64> = b.weights.iter().copied().collect();
     let input = SkinningInput { weights: &weights, vertices: mesh.vertices.len(), cage_vertices: cage.vertices.len(),
-                                cage_frames: &frames, rest_cage: &rest, rest_points: Some(&points) };
+                                cage_frames: &frames, rest_cage: &rest, rest_points: Some(&points), targets: None };
     let opts = SkinningOptions { max_influences: k, static_bone: true, max_bones: (bones > 0).then_some(bones), ..Default::default() };
     let fit = fit_skinning(&input, &opts, &Progress::none()).unwrap();
     let r = &fit.report;
