@@ -129,7 +129,8 @@ def test_the_method_and_option_tables_describe_what_bind_accepts():
     for m in sc.METHODS:
         assert set(m) == _typed_dict_keys(tree, "MethodInfo")
         assert set(m["options"]) <= set(options), m["name"]
-        assert m["grid"] == ("resolution" in m["options"]), m["name"]
+        # The grid methods, and Green coordinates (their grid form), take a resolution; the others not.
+        assert (m["grid"] or m["face_terms"]) == ("resolution" in m["options"]), m["name"]
         if m["grid"]:   # a grid method either fixes its boundary data or takes the option
             assert (m["boundary"] is None) == ("boundary" in m["options"]), m["name"]
     assert options["resolution"]["default"] == 64 and options["resolution"]["min"] == sc.MIN_RESOLUTION

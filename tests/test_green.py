@@ -148,6 +148,12 @@ def test_points_outside_are_fixed_or_refused():
     assert np.array_equal(moved[1], pts[1])                     # fixed: it stays where it is
     assert np.abs(moved[[0, 2]] - 1.3 * pts[[0, 2]]).max() < 1e-9
     assert b.report["points_fixed"] == 1
+    # Through the grid the same, also for a point far outside the grid itself.
+    far = np.vstack([pts, [[40.0, -3.0, 9.0]]])
+    g = sc.bind(cv, cf, far, method="green", outside="fixed", form="grid", resolution=16)
+    assert g.outside.tolist() == [False, True, False, True] and not g.grid.coefficients[[1, 3]].any()
+    moved = sc.deform(g, pose, rest_points=far, rest_cage=cv)
+    assert np.array_equal(moved[[1, 3]], far[[1, 3]]) and np.abs(moved[[0, 2]] - 1.3 * far[[0, 2]]).max() < 1e-9
 
 
 def test_a_quad_cage_binds_through_its_triangles_and_rejects_a_wrong_pose():
@@ -183,3 +189,63 @@ def test_a_rig_fits_green_coordinates_own_frames():
     assert abs(fit.report["max_all"] * np.linalg.norm(pts.max(0) - pts.min(0)) - error(fit)) < 1e-9
     with pytest.raises(sc.StokesCageError, match="targets must have shape"):
         sc.fit_skinning(b.weights, frames, cv, targets=green[:2])
+
+
+def test_a_point_on_the_cage_gets_the_limit_from_inside():
+    """On a face the integrals give half the point (the jump across the surface); the kernel completes it
+    with the face's own coordinates, which is the limit from inside: no error, and continuous."""
+    cv, cf = cube_cage()
+    # On the x = 1, z = 1 and y = 1 faces (the ones the inside test counts in: on the surface it may go
+    # either way, and points it counts out are fixed or refused as any outside point).
+    on = np.array([[1.0, 0.4, 0.35], [0.3, 0.6, 1.0], [0.3, 1.0, 0.6]])
+    inward = on - 1e-7 * np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+    b, near = sc.bind(cv, cf, on, method="green"), sc.bind(cv, cf, inward, method="green")
+    assert np.abs(b.weights.sum(1) - 1).max() < 1e-10
+    assert np.abs(sc.deform(b, cv) - on).max() < 1e-10
+    # 1e-7 inward moves every coordinate by at most a few 1e-7 (their gradients are O(1) on a unit cube).
+    assert np.abs(b.weights - near.weights).max() < 1e-5
+    assert np.abs(b.faces.weights - near.faces.weights).max() < 1e-5
+
+
+def test_the_grid_form_interpolates_the_coordinates_at_the_nodes():
+    """form="grid": per point its cell's 8 nodes; the nodes' phi and psi are the closed form's (the
+    reference's, at nodes inside), the points' the trilinear interpolation, and the grid deformation equals
+    the interpolated coordinates' own. Rest reproduction and sum(phi) = 1 hold exactly everywhere, also in
+    cells that straddle the cage (their outside nodes carry the extension across the nearest face)."""
+    cv, cf = l_cage()
+    pts = inside_points(cv, cf, 300, np.random.default_rng(13))
+    b = sc.bind(cv, cf, pts, method="green", form="grid", resolution=16)
+    g = b.grid
+    assert g.node_face_weights.shape == (len(g.node_weights), len(b.faces.triangles)) and repr(b).endswith("green, grid)")
+    tris = b.faces.triangles.astype(int)
+    phi, psi = green_reference(cv, tris, g.node_positions)
+    inside = np.abs(phi.sum(1) - 1) < 1e-9                        # the raw integrals give 0 outside
+    assert 0 < inside.sum() < len(inside)
+    assert np.abs(g.node_weights[inside] - phi[inside]).max() < 1e-10
+    assert np.abs(g.node_face_weights[inside] - psi[inside]).max() < 1e-10
+    deep = inside[g.corners].all(1)                               # points whose whole cell is inside
+    interp_phi = np.einsum("nk,nkc->nc", g.coefficients[deep], phi[g.corners[deep]])
+    assert deep.sum() > 50 and np.abs(b.weights[deep] - interp_phi).max() < 1e-10
+    diag = np.linalg.norm(cv.max(0) - cv.min(0))
+    assert np.abs(b.weights.sum(1) - 1).max() < 1e-10
+    assert np.abs(sc.deform(b, cv) - pts).max() < 1e-9 * diag
+    pose = cv + np.random.default_rng(14).normal(scale=0.05, size=cv.shape)
+    direct = b.weights @ pose + b.faces.weights @ b.faces.vectors(pose)
+    assert np.abs(sc.deform(b, pose) - direct).max() < 1e-12 * diag
+    offset = sc.deform(b, pose, rest_points=pts, rest_cage=cv)
+    assert np.abs(offset - direct).max() < 1e-9 * diag
+    # Not the closed form itself (Green coordinates are not trilinear), but near it on a fine grid.
+    exact = sc.bind(cv, cf, pts, method="green")
+    err = np.abs(sc.deform(exact, pose) - sc.deform(b, pose)).max() / diag
+    assert 1e-6 < err < 2e-2, err
+
+
+def test_the_grid_form_refuses_what_it_cannot_hold():
+    cv, cf = cube_cage()
+    pts = np.array([[0.5, 0.5, 0.5]])
+    with pytest.raises(sc.StokesCageError, match="resolution 4 is out of range"):
+        sc.bind(cv, cf, pts, method="green", form="grid", resolution=4)
+    with pytest.raises(sc.StokesCageError, match="memory budget"):
+        sc.bind(cv, cf, pts, method="green", form="grid", memory_budget=1000)
+    with pytest.raises(sc.StokesCageError, match="grid form"):
+        sc.bind(cv, cf, pts, method="mvc", form="grid")

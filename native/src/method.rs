@@ -132,7 +132,8 @@ pub const METHODS: &[MethodSpec] = &[
         description: "Green coordinates: keep surface detail best (bend and shear least of all measured), but not affine: squash, stretch and shear of the cage move the mesh only roughly so",
         when: "Keeps surface detail best; squash and stretch only roughly (not affine)",
         needs: Needs::ClosedForm(Kernel::Green),
-        options: &["outside"],
+        // resolution and memory_budget only with form = grid (the coordinates at grid nodes, interpolated)
+        options: &["outside", "form", "resolution", "memory_budget"],
     },
 ];
 

@@ -227,7 +227,8 @@ pub const OPTIONS: &[OptionSpec] = &[
 
 /// Refuses options no bind can run with, saying which values would do.
 pub(crate) fn check(opts: &Options) -> Result<()> {
-    if opts.method.spec().needs_grid() && !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&opts.resolution) {
+    let gridded = opts.method.spec().needs_grid() || opts.form == Form::Grid;
+    if gridded && !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&opts.resolution) {
         return Err(Error::BadOption(format!(
             "resolution {} is out of range; use {MIN_RESOLUTION} to {MAX_RESOLUTION} cells along the cage's longest axis ({DEFAULT_RESOLUTION} is a good default)",
             opts.resolution
@@ -236,9 +237,9 @@ pub(crate) fn check(opts: &Options) -> Result<()> {
     if !(opts.tol > 0.0 && opts.tol < 1.0) {
         return Err(Error::BadOption(format!("tol {} must be between 0 and 1 ({DEFAULT_TOL:e} is the default)", opts.tol)));
     }
-    if opts.form == Form::Grid && !opts.method.spec().needs_grid() {
+    if opts.form == Form::Grid && !opts.method.spec().needs_grid() && !opts.method.spec().face_terms() {
         return Err(Error::BadOption(format!(
-            "method \"{}\" has no grid to hold its weights; use form=\"dense\" or a grid method",
+            "method \"{}\" has no grid to hold its weights; use form=\"dense\", a grid method, or \"green\" (it has a grid form)",
             opts.method.spec().name
         )));
     }

@@ -39,27 +39,35 @@ class GridWeights:
     (``corners`` (N, 8) uint32, rows of ``node_weights``) and their trilinear ``coefficients`` (N, 8), summing
     to 1 (all 0 for a point left fixed); per node used, its weights ``node_weights`` (M, C), each row summing
     to 1 and reproducing the node's position (``node_positions`` (M, 3)) where the method is exact. The dense
-    weights are the interpolation W = sum_k t_k U[j_k]; they are never needed to deform."""
+    weights are the interpolation W = sum_k t_k U[j_k]; they are never needed to deform. Green coordinates
+    add their face coordinates at the nodes, ``node_face_weights`` (M, T)."""
 
     corners: np.ndarray
     coefficients: np.ndarray
     node_weights: np.ndarray
     node_positions: np.ndarray
+    node_face_weights: Optional[np.ndarray] = None
 
-    def dense(self) -> np.ndarray:
-        """W (N, C): each row the trilinear sum of its corners' rows (one corner at a time: never N x 8 x C)."""
-        w = np.zeros((len(self.corners), self.node_weights.shape[1]))
+    def dense(self, node_values=None) -> np.ndarray:
+        """W (N, C): each row the trilinear sum of its corners' rows (one corner at a time: never N x 8 x C);
+        or the same interpolation of other per-node rows (M, K), such as ``node_face_weights``."""
+        u = self.node_weights if node_values is None else node_values
+        w = np.zeros((len(self.corners), u.shape[1]))
         for k in range(self.corners.shape[1]):
-            w += self.coefficients[:, k, None] * self.node_weights[self.corners[:, k]]
+            w += self.coefficients[:, k, None] * u[self.corners[:, k]]
         return w
+
+    def gather(self, node_values) -> np.ndarray:
+        """sum_k t_k y[j_k] per point of per-node vectors y (M, 3) -> (N, 3), or (F, M, 3) -> (F, N, 3)."""
+        y = np.asarray(node_values)
+        return np.einsum("nk,...nkd->...nd", self.coefficients, y[..., self.corners, :])
 
     def deform(self, cage_positions, rest_points=None, rest_cage=None) -> np.ndarray:
         """p' = sum_k t_k (U c')[j_k] for one pose (C, 3) -> (N, 3) or a stack (F, C, 3) -> (F, N, 3): a pass
         over the nodes, then 8 per point. With ``rest_points`` and ``rest_cage``, the offset form."""
         c = np.asarray(cage_positions, dtype=np.float64)
         moved = c - np.asarray(rest_cage, dtype=np.float64) if rest_cage is not None else c
-        y = np.einsum("mc,...cd->...md", self.node_weights, moved)              # (..., M, 3)
-        out = np.einsum("nk,...nkd->...nd", self.coefficients, y[..., self.corners, :])
+        out = self.gather(np.einsum("mc,...cd->...md", self.node_weights, moved))
         return out + np.asarray(rest_points, dtype=np.float64) if rest_points is not None else out
 
 
@@ -91,7 +99,7 @@ class Binding:
 
     def __init__(self, weights=None, report=None, outside=None, grid: Optional[GridWeights] = None,
                  faces: Optional[FaceTerms] = None):
-        self._weights, self.grid, self.faces = weights, grid, faces
+        self._weights, self.grid, self._faces = weights, grid, faces
         self.report: "BindReport" = report if report is not None else {}  # type: ignore[assignment]
         self.outside = np.zeros(0, dtype=bool) if outside is None else outside
 
@@ -105,8 +113,22 @@ class Binding:
     def weights(self, value) -> None:
         self._weights = value
 
+    @property
+    def faces(self) -> Optional[FaceTerms]:
+        """Green coordinates' face terms (None for the other methods); through the grid, their per-point
+        ``weights`` are interpolated from ``grid.node_face_weights`` on first use."""
+        f = self._faces
+        if f is not None and f.weights is None and self.grid is not None:
+            f.weights = self.grid.dense(self.grid.node_face_weights)
+        return f
+
+    @faces.setter
+    def faces(self, value) -> None:
+        self._faces = value
+
     def __repr__(self) -> str:
-        form = "grid" if self.grid is not None else "dense" if self.faces is None else "green"
+        form = ("green, grid" if self.grid is not None else "green") if self._faces is not None else \
+            "grid" if self.grid is not None else "dense"
         n = len(self.outside)
         return f"Binding({n} points, {self.report.get('cage_vertices', '?')} cage vertices, {form})"
 
@@ -124,9 +146,11 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     resolution: grid cells along the cage's longest axis (16 to 256).
     boundary (Stokes only): "mvc" (mean value slopes: exactly linearly precise), "clamped" (zero slope) or
     "free" (only the cage vertices constrained, exact from the energy; one sparse factorisation).
-    method "green": Green coordinates in closed form (no grid), vertex and face coordinates (``faces``);
+    method "green": Green coordinates in closed form, vertex and face coordinates (``faces``);
     detail-preserving, not affine. Points outside the cage: outside="fixed" or "refuse" ("deform" raises
-    when any point is outside: they have no extension past the cage here).
+    when any point is outside: they have no extension past the cage here). With form="grid" they are
+    computed at the grid nodes of the points' cells (``resolution``) and interpolated: exact at rest and
+    under Σφ = 1, but Green coordinates are not trilinear (scripts/green_grid.py measures how far it strays).
     solver: "multigrid" (fast, default), "direct" (sparse Cholesky, small grids), "jacobi" (reference).
     tol: relative residual of every handle's solve (DEFAULT_TOL, 1e-8: every weight within 1.5e-7 of a
     tol=1e-13 solve on the shipped models at 64 and 128).
@@ -135,7 +159,7 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     outside: points outside the cage get weights extended from the boundary data ("deform"), zero rows
     so the offset form leaves them in place ("fixed"), or the bind is refused ("refuse").
     memory_budget: bytes; a bind estimated above it is refused before allocating (default: half the RAM).
-    form: "dense" (the (N, C) weights) or "grid" (the grid methods: weights at the grid nodes the points'
+    form: "dense" (the (N, C) weights) or "grid" (the grid methods and "green": weights at the grid nodes the points'
     cells use, interpolated per point, :class:`GridWeights`; the (N, C) matrix is never formed, and
     ``weights`` interpolates it on first use). The grid form's interpolation equals the dense weights to
     round-off.
@@ -144,6 +168,10 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     w, out, report, grid, faces = _native.bind(cage, _faces(cage_faces), _points(points, "points"), method,
                                                int(resolution), boundary, solver, float(tol), max_iterations,
                                                progress, outside, memory_budget, form)
+    if faces is not None and grid is not None:   # Green coordinates through the grid: psi is per node
+        return Binding(report=report, outside=np.asarray(out, dtype=bool),
+                       grid=GridWeights(*(np.asarray(a) for a in grid), node_face_weights=np.asarray(faces[0])),
+                       faces=FaceTerms(None, np.asarray(faces[1]), np.array(cage, dtype=np.float64)))
     if faces is not None:
         return Binding(weights=w, report=report, outside=np.asarray(out, dtype=bool),
                        faces=FaceTerms(np.asarray(faces[0]), np.asarray(faces[1]), np.array(cage, dtype=np.float64)))
@@ -162,7 +190,7 @@ def deform(weights, cage_positions, *, rest_points=None, rest_cage=None) -> np.n
     A Green coordinates binding adds its face terms: p' = W c' + Psi F(c') with F the triangles' stretched
     normals (:meth:`FaceTerms.vectors`), or p + W (c' - c) + Psi (F(c') - F(c)) in the offset form.
     """
-    if isinstance(weights, Binding) and weights.faces is not None:
+    if isinstance(weights, Binding) and weights._faces is not None:
         return _deform_green(weights, cage_positions, rest_points, rest_cage)
     if isinstance(weights, Binding):
         if weights.grid is not None:
@@ -198,12 +226,19 @@ def _deform_green(b: Binding, cage_positions, rest_points, rest_cage) -> np.ndar
     if c.ndim not in (2, 3) or c.shape[-1] != 3 or c.shape[-2] != b.faces.rest_cage.shape[0]:
         raise StokesCageError(f"cage_positions must have shape (C, 3) or (F, C, 3) with C = "
                               f"{b.faces.rest_cage.shape[0]}; got {c.shape}")
-    psi, w = b.faces.weights, b.weights
-    face = np.einsum("nt,...td->...nd", psi, b.faces.vectors(c))
+    terms = b._faces
+    rc = None if rest_cage is None else np.asarray(rest_cage, dtype=np.float64)
+    if b.grid is not None:   # through the nodes: y = U c' + Psi F(c') per node, then 8 per point
+        g = b.grid
+        moved, faces = (c, terms.vectors(c)) if rc is None else (c - rc, terms.vectors(c) - terms.vectors(rc))
+        y = np.einsum("mc,...cd->...md", g.node_weights, moved) + np.einsum("mt,...td->...md", g.node_face_weights, faces)
+        out = g.gather(y)
+        return out if rest_points is None else out + np.asarray(rest_points, dtype=np.float64)
+    psi, w = terms.weights, b.weights
+    face = np.einsum("nt,...td->...nd", psi, terms.vectors(c))
     if rest_points is None:
         return np.einsum("nc,...cd->...nd", w, c) + face
-    rc = np.asarray(rest_cage, dtype=np.float64)
-    rest_face = psi @ b.faces.vectors(rc)
+    rest_face = psi @ terms.vectors(rc)
     return np.asarray(rest_points, dtype=np.float64) + np.einsum("nc,...cd->...nd", w, c - rc) + face - rest_face
 
 

@@ -33,7 +33,7 @@ class MethodInfo(TypedDict):
     equation: Optional[Literal["laplace", "biharmonic"]]   # None: closed form
     boundary: Optional[Boundary]     # the data it always uses; None: the `boundary` option chooses
     polish: str                      # "always", "never", or the boundary data with which rows are projected
-    face_terms: bool                 # its bindings have face coordinates too (Green coordinates)
+    face_terms: bool                 # its bindings have face coordinates too (Green coordinates; form="grid" puts both at the nodes)
     options: list[str]               # the bind options that change its weights (names in OPTIONS)
 
 
@@ -186,7 +186,7 @@ def bind(cage_vertices: F64, cage_faces: list[list[int]], points: F64, method: M
          progress: Progress = None, outside: Outside = "deform",
          memory_budget: Optional[int] = None, form: Form = "dense"
          ) -> tuple[F64, list[bool], BindReport, Optional[tuple[npt.NDArray[np.uint32], F64, F64, F64]],
-                    Optional[tuple[F64, npt.NDArray[np.uint32]]]]: ...
+                    Optional[tuple[F64, npt.NDArray[np.uint32]]]]: ...   # faces' rows: the points', or with a grid the nodes'
 def deform(weights: F64, cage: F64) -> F64: ...
 def deform_stack(weights: F64, poses: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def deform_offset(weights: F64, rest_points: F64, rest_cage: F64, cage: F64) -> F64: ...

@@ -18,7 +18,7 @@ use crate::kernels::{green, mvc};
 use crate::memory;
 use crate::mesh::{validate_cage, Cage};
 use crate::method::{Kernel, Plan};
-use crate::options::{self, Options, Outside, MIN_RESOLUTION};
+use crate::options::{self, Form, Options, Outside, MIN_RESOLUTION};
 use crate::progress::Progress;
 use crate::stencil::Domain;
 use crate::voxel::{inside_mask, outside_flags, Grid};
@@ -49,8 +49,9 @@ pub struct Binding {
     pub report: Report,
 }
 
-/// Face coordinates: ψ (points x triangles) over the cage's triangles as the bind oriented them
-/// (outward; a polygon face fanned from its first corner), which the deformation must use.
+/// Face coordinates: ψ (points x triangles, or in grid form the grid's nodes x triangles, rows of the
+/// binding's `grid`) over the cage's triangles as the bind oriented them (outward; a polygon face fanned
+/// from its first corner), which the deformation must use.
 #[derive(Debug, Clone)]
 pub struct FaceTerms {
     pub weights: Array2<f64>,
@@ -176,11 +177,15 @@ fn closed_form(input: &Validated, stages: &mut Stages) -> Result<Computed> {
 }
 
 /// Stage "green": vertex and face coordinates of every point inside the cage (points outside get zero
-/// rows, so `outside = fixed` leaves them in place; with `deform` they are refused: no extension).
+/// rows, so `outside = fixed` leaves them in place; with `deform` they are refused: no extension), or with
+/// `form = grid` at the grid nodes of the points' cells ([`green_grid`]).
 fn green_form(input: &Validated, opts: &Options, stages: &mut Stages, progress: &Progress) -> Result<Computed> {
     if opts.outside == Outside::Deform && input.points_outside > 0 {
         let first = input.outside.iter().position(|&f| f).unwrap_or(0);
         return Err(Error::NoExtension { method: "Green", count: input.points_outside, total: input.pts.len(), first });
+    }
+    if opts.form == Form::Grid {
+        return green_grid(input, opts, stages, progress);
     }
     let cage = &input.cage;
     let inside: Vec<DVec3> = input.pts.iter().zip(&input.outside).filter(|(_, o)| !**o).map(|(p, _)| *p).collect();
@@ -189,16 +194,81 @@ fn green_form(input: &Validated, opts: &Options, stages: &mut Stages, progress: 
         green::green_matrices(&cage.vertices, &cage.triangles, &inside, &|f| progress.report(PROGRESS_VALIDATED + span * f))
     })?;
     let (n, c, t) = (input.pts.len(), cage.vertices.len(), cage.triangles.len());
-    let mut weights = Array2::zeros((n, c));
-    let mut faces = Array2::zeros((n, t));
-    let rows = input.outside.iter().enumerate().filter(|(_, o)| !**o).map(|(i, _)| i);
-    for (k, i) in rows.enumerate() {
-        weights.row_mut(i).assign(&ndarray::ArrayView1::from(&phi[k * c..(k + 1) * c]));
-        faces.row_mut(i).assign(&ndarray::ArrayView1::from(&psi[k * t..(k + 1) * t]));
-    }
+    let (mut weights, faces) = if input.points_outside == 0 {
+        // Every point inside: the kernel's buffers are the matrices (no second copy of N x (C + T)).
+        (Array2::from_shape_vec((n, c), phi).expect("N x C"), Array2::from_shape_vec((n, t), psi).expect("N x T"))
+    } else {
+        let (mut weights, mut faces) = (Array2::zeros((n, c)), Array2::zeros((n, t)));
+        let rows = input.outside.iter().enumerate().filter(|(_, o)| !**o).map(|(i, _)| i);
+        for (k, i) in rows.enumerate() {
+            weights.row_mut(i).assign(&ndarray::ArrayView1::from(&phi[k * c..(k + 1) * c]));
+            faces.row_mut(i).assign(&ndarray::ArrayView1::from(&psi[k * t..(k + 1) * t]));
+        }
+        (weights, faces)
+    };
     share_welded(cage, &mut weights);
     let faces = Some(FaceTerms { weights: faces, triangles: cage.triangles.clone() });
     Ok(Computed { weights, form: None, faces, solve: None, polished: None, grid: None, warnings: Vec::new() })
+}
+
+/// Green coordinates through the grid: per point the 8 nodes of its cell (the grid the grid methods use
+/// at this resolution) and their trilinear coefficients; per node its φ and ψ (completed at the nodes
+/// outside the cage: the extension across the nearest face). The interpolated coordinates keep Σφ = 1 and
+/// the rest reproduction exactly (trilinear interpolation reproduces affine functions), but Green
+/// coordinates are not trilinear: how far the interpolation strays is `scripts/green_grid.py`'s measure.
+/// The face coordinates' rows (`FaceTerms::weights`) are then the nodes' too.
+fn green_grid(input: &Validated, opts: &Options, stages: &mut Stages, progress: &Progress) -> Result<Computed> {
+    let cage = &input.cage;
+    let (lo, hi) = cage.bbox();
+    let grid = Grid::around(lo, hi, opts.resolution);
+    let (corners, coefficients, nodes) = stages.time("voxelize", || Ok(cells_of(&grid, &input.pts, &input.outside)))?;
+    let (c, t) = (cage.vertices.len(), cage.triangles.len());
+    let bytes_at = |nodes: usize| 8 * nodes * (c + t) + 72 * input.pts.len();
+    let (m, bytes) = (nodes.len(), bytes_at(nodes.len()));
+    let budget = opts.memory_budget.unwrap_or_else(memory::default_budget);
+    if bytes > budget {
+        let fits = |r: &usize| bytes_at(cells_of(&Grid::around(lo, hi, *r), &input.pts, &input.outside).2.len()) <= budget;
+        let max_resolution = (MIN_RESOLUTION..opts.resolution).rev().step_by(4).find(fits).unwrap_or(0);
+        return Err(Error::TooBig { resolution: opts.resolution, estimated: bytes, budget, max_resolution });
+    }
+    progress.report(PROGRESS_VOXELIZED)?;
+    let positions: Vec<DVec3> = nodes.iter().map(|q| grid.position(q[0], q[1], q[2])).collect();
+    let span = PROGRESS_SOLVED - PROGRESS_VOXELIZED;
+    let (phi, psi) = stages.time("green", || {
+        green::green_matrices(&cage.vertices, &cage.triangles, &positions, &|f| progress.report(PROGRESS_VOXELIZED + span * f))
+    })?;
+    let mut node_weights = Array2::from_shape_vec((m, c), phi).expect("M x C");
+    share_welded(cage, &mut node_weights);
+    let form = GridForm { corners, coefficients, node_weights, node_positions: positions.iter().map(|p| p.to_array()).collect() };
+    let faces = Some(FaceTerms { weights: Array2::from_shape_vec((m, t), psi).expect("M x T"), triangles: cage.triangles.clone() });
+    let facts = GridFacts { grid: Some(grid), estimated_bytes: bytes, memory_budget: budget, ..GridFacts::default() };
+    Ok(Computed { weights: Array2::zeros((0, c)), form: Some(form), faces, solve: None, polished: None, grid: Some(facts), warnings: Vec::new() })
+}
+
+/// Each point's cell corners as rows of a node list (the distinct corners, in box order) with their
+/// trilinear coefficients, and the nodes' grid coordinates. Points outside the cage (`outside`) get no
+/// cell (node 0, coefficients 0: the fixed rule's zero row), so only cells within the cage's box, which
+/// the grid pads, are listed.
+#[allow(clippy::type_complexity)]
+fn cells_of(grid: &Grid, pts: &[DVec3], outside: &[bool]) -> (Vec<[u32; 8]>, Vec<[f64; 8]>, Vec<[i64; 3]>) {
+    let none = [([0i64; 3], 0.0); 8];
+    let cells: Vec<Option<[([i64; 3], f64); 8]>> = pts
+        .iter()
+        .zip(outside)
+        .map(|(p, o)| {
+            let cell = grid.cell_corners(*p);
+            (!o && cell.iter().all(|(q, _)| grid.box_index(*q).is_some())).then_some(cell)
+        })
+        .collect();
+    let key = |q: [i64; 3]| grid.box_index(q).unwrap_or(0);
+    let mut keys: Vec<usize> = cells.iter().flatten().flat_map(|cell| cell.iter().map(|(q, _)| key(*q))).collect();
+    keys.sort_unstable();
+    keys.dedup();
+    let row = |q: [i64; 3]| keys.binary_search(&key(q)).unwrap_or(0) as u32;
+    let corners = cells.iter().map(|cell| cell.map_or([0; 8], |c| c.map(|(q, _)| row(q)))).collect();
+    let coefficients = cells.iter().map(|cell| cell.unwrap_or(none).map(|(_, w)| w)).collect();
+    let nodes = keys.iter().map(|&k| grid.coords(k).map(|x| x as i64)).collect();
+    (corners, coefficients, nodes)
 }
 
 /// Stage "voxelize", timed, and its share of the progress bar.

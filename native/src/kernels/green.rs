@@ -12,10 +12,17 @@
 //! is η' = Σ φ_i v'_i + Σ ψ_j s_j n'_j ([`face_vectors`]: s_j the triangle's stretch, which makes the map
 //! conformal-ish rather than affine, so a shear of the cage is not reproduced: by design).
 //!
-//! Shapes: cage (C vertices, T triangles), N points -> φ (N x C) and ψ (N x T), row-major. Outside the cage
-//! the same integrals reproduce 0 instead of η (Σ φ = 0 there); [`bind`](crate::bind::bind) keeps such
-//! points fixed or refuses them.
+//! Shapes: cage (C vertices, T triangles), N points -> φ (N x C) and ψ (N x T), row-major.
+//!
+//! Off the inside the integrals jump: outside the cage they reproduce 0 instead of η (Σ φ = 0), and on it
+//! the solid-angle fraction of η (Σ φ = 1/2 on a face). [`green_matrices`] completes such a point with
+//! (1 − Σ φ) times its affine coordinates over its nearest triangle j (η = Σ_k β_k v_k + α n_j, Σ β = 1):
+//! on the cage that is the limit from inside, and outside it is the paper's extension across the face the
+//! point lies beyond (analytic across that face; it jumps where the nearest face changes). The grid form
+//! needs it at the nodes just outside; [`bind`](crate::bind::bind) still keeps points outside fixed or
+//! refuses them.
 
+use super::geometry::point_triangle_distance;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -137,7 +144,43 @@ pub fn green_into(vertices: &[DVec3], triangles: &[[u32; 3]], normals: &[DVec3],
     }
 }
 
-/// φ (N x C) and ψ (N x T) of every point, row-major, in parallel over points. `cancelled` is polled
+/// Σ φ off 1 by more than this: the point is outside or on the cage (inside, round-off leaves 1e-10).
+const OFF_INSIDE: f64 = 1e-6;
+
+/// Adds (1 − Σ φ) times η's affine coordinates over its nearest triangle (see the module header) when
+/// Σ φ is not 1: then Σ φ = 1 and Σ φ v + Σ ψ n = η exactly, whatever the raw integrals gave.
+fn complete(vertices: &[DVec3], triangles: &[[u32; 3]], normals: &[DVec3], eta: DVec3, phi: &mut [f64], psi: &mut [f64]) {
+    let gap = 1.0 - phi.iter().sum::<f64>();
+    if gap.abs() <= OFF_INSIDE {
+        return;
+    }
+    let corners = |t: &[u32; 3]| t.map(|i| vertices[i as usize]);
+    let nearest = triangles
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| normals[*j] != DVec3::ZERO)
+        .map(|(j, t)| {
+            let [a, b, c] = corners(t);
+            (j, point_triangle_distance(eta, a, b, c))
+        })
+        .min_by(|x, y| x.1.total_cmp(&y.1));
+    let Some((j, _)) = nearest else { return };
+    let ([a, b, c], n) = (corners(&triangles[j]), normals[j]);
+    // η − a = β_1 (b − a) + β_2 (c − a) + α n, n a unit normal of the plane of (b − a, c − a).
+    let (u, v, d) = (b - a, c - a, eta - a);
+    let alpha = d.dot(n);
+    let q = d - alpha * n;
+    let (uu, uv, vv, qu, qv) = (u.dot(u), u.dot(v), v.dot(v), q.dot(u), q.dot(v));
+    let det = uu * vv - uv * uv;
+    let (b1, b2) = ((qu * vv - qv * uv) / det, (qv * uu - qu * uv) / det);
+    let t = triangles[j].map(|i| i as usize);
+    phi[t[0]] += gap * (1.0 - b1 - b2);
+    phi[t[1]] += gap * b1;
+    phi[t[2]] += gap * b2;
+    psi[j] += gap * alpha;
+}
+
+/// φ (N x C) and ψ (N x T) of every point (completed where Σ φ is not 1: see the module header), row-major, in parallel over points. `cancelled` is polled
 /// between blocks of points; `progress` gets the fraction of points done.
 pub fn green_matrices(
     vertices: &[DVec3],
@@ -156,7 +199,8 @@ pub fn green_matrices(
     let blocks = points.len().div_ceil(BLOCK).max(1);
     for (b, ((pc, sc), pts)) in phi.chunks_mut(BLOCK * c.max(1)).zip(psi.chunks_mut(BLOCK * t.max(1))).zip(points.chunks(BLOCK)).enumerate() {
         pc.par_chunks_mut(c.max(1)).zip(sc.par_chunks_mut(t.max(1))).zip(pts.par_iter()).for_each(|((f, g), p)| {
-            green_into(vertices, triangles, &normals, *p, f, g)
+            green_into(vertices, triangles, &normals, *p, f, g);
+            complete(vertices, triangles, &normals, *p, f, g);
         });
         progress((b + 1) as f64 / blocks as f64)?;
     }
@@ -215,11 +259,33 @@ mod tests {
     }
 
     #[test]
-    fn outside_the_cage_they_reproduce_zero() {
+    fn outside_the_raw_integrals_reproduce_zero_and_the_completed_ones_the_point() {
         let (v, t) = cube();
-        let (phi, psi) = coords(&v, &t, DVec3::new(1.6, 0.4, -0.3));
+        let normals: Vec<DVec3> = t.iter().map(|x| unit_normal(v[x[0] as usize], v[x[1] as usize], v[x[2] as usize])).collect();
+        let p = DVec3::new(1.3, 0.4, 0.35);
+        let (mut phi, mut psi) = (vec![0.0; v.len()], vec![0.0; t.len()]);
+        green_into(&v, &t, &normals, p, &mut phi, &mut psi);
         assert!(phi.iter().sum::<f64>().abs() < 1e-12);
         assert!(reproduce(&v, &t, &phi, &psi).length() < 1e-12);
+        let (phi, psi) = coords(&v, &t, p);
+        assert!((phi.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!((reproduce(&v, &t, &phi, &psi) - p).length() < 1e-12);
+    }
+
+    /// The completion is the continuation across the face: on the face (where the raw Σφ is 1/2) and just
+    /// beyond it, the coordinates are those just inside, up to the distance moved.
+    #[test]
+    fn across_a_face_the_completed_coordinates_are_continuous() {
+        let (v, t) = cube();
+        let on = DVec3::new(1.0, 0.4, 0.35);
+        let (inside, _) = coords(&v, &t, on - DVec3::X * 1e-7);
+        for p in [on, on + DVec3::X * 1e-7] {
+            let (phi, psi) = coords(&v, &t, p);
+            assert!((phi.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{p}");
+            assert!((reproduce(&v, &t, &phi, &psi) - p).length() < 1e-12, "{p}");
+            let gap = phi.iter().zip(&inside).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(gap < 1e-5, "{p}: φ differs by {gap:e} from just inside");
+        }
     }
 
     #[test]
