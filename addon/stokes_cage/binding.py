@@ -29,9 +29,10 @@ def apply_all(jobs, options: dict) -> None:
     if any(j.result is None for j in jobs):
         raise RuntimeError("not every mesh has bound; nothing was written")
     for j in jobs:
-        if j.result.faces is not None:
-            apply_binding(j.obj, j.cage, j.result.weights, j.cage_local, dict(options, storage="GREEN"),
-                          faces=j.result.faces)
+        if j.result._faces is not None:   # Green coordinates: their own storage, through the grid or not
+            green = j.result.grid is None
+            apply_binding(j.obj, j.cage, j.result.weights if green else None, j.cage_local,
+                          dict(options, storage="GREEN"), grid=j.result.grid, faces=j.result._faces)
         elif j.result.grid is not None:
             apply_binding(j.obj, j.cage, None, j.cage_local, options, grid=j.result.grid)
         else:
@@ -53,11 +54,11 @@ def apply_binding(obj, cage, weights, cage_local, options: dict, grid=None, face
     if old is not None:
         remove_binding(obj, old)
     prefix = storage.namespace(slot)
+    if faces is not None:
+        _apply_green(obj, cage, weights, faces, cage_local, options, slot, prefix, grid)
+        return
     if grid is not None:
         _apply_grid(obj, cage, grid, cage_local, options, slot, prefix)
-        return
-    if faces is not None:
-        _apply_green(obj, cage, weights, faces, cage_local, options, slot, prefix)
         return
     topk = options.get("storage") == "TOPK"
     if topk:
@@ -119,22 +120,35 @@ def _hidden_mesh_object(obj, name, data):
     return holder
 
 
-def _apply_green(obj, cage, phi, faces, cage_local, options, slot, prefix) -> None:
+def _apply_green(obj, cage, phi, faces, cage_local, options, slot, prefix, grid=None) -> None:
     """Green storage: the vertex and face coordinates on the mesh, the cage's triangles (as the bind
-    oriented them) on a hidden mesh the modifier names, whose points the tree moves with the cage."""
+    oriented them) on a hidden mesh the modifier names, whose points the tree moves with the cage. Through
+    the grid (``grid``: the core's GridWeights with the nodes' face coordinates), the nodes are loose
+    points of that mesh after the cage's, holding the coordinates, and the mesh only its cells."""
     triangles = np.asarray(faces.triangles, dtype=np.int64)
-    rest = phi @ cage_local + faces.weights @ faces.vectors(cage_local)
+    cage_local = np.asarray(cage_local, dtype=np.float64)
     name = names.green_faces_name(obj.name, cage.name)
     data = bpy.data.meshes.new(name)
     data.from_pydata([tuple(p) for p in cage_local], [], [tuple(t) for t in triangles])
     holder = _hidden_mesh_object(obj, name, data)
-    storage.write_green(obj.data, data, phi, faces.weights, rest, np.asarray(cage_local, dtype=np.float64), triangles, prefix)
-    tree = nodes.ensure_green_tree(int(phi.shape[1]), len(triangles), prefix)
+    c, extra = len(cage_local), dict(cage_triangles=len(triangles))
+    if grid is None:
+        rest = phi @ cage_local + faces.weights @ faces.vectors(cage_local)
+        storage.write_green(obj.data, data, phi, faces.weights, rest, cage_local, triangles, prefix)
+        tree = nodes.ensure_green_tree(c, len(triangles), prefix)
+    else:
+        data.vertices.add(len(grid.node_weights))
+        co = np.empty(3 * len(data.vertices), dtype=np.float32)
+        data.vertices.foreach_get("co", co)
+        co[3 * c:] = np.ascontiguousarray(grid.node_positions, dtype=np.float32).ravel()
+        data.vertices.foreach_set("co", co)
+        storage.write_green_grid(obj.data, data, grid, cage_local, triangles, faces.vectors(cage_local), prefix)
+        tree = nodes.ensure_green_grid_tree(c, len(triangles))
+        extra["grid_nodes"] = int(len(grid.node_weights))
     mod, position = _add_modifier(obj, cage, tree, prefix)
     mod[nodes.input_identifier(tree, "Faces")] = holder
     scene_io.move_modifier(obj, mod, position)
-    _write_meta(obj, slot, cage, mod, prefix, int(phi.shape[1]), cage_local, options,
-                nodes_object=holder.name, cage_triangles=len(triangles))
+    _write_meta(obj, slot, cage, mod, prefix, c, cage_local, options, nodes_object=holder.name, **extra)
 
 
 def remove_binding(obj, meta=None) -> bool:

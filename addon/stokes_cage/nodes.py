@@ -230,17 +230,6 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
 
-    vmath = _vector_math(tree)
-
-    def store(geometry, name, value):
-        node = n.new("GeometryNodeStoreNamedAttribute")
-        node.data_type = "FLOAT_VECTOR"
-        node.domain = "POINT"
-        link(geometry, node.inputs["Geometry"])
-        node.inputs["Name"].default_value = name
-        link(value, node.inputs["Value"])
-        return node.outputs["Geometry"]
-
     cage = n.new("GeometryNodeObjectInfo")
     cage.transform_space = "RELATIVE"
     link(gi.outputs["Cage"], cage.inputs["Object"])
@@ -253,41 +242,10 @@ def _grid_core(cage_vertices: int) -> bpy.types.NodeTree:
     # over the M nodes and stored there.
     lanes = _packed(tree, cage.outputs["Geometry"], "POINT", n.new("GeometryNodeInputPosition").outputs["Position"],
                     _CAGE_LANES)
-    weighted = _lane_sum(tree, lanes, cage_vertices, NAMESPACE + GRID_LANES, _CAGE_LANES, "POINT")
-    displaced = store(grid.outputs["Geometry"], _DISPLACEMENT,
-                      vmath("SUBTRACT", weighted, _named(tree, "FLOAT_VECTOR", NAMESPACE + REST)))
-
-    # Vertex pass: Σ_k s_k D(g_k), the eight terms summed as a balanced tree.
-    def per_vertex(kind_name, k):
-        join = n.new("GeometryNodeStringJoin")
-        number = n.new("FunctionNodeInputString")
-        number.string = f"{kind_name}{k}"
-        link(number.outputs["String"], join.inputs["Strings"])
-        link(gi.outputs["Namespace"], join.inputs["Strings"])
-        return join.outputs["String"]
-
-    terms = []
-    displacement = _named(tree, "FLOAT_VECTOR", _DISPLACEMENT)   # one field, read by all eight gathers
-    for k in range(GRID_CORNERS):
-        gather = n.new("GeometryNodeSampleIndex")
-        gather.data_type = "FLOAT_VECTOR"
-        gather.domain = "POINT"
-        link(displaced, gather.inputs["Geometry"])
-        link(displacement, gather.inputs["Value"])
-        link(_named(tree, "INT", name_socket=per_vertex(GRID_INDEX, k)), gather.inputs["Index"])
-        coefficient = _named(tree, "FLOAT", name_socket=per_vertex(GRID_COEFF, k))
-        terms.append(vmath("SCALE", gather.outputs["Value"], scale=coefficient))
-    total = _balanced_sum(terms, vmath)
-    gain = n.new("ShaderNodeMath")
-    gain.operation = "MULTIPLY"
-    link(gi.outputs["Strength"], gain.inputs[0])
-    link(gi.outputs["Mask"], gain.inputs[1])
-    setpos = n.new("GeometryNodeSetPosition")
-    link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
-    link(vmath("SCALE", total, scale=gain.outputs["Value"]), setpos.inputs["Offset"])
-    link(setpos.outputs["Geometry"], go.inputs["Geometry"])
-    for i, node in enumerate(tree.nodes):
-        node.location = (220 * (i % 12), -240 * (i // 12))
+    displaced = _node_pass(tree, grid.outputs["Geometry"],
+                           [(lanes, cage_vertices, NAMESPACE + GRID_LANES, _CAGE_LANES, "POINT")], NAMESPACE + REST)
+    # Vertex pass: Σ_k s_k D(g_k).
+    _offset_by(tree, gi, go, _gathered(tree, gi, displaced))
     return tree
 
 
@@ -324,18 +282,60 @@ def _packed(tree, geometry, domain: str, value, names) -> "bpy.types.NodeSocket"
     return geometry
 
 
-def _lane_sum(tree, lanes, handles: int, weights: str, lane_names, domain: str) -> "bpy.types.NodeSocket":
+def _lane_sum(tree, lanes, handles: int, weights: str, lane_names, domain: str, groups=None) -> "bpy.types.NodeSocket":
     """Σ_h w_h x_h as a field: the packed weights "<weights><m>" (fields of the geometry evaluating it) times
     the packed handle values ``lane_names`` of ``lanes`` (on ``domain``), in blocks of _LANE_BLOCK groups (one
-    small group each: Blender builds a large node tree slowly), the blocks summed as a balanced tree."""
-    groups = (handles + 2) // 3
+    small group each: Blender builds a large node tree slowly), the blocks summed as a balanced tree. With
+    ``groups`` (a range of m), only those groups of three handles."""
+    groups = range((handles + 2) // 3) if groups is None else groups
     sums = []
-    for first in range(0, groups, _LANE_BLOCK):
+    for first in range(groups.start, groups.stop, _LANE_BLOCK):
         node = tree.nodes.new("GeometryNodeGroup")
-        node.node_tree = _lane_block(first, min(_LANE_BLOCK, groups - first), weights, lane_names, domain)
+        node.node_tree = _lane_block(first, min(_LANE_BLOCK, groups.stop - first), weights, lane_names, domain)
         tree.links.new(lanes, node.inputs["Lanes"])
         sums.append(node.outputs["Sum"])
     return _balanced_sum(sums, _vector_math(tree))
+
+
+# The node pass runs as independent parts of about this many groups of three handles each, every part a
+# Store of its partial sum: Blender evaluates independent nodes in parallel, but one field over fewer than
+# ~10k elements on one core. On the armadillo's Green grid (9k nodes; 37 vertex and 72 face groups) one
+# part took 6.6 ms, three (37 | 32 | 40) 4.1 to 4.4, two balanced ones mixing both terms 5.2, one part per
+# block of 16 4.3 to 5.7; the default's grid (37 groups) stays one part: split in three it took 2.7
+# against 1.9 ms.
+_PART_GROUPS = 36
+
+
+def _node_pass(tree, nodes_geometry, terms, rest: str):
+    """``nodes_geometry`` with D = Σ over ``terms`` of their lane sums − the nodes' ``rest`` attribute
+    stored as _DISPLACEMENT: each term's (lanes, handles, weights, lane names, domain) groups split into
+    parts of about _PART_GROUPS (on _LANE_BLOCK boundaries), each part a Store of its partial sum on its
+    own copy of the nodes, then added up on the first by index."""
+    vmath = _vector_math(tree)
+    parts = []
+    for lanes, handles, weights, lane_names, domain in terms:
+        groups = (handles + 2) // 3
+        pieces = max(1, round(groups / _PART_GROUPS))
+        bounds = [round(groups * k / pieces / _LANE_BLOCK) * _LANE_BLOCK for k in range(pieces)] + [groups]
+        for lo, hi in zip(bounds, bounds[1:]):
+            if hi > lo:
+                parts.append(_lane_sum(tree, lanes, handles, weights, lane_names, domain, range(lo, hi)))
+    first = _store_point_vector(tree, nodes_geometry, _DISPLACEMENT,
+                                vmath("SUBTRACT", parts[0], _named(tree, "FLOAT_VECTOR", rest)))
+    if len(parts) == 1:
+        return first
+    index = tree.nodes.new("GeometryNodeInputIndex").outputs["Index"]
+    total = _named(tree, "FLOAT_VECTOR", _DISPLACEMENT)
+    for k, part in enumerate(parts[1:], 1):
+        name = f"{_DISPLACEMENT}{k}"
+        stored = _store_point_vector(tree, nodes_geometry, name, part)
+        at = tree.nodes.new("GeometryNodeSampleIndex")
+        at.data_type, at.domain = "FLOAT_VECTOR", "POINT"
+        tree.links.new(stored, at.inputs["Geometry"])
+        tree.links.new(_named(tree, "FLOAT_VECTOR", name), at.inputs["Value"])
+        tree.links.new(index, at.inputs["Index"])
+        total = vmath("ADD", total, at.outputs["Value"])
+    return _store_point_vector(tree, first, _DISPLACEMENT, total)
 
 
 _LANE_BLOCK = 16
@@ -407,12 +407,51 @@ def _green_core(cage_vertices: int, triangles: int, prefix: str) -> bpy.types.No
     if current:
         return tree
     _helped_interface(tree, GREEN_HELPER)
+    gi, go = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    vmath = _vector_math(tree)
+    vertex_lanes, face_lanes, _ = _green_lanes(tree, gi)
+    total = vmath("ADD", _lane_sum(tree, vertex_lanes, cage_vertices, prefix + GRID_LANES, _CAGE_LANES, "POINT"),
+                  _lane_sum(tree, face_lanes, triangles, prefix + GREEN_FACE_LANES, _FACE_LANES, "FACE"))
+    offset = vmath("SUBTRACT", total, _named(tree, "FLOAT_VECTOR", prefix + REST))
+    _offset_by(tree, gi, go, offset)
+    return tree
+
+
+def ensure_green_grid_tree(cage_vertices: int, triangles: int) -> bpy.types.NodeTree:
+    """Green coordinates through the grid: the node pass of ensure_green_tree's sums over the grid nodes
+    (loose points of the hidden triangles mesh, after the cage's own points), D = Σ φ c' + Σ ψ s n' − rest
+    stored on them, then the grid deformer's 8-node gather per vertex. The nodes' attribute names are
+    fixed (the hidden mesh is this binding's own), so one tree serves every binding of this size."""
+    tree, current = _tree(f"{GREEN_TREE_NAME} Grid {cage_vertices}x{triangles}", GREEN_TREE_VERSION)
+    if current:
+        return tree
+    return _forwarding(tree, _green_grid_core(cage_vertices, triangles), GREEN_HELPER)
+
+
+def _green_grid_core(cage_vertices: int, triangles: int) -> bpy.types.NodeTree:
+    tree, current = _tree(f"{GREEN_TREE_NAME} Grid Core {cage_vertices}x{triangles}", GREEN_TREE_VERSION)
+    if current:
+        return tree
+    _helped_interface(tree, GREEN_HELPER)
+    gi, go = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    vertex_lanes, face_lanes, helper = _green_lanes(tree, gi)
+    displaced = _node_pass(tree, helper, [
+        (vertex_lanes, cage_vertices, NAMESPACE + GRID_LANES, _CAGE_LANES, "POINT"),
+        (face_lanes, triangles, NAMESPACE + GREEN_FACE_LANES, _FACE_LANES, "FACE")], NAMESPACE + REST)
+    _offset_by(tree, gi, go, _gathered(tree, gi, displaced))
+    return tree
+
+
+
+
+def _green_lanes(tree, gi):
+    """The evaluated cage's points packed per axis (_CAGE_LANES), and the hidden triangles mesh with its
+    points moved onto them (it starts with the cage's vertices, in order), each triangle's stretched normal
+    s_j n'_j packed on its faces (_FACE_LANES): (cage lanes, face lanes, the triangles mesh as given)."""
     n, link = tree.nodes, tree.links.new
-    gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     vmath = _vector_math(tree)
     position = n.new("GeometryNodeInputPosition").outputs["Position"]
     index = n.new("GeometryNodeInputIndex").outputs["Index"]
-
     cage = n.new("GeometryNodeObjectInfo")
     cage.transform_space = "RELATIVE"
     link(gi.outputs["Cage"], cage.inputs["Object"])
@@ -420,7 +459,6 @@ def _green_core(cage_vertices: int, triangles: int, prefix: str) -> bpy.types.No
     faces.transform_space = "ORIGINAL"
     link(gi.outputs["Faces"], faces.inputs["Object"])
 
-    # The triangles mesh's points where the evaluated cage's are (it has the cage's vertices, in order).
     at_cage = n.new("GeometryNodeSampleIndex")
     at_cage.data_type, at_cage.domain = "FLOAT_VECTOR", "POINT"
     link(cage.outputs["Geometry"], at_cage.inputs["Geometry"])
@@ -471,17 +509,61 @@ def _green_core(cage_vertices: int, triangles: int, prefix: str) -> bpy.types.No
 
     vertex_lanes = _packed(tree, cage.outputs["Geometry"], "POINT", position, _CAGE_LANES)
     face_lanes = _packed(tree, store.outputs["Geometry"], "FACE", _named(tree, "FLOAT_VECTOR", _FACE_VECTOR), _FACE_LANES)
-    total = vmath("ADD", _lane_sum(tree, vertex_lanes, cage_vertices, prefix + GRID_LANES, _CAGE_LANES, "POINT"),
-                  _lane_sum(tree, face_lanes, triangles, prefix + GREEN_FACE_LANES, _FACE_LANES, "FACE"))
-    offset = vmath("SUBTRACT", total, _named(tree, "FLOAT_VECTOR", prefix + REST))
-    gain = fmath("MULTIPLY", gi.outputs["Strength"], gi.outputs["Mask"])
+    return vertex_lanes, face_lanes, faces.outputs["Geometry"]
+
+
+def _offset_by(tree, gi, go, offset) -> None:
+    """The mesh moved by ``offset`` times Strength and Mask: the deformers' last step."""
+    n, link = tree.nodes, tree.links.new
+    gain = n.new("ShaderNodeMath")
+    gain.operation = "MULTIPLY"
+    link(gi.outputs["Strength"], gain.inputs[0])
+    link(gi.outputs["Mask"], gain.inputs[1])
     setpos = n.new("GeometryNodeSetPosition")
     link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
-    link(vmath("SCALE", offset, scale=gain), setpos.inputs["Offset"])
+    link(_vector_math(tree)("SCALE", offset, scale=gain.outputs["Value"]), setpos.inputs["Offset"])
     link(setpos.outputs["Geometry"], go.inputs["Geometry"])
     for i, node in enumerate(tree.nodes):
         node.location = (220 * (i % 12), -240 * (i // 12))
-    return tree
+
+
+def _store_point_vector(tree, geometry, name, value):
+    node = tree.nodes.new("GeometryNodeStoreNamedAttribute")
+    node.data_type = "FLOAT_VECTOR"
+    node.domain = "POINT"
+    tree.links.new(geometry, node.inputs["Geometry"])
+    node.inputs["Name"].default_value = name
+    tree.links.new(value, node.inputs["Value"])
+    return node.outputs["Geometry"]
+
+
+def _gathered(tree, gi, displaced):
+    """Σ_k s_k D(g_k) per vertex: its 8 grid nodes ``P g_<k>`` (P the Namespace input) of the nodes
+    geometry ``displaced`` (which holds D as _DISPLACEMENT) with coefficients ``P s_<k>``, the eight terms
+    summed as a balanced tree."""
+    n, link = tree.nodes, tree.links.new
+    vmath = _vector_math(tree)
+
+    def per_vertex(kind_name, k):
+        join = n.new("GeometryNodeStringJoin")
+        number = n.new("FunctionNodeInputString")
+        number.string = f"{kind_name}{k}"
+        link(number.outputs["String"], join.inputs["Strings"])
+        link(gi.outputs["Namespace"], join.inputs["Strings"])
+        return join.outputs["String"]
+
+    terms = []
+    displacement = _named(tree, "FLOAT_VECTOR", _DISPLACEMENT)   # one field, read by all eight gathers
+    for k in range(GRID_CORNERS):
+        gather = n.new("GeometryNodeSampleIndex")
+        gather.data_type = "FLOAT_VECTOR"
+        gather.domain = "POINT"
+        link(displaced, gather.inputs["Geometry"])
+        link(displacement, gather.inputs["Value"])
+        link(_named(tree, "INT", name_socket=per_vertex(GRID_INDEX, k)), gather.inputs["Index"])
+        coefficient = _named(tree, "FLOAT", name_socket=per_vertex(GRID_COEFF, k))
+        terms.append(vmath("SCALE", gather.outputs["Value"], scale=coefficient))
+    return _balanced_sum(terms, vmath)
 
 
 def _constant(tree, value: float):

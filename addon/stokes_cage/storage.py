@@ -9,6 +9,10 @@ bound to several cages (layered: a body cage and a small face cage); binding k i
 - ``P g_<k>``, ``P s_<k>``: with grid storage, the k-th node of the vertex's grid cell and its trilinear
   coefficient, instead of ``P w_<l>`` and ``P rest``; the nodes' weights ``w_<l>`` and rest term ``rest``
   are point attributes of a hidden vertices-only object (``names.grid_nodes_name``), one vertex per node
+- Green coordinates: ``P x_<m>`` and ``P y_<m>``, the vertex and face coordinates packed three to a vector,
+  and ``P rest``; the cage's triangles on a hidden mesh (``names.green_faces_name``) with each triangle's
+  rest edge data. Through the grid (metadata ``grid_nodes``), the mesh holds only ``P g_<k>`` and ``P s_<k>``
+  and the nodes are loose points of that hidden mesh after the cage's own, with ``x_``, ``y_`` and ``rest``
 - ``obj["stokes_cage"]`` (slot 0) or ``obj["stokes_cage.<k>"]``: what was bound to what, with which
   options, the rest cage, and the counts to detect a needed rebind; ``FORMAT`` versions it.
 """
@@ -101,6 +105,35 @@ def write_green(mesh, faces_mesh, phi: np.ndarray, psi: np.ndarray, rest_term: n
     write_lanes(mesh, psi, prefix + GREEN_FACE_LANES)
     mesh.attributes.new(prefix + REST, "FLOAT_VECTOR", "POINT").data.foreach_set(
         "vector", np.ascontiguousarray(rest_term, dtype=np.float32).ravel())
+    _write_face_rest(faces_mesh, rest_cage, triangles)
+
+
+def write_green_grid(mesh, faces_mesh, grid, rest_cage: np.ndarray, triangles: np.ndarray, rest_faces: np.ndarray,
+                     prefix: str = NAMESPACE) -> None:
+    """Green coordinates through the grid: each vertex's 8 nodes and coefficients on the mesh (its corners
+    offset by the cage's C points, which come first on ``faces_mesh``); on ``faces_mesh``, whose loose
+    points after those are the nodes, every node's φ and ψ packed and its rest term Σ φ c + Σ ψ n (zero on
+    the cage's own points), and each triangle's rest edge data."""
+    c = len(rest_cage)
+    attrs = mesh.attributes
+    for k in range(GRID_CORNERS):
+        attrs.new(f"{prefix}{GRID_INDEX}{k}", "INT", "POINT").data.foreach_set(
+            "value", np.ascontiguousarray(grid.corners[:, k].astype(np.int64) + c, dtype=np.int32))
+        attrs.new(f"{prefix}{GRID_COEFF}{k}", "FLOAT", "POINT").data.foreach_set(
+            "value", np.ascontiguousarray(grid.coefficients[:, k], dtype=np.float32))
+
+    def padded(rows):
+        return np.vstack([np.zeros((c, rows.shape[1])), rows])
+    write_lanes(faces_mesh, padded(grid.node_weights))
+    write_lanes(faces_mesh, padded(grid.node_face_weights), NAMESPACE + GREEN_FACE_LANES)
+    rest = padded(grid.node_weights @ rest_cage + grid.node_face_weights @ rest_faces)
+    faces_mesh.attributes.new(NAMESPACE + REST, "FLOAT_VECTOR", "POINT").data.foreach_set(
+        "vector", np.ascontiguousarray(rest, dtype=np.float32).ravel())
+    _write_face_rest(faces_mesh, rest_cage, triangles)
+
+
+def _write_face_rest(faces_mesh, rest_cage, triangles) -> None:
+    """Each rest triangle's (|u|², |v|², u·v) and 1 / (sqrt(8) area), for its stretch in the tree."""
     a, b, c = (rest_cage[triangles[:, k]] for k in range(3))
     u, v = b - a, c - a
     rest = np.stack([(u * u).sum(1), (v * v).sum(1), (u * v).sum(1)], axis=1)
@@ -116,17 +149,10 @@ def read_grid(mesh, meta: dict):
     """Grid storage back: the core's ``GridWeights`` (each vertex's 8 nodes and coefficients, the nodes'
     weights and positions) and the nodes' rest terms (M, 3); ValueError if the nodes object is gone."""
     nodes_mesh = _nodes_or_raise(meta)
-    prefix = meta.get("prefix", NAMESPACE)
-    n = len(mesh.vertices)
-    corners, coefficients = np.empty((n, GRID_CORNERS), dtype=np.int32), np.empty((n, GRID_CORNERS), dtype=np.float32)
-    ibuf, fbuf = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.float32)
-    for k in range(GRID_CORNERS):
-        mesh.attributes[f"{prefix}{GRID_INDEX}{k}"].data.foreach_get("value", ibuf)
-        mesh.attributes[f"{prefix}{GRID_COEFF}{k}"].data.foreach_get("value", fbuf)
-        corners[:, k], coefficients[:, k] = ibuf, fbuf
+    corners, coefficients = _corners_and_coefficients(mesh, meta.get("prefix", NAMESPACE))
     positions = np.empty(len(nodes_mesh.vertices) * 3, dtype=np.float32)
     nodes_mesh.vertices.foreach_get("co", positions)
-    grid = core.GridWeights(corners, coefficients.astype(np.float64),
+    grid = core.GridWeights(corners, coefficients,
                             read_lanes(nodes_mesh, int(meta["cage_vertices"])).astype(np.float64),
                             positions.reshape(-1, 3).astype(np.float64))
     return grid, read_rest_term(nodes_mesh)
@@ -134,17 +160,46 @@ def read_grid(mesh, meta: dict):
 
 def read_green(mesh, meta: dict):
     """A Green binding back: its vertex coordinates (N, C) float64 and the core's ``FaceTerms`` (the face
-    coordinates, the cage's triangles as the bind oriented them, the rest cage); ValueError if its
+    coordinates, the cage's triangles as the bind oriented them, the rest cage); through the grid, each
+    vertex's coordinates interpolated from its cell's nodes, as the deformer does. ValueError if its
     triangles mesh is gone."""
     faces_mesh = _nodes_or_raise(meta)
     prefix = meta.get("prefix", NAMESPACE)
     c, t = int(meta["cage_vertices"]), len(faces_mesh.polygons)
-    phi = read_lanes(mesh, c, prefix + GRID_LANES).astype(np.float64)
-    psi = read_lanes(mesh, t, prefix + GREEN_FACE_LANES).astype(np.float64)
     corners = np.empty(3 * t, dtype=np.int32)
     faces_mesh.polygons.foreach_get("vertices", corners)   # every face a triangle, in the bind's order
     rest = np.array(list(meta["rest_cage"]), dtype=np.float64).reshape(-1, 3)
+    if meta.get("grid_nodes"):
+        grid = _green_grid(mesh, faces_mesh, meta)
+        phi, psi = grid.dense(), grid.dense(grid.node_face_weights)
+    else:
+        phi = read_lanes(mesh, c, prefix + GRID_LANES).astype(np.float64)
+        psi = read_lanes(mesh, t, prefix + GREEN_FACE_LANES).astype(np.float64)
     return phi, core.FaceTerms(psi, corners.reshape(-1, 3).astype(np.uint32), rest)
+
+
+def _corners_and_coefficients(mesh, prefix):
+    n = len(mesh.vertices)
+    corners, coefficients = np.empty((n, GRID_CORNERS), dtype=np.int32), np.empty((n, GRID_CORNERS), dtype=np.float32)
+    ibuf, fbuf = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.float32)
+    for k in range(GRID_CORNERS):
+        mesh.attributes[f"{prefix}{GRID_INDEX}{k}"].data.foreach_get("value", ibuf)
+        mesh.attributes[f"{prefix}{GRID_COEFF}{k}"].data.foreach_get("value", fbuf)
+        corners[:, k], coefficients[:, k] = ibuf, fbuf
+    return corners, coefficients.astype(np.float64)
+
+
+def _green_grid(mesh, faces_mesh, meta):
+    """Green storage through the grid back as the core's GridWeights (with its face coordinates), the
+    nodes renumbered past the cage's points they follow on the triangles mesh."""
+    c, t = int(meta["cage_vertices"]), len(faces_mesh.polygons)
+    corners, coefficients = _corners_and_coefficients(mesh, meta.get("prefix", NAMESPACE))
+    positions = np.empty(len(faces_mesh.vertices) * 3, dtype=np.float32)
+    faces_mesh.vertices.foreach_get("co", positions)
+    phi = read_lanes(faces_mesh, c).astype(np.float64)[c:]
+    psi = read_lanes(faces_mesh, t, NAMESPACE + GREEN_FACE_LANES).astype(np.float64)[c:]
+    return core.GridWeights(corners - c, coefficients, phi, positions.reshape(-1, 3)[c:].astype(np.float64),
+                            node_face_weights=psi)
 
 
 def grid_nodes(meta):
@@ -191,6 +246,11 @@ def read_rest_term(mesh, prefix: str = NAMESPACE) -> np.ndarray:
 def read_rest(mesh, meta: dict) -> np.ndarray:
     """Every vertex's rest term Σ_l w_l c_l, (N, 3) float64, whichever storage the bind used."""
     prefix = meta.get("prefix", NAMESPACE)
+    if meta.get("storage") == "GREEN" and meta.get("grid_nodes"):   # Σ φ c + Σ ψ n, interpolated
+        rest = np.empty(len(grid_nodes(meta).vertices) * 3, dtype=np.float32)
+        grid_nodes(meta).attributes[NAMESPACE + REST].data.foreach_get("vector", rest)
+        grid = _green_grid(mesh, _nodes_or_raise(meta), meta)
+        return grid.gather(rest.reshape(-1, 3)[int(meta["cage_vertices"]):].astype(np.float64))
     if meta.get("storage") != "GRID":
         return read_rest_term(mesh, prefix)   # Green: Σ φ c + Σ ψ n, the rest of its offset form
     grid, node_rest = read_grid(mesh, meta)
@@ -211,6 +271,8 @@ def read_dense_weights(mesh, meta: dict) -> np.ndarray:
     prefix = meta.get("prefix", NAMESPACE)
     if meta.get("storage") == "GRID":
         return read_grid(mesh, meta)[0].dense()
+    if meta.get("storage") == "GREEN" and meta.get("grid_nodes"):
+        return read_green(mesh, meta)[0]
     if meta.get("storage") == "GREEN":   # the vertex coordinates φ (the face terms are not weights)
         return read_lanes(mesh, c, prefix + GRID_LANES).astype(np.float64)
     if meta.get("storage") != "TOPK":

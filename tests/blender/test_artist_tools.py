@@ -233,7 +233,8 @@ def test_a_green_cage_layers_over_the_default_and_unbinds_alone(extension, data)
     select_for_bind(mesh, body)
     assert bpy.ops.object.stokes_cage_bind(resolution=32) == {"FINISHED"}
     select_for_bind(mesh, head)
-    assert bpy.ops.object.stokes_cage_bind(method="GREEN", outside="FIXED") == {"FINISHED"}
+    # Through the grid (the default storage): its gather reads the ".sc1_" cells.
+    assert bpy.ops.object.stokes_cage_bind(method="GREEN", outside="FIXED", resolution=32) == {"FINISHED"}
     metas = storage.bindings(mesh)
     assert [(m["cage"], m["prefix"], m["storage"]) for m in metas] == [("Body", ".sc_", "GRID"), ("Head", ".sc1_", "GREEN")]
     pose = sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0]
@@ -242,7 +243,7 @@ def test_a_green_cage_layers_over_the_default_and_unbinds_alone(extension, data)
     set_cage(body, pose)
     set_cage(head, head_pose)
     body_ref = sc.bind(cv, cf, mv, resolution=32)
-    head_ref = sc.bind(bv, bf, mv, method="green", outside="fixed")
+    head_ref = sc.bind(bv, bf, mv, method="green", outside="fixed", form="grid", resolution=32)
     body_only = sc.deform(body_ref, pose, rest_points=mv, rest_cage=cv)
     both = body_only + sc.deform(head_ref, head_pose, rest_points=mv, rest_cage=bv) - mv
     assert np.abs(evaluated_positions(mesh) - both).max() < 1e-5 * diag

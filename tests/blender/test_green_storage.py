@@ -1,20 +1,24 @@
 """Green coordinates in Blender (Bind's Coordinates: Green): the vertex and face coordinates on the mesh, the
 cage's triangles on a hidden mesh, and a tree that computes each triangle's stretched normal from the
-evaluated cage. It must move the mesh as the core's Green deformation (rest + Phi (C' - C) + Psi (F(C') -
-F(C))), survive saving, reopening without the add-on and appending, bake, show the vertex terms' influence,
-and unbind to the mesh as it was."""
+evaluated cage; through the grid (Storage: Grid, the default) the coordinates at the grid nodes instead, loose
+points of that hidden mesh, and the grid deformer's gather. Either must move the mesh as the core's Green
+deformation of the same form (rest + Phi (C' - C) + Psi (F(C') - F(C))), survive saving, reopening without the
+add-on and appending, bake, show the vertex terms' influence, and unbind to the mesh as it was."""
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import bind_recording, evaluated_positions, reopened_and_appended, set_cage  # noqa: E402
+from helpers import bind_recording, draw_panel, evaluated_positions, reopened_and_appended, set_cage  # noqa: E402
 
 
-@pytest.fixture()
-def bound(armadillo):
-    return bind_recording(armadillo, method="GREEN", outside="FIXED")
+RESOLUTION = 40
+
+
+@pytest.fixture(params=["DENSE", "GRID"])
+def bound(armadillo, request):
+    return bind_recording(armadillo, method="GREEN", outside="FIXED", storage=request.param, resolution=RESOLUTION)
 
 
 def test_green_deforms_as_the_core_does_on_every_pose(bound, data):
@@ -23,12 +27,31 @@ def test_green_deforms_as_the_core_does_on_every_pose(bound, data):
     meta = storage.metadata(mesh)
     assert meta["storage"] == "GREEN" and meta["method"] == "GREEN"
     faces = bpy.data.objects[meta["nodes_object"]]
-    reference = sc.bind(cv, cf, mv, method="green", outside="fixed")
+    gridded = meta["grid_nodes"] if "grid_nodes" in meta else 0
+    if gridded:
+        # The grid is laid around the cage as the bind saw it (in the mesh's space, through float32): a
+        # borderline extent there may place the grid half a cell apart from one around the OBJ's cage.
+        seen = np.array(list(meta["rest_cage"])).reshape(-1, 3)
+        co = np.empty(len(mv) * 3, dtype=np.float32)
+        mesh.data.vertices.foreach_get("co", co)
+        reference = sc.bind(seen, cf, co.reshape(-1, 3), method="green", outside="fixed", form="grid",
+                            resolution=RESOLUTION)
+    else:
+        reference = sc.bind(cv, cf, mv, method="green", outside="fixed")
     assert len(faces.data.polygons) == meta["cage_triangles"] == len(reference.faces.triangles)
     assert faces.hide_render and faces.hide_viewport
     names = {a.name for a in mesh.data.attributes}
     groups = (len(cv) + 2) // 3, (len(reference.faces.triangles) + 2) // 3
-    assert {f".sc_x_{m}" for m in range(groups[0])} | {f".sc_y_{m}" for m in range(groups[1])} | {".sc_rest"} <= names
+    coordinates = {f".sc_x_{m}" for m in range(groups[0])} | {f".sc_y_{m}" for m in range(groups[1])} | {".sc_rest"}
+    shown = [str(t) for t in draw_panel(mesh)]
+    expected = f"Green, grid {RESOLUTION} ({gridded:,} nodes)" if gridded else "Green, dense"
+    assert any(t.startswith(expected) for t in shown), shown
+    if gridded:   # the mesh holds its cells, the hidden mesh the nodes' coordinates after the cage's points
+        assert gridded == len(reference.grid.node_weights) and len(faces.data.vertices) == len(cv) + gridded
+        assert {f".sc_g_{k}" for k in range(8)} | {f".sc_s_{k}" for k in range(8)} <= names
+        assert coordinates <= {a.name for a in faces.data.attributes} and not coordinates & names
+    else:
+        assert coordinates <= names
     # The stored vertex terms are the core's, and Show Influence reads them. Blender holds the mesh and the
     # weights in float32: relative to the largest weight, 1e-5 is about a hundred float32 roundings.
     stored = storage.read_dense_weights(mesh.data, meta)

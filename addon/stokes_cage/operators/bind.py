@@ -42,7 +42,8 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     storage: EnumProperty(name="Storage", items=[
         ("DENSE", "Dense", "Every weight of every vertex (exact)"),
         ("GRID", "Grid", "Weights at the grid nodes the mesh's cells use, 8 per vertex interpolated (exact, far "
-         "smaller and faster on dense meshes; grid methods only)"),
+         "smaller and faster on dense meshes; Green coordinates: their closed form at the nodes, within about "
+         "2e-3 of the mesh's size of it at resolution 48; mean value coordinates: dense)"),
         ("TOPK", "Top K", "The K largest weights per vertex, renormalised (approximate)")], default="GRID")
     top_k: IntProperty(name="Top K", description="Weights kept per vertex with top-k storage",
                        default=16, min=4, max=32)
@@ -75,7 +76,9 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
 
     def prepare(self, context):
         cage = context.active_object
-        grid = self.storage == "GRID" and core.method_info(self.method)["grid"]
+        info = core.method_info(self.method)
+        # Green coordinates have a grid form too (their closed form at the nodes, interpolated).
+        grid = self.storage == "GRID" and (info["grid"] or info["face_terms"])
         kwargs = dict(method=self.method.lower(), resolution=self.resolution, boundary=self.boundary.lower(),
                       tol=self.tolerance, outside=self.outside.lower(),   # the core's names: lower-case
                       form="grid" if grid else "dense")
