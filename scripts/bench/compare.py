@@ -151,19 +151,25 @@ def _exec_ms(ob, cage, cv, n=30):
     return 1e3 * float(np.median(times[3:]))
 
 
+# Bind options of the live section's Green coordinates rows (points outside the cage stay fixed).
+GREEN = dict(method="GREEN", outside="FIXED")
+
+
 def work_live(t):
-    """Live evaluation of our deformer (grid, the default; dense; top-16) and Mesh Deform, same process, same
-    mesh and cage, each timed alone (a fresh scene each)."""
+    """Live evaluation of our deformer (grid, the default; dense; top-16), of Green coordinates (through the
+    grid, the add-on's default storage for them; dense) and of Mesh Deform, same process, same mesh and cage,
+    each timed alone (a fresh scene each)."""
     from harness.blender import bpy
     from harness.sandbox import install_extension
     from harness.scene_data import select_for_bind
     install_extension()
     mv, mf, cv, cf, _ = load_model(Path(t["model"]))
     out = {}
-    for storage, key in (("GRID", "ours_grid_ms"), ("DENSE", "ours_dense_ms"), ("TOPK", "ours_top16_ms")):
+    for storage, key, extra in (("GRID", "ours_grid_ms", {}), ("DENSE", "ours_dense_ms", {}), ("TOPK", "ours_top16_ms", {}),
+                                ("GRID", "green_grid_ms", GREEN), ("DENSE", "green_dense_ms", GREEN)):
         mesh, cage = _blender_objects(mv, mf, cv, cf)
         select_for_bind(mesh, cage)
-        res = bpy.ops.object.stokes_cage_bind(resolution=t["resolution"], storage=storage, top_k=16)
+        res = bpy.ops.object.stokes_cage_bind(resolution=t["resolution"], storage=storage, top_k=16, **extra)
         if res != {"FINISHED"}:
             return {"error": f"bind {storage} failed"}
         out[key] = _exec_ms(mesh, cage, cv)
@@ -368,6 +374,11 @@ def targets(result):
                                     f"{live['ours_top16_ms']:.2f}) vs "
                                     + ", ".join(f"{k[12:-3]} {v:.2f} ms" for k, v in live.items() if k.startswith("mesh_deform")),
                         "met": live["ours_grid_ms"] <= 2 * best})
+        if "ours_grid_ms" in live and "green_grid_ms" in live:
+            out.append({"target": f"{n}: Green coordinates' live update at most 2x the default's (each grid storage)",
+                        "measured": f"Green {live['green_grid_ms']:.2f} ms (dense {live['green_dense_ms']:.2f}) vs default "
+                                    f"{live['ours_grid_ms']:.2f} ms ({live['green_grid_ms'] / live['ours_grid_ms']:.2f}x)",
+                        "met": live["green_grid_ms"] <= 2 * live["ours_grid_ms"]})
     return out
 
 
@@ -499,16 +510,17 @@ def markdown(result, a):
     if result.get("live_command"):
         L += [f"(Measured again by `{result['live_command']}`, each deformer alone in a fresh scene.)", ""]
     L += [
-          "| model | vertices | cage | ours, grid (default) | ours, dense | ours, top-16 | " + " | ".join(
-              f"Mesh Deform p{p}" for p in ([p for p in a.md_precisions if p >= 5] or a.md_precisions)) + " |",
-          "|---|---|---|---|---|---|" + "---|" * len([p for p in a.md_precisions if p >= 5] or a.md_precisions)]
+          "| model | vertices | cage | ours, grid (default) | ours, dense | ours, top-16 | Green, grid | Green, dense | "
+          + " | ".join(f"Mesh Deform p{p}" for p in ([p for p in a.md_precisions if p >= 5] or a.md_precisions)) + " |",
+          "|---|---|---|---|---|---|---|---|" + "---|" * len([p for p in a.md_precisions if p >= 5] or a.md_precisions)]
     for n, e in result["models"].items():
         live = e.get("live") or {}
         if "ours_grid_ms" not in live:
             continue
         md = [f"{v:.2f}" for k, v in live.items() if k.startswith("mesh_deform")]
+        green = " | ".join(f"{live[k]:.2f}" if k in live else "-" for k in ("green_grid_ms", "green_dense_ms"))
         L.append(f"| {n} | {e['vertices']:,} | {e['cage_vertices']} | {live['ours_grid_ms']:.2f} | "
-                 f"{live['ours_dense_ms']:.2f} | {live['ours_top16_ms']:.2f} | " + " | ".join(md) + " |")
+                 f"{live['ours_dense_ms']:.2f} | {live['ours_top16_ms']:.2f} | {green} | " + " | ".join(md) + " |")
     arm = result["models"].get("armadillo")
     if arm and a.paper_grid:
         L += ["", "### Beside the paper's Table 1 (armadillo)", ""]

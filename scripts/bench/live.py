@@ -5,8 +5,8 @@ same mesh and cage, and the time to bake 100 frames to shape keys.
     taskset -c 0 .venv/bin/python scripts/bench_live.py --only armadillo     # the same on one core
 
 Cases: the armadillo (15,002 x 110) and a 50k-vertex UV sphere in a 98-vertex box cage, each with dense,
-grid and top-16 storage, and the armadillo bound with Green coordinates; with --production also the armadillo split twice (every triangle into four at its
-edge midpoints: 240,002 vertices) in a generated 300-vertex cage, dense and grid. Per case: the mean
+grid and top-16 storage, and the armadillo bound with Green coordinates (through the grid, and dense); with --production also the armadillo split twice (every triangle into four at its
+edge midpoints: 240,002 vertices) in a generated 300-vertex cage, dense and grid, and Green coordinates through the grid. Per case: the mean
 modifier `execution_time` over 20 cage edits for our deformer and for Mesh Deform (precision 5, and 6 on
 the plain armadillo), each timed with the other hidden; the size of a .blend holding only the mesh (and
 what it references: the cage, the grid nodes) for each; and, except for the production case, the time to
@@ -69,7 +69,7 @@ def case(name, mv, mf, cv, cf, resolution, storage="DENSE", precisions=(5,), bak
     twin.hide_viewport = False
     tmp = BENCH_OUT / "bench_live_size.blend"
     tmp.parent.mkdir(parents=True, exist_ok=True)
-    row = {"case": f"{name} {'Green coordinates' if method == 'GREEN' else STORAGE_NAMES[storage]}", "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
+    row = {"case": f"{name} {'Green coordinates, ' if method == 'GREEN' else ''}{STORAGE_NAMES[storage]}", "vertices": len(mv), "cage_vertices": len(cv), "bind_s": bind_s,
            "gn_eval_ms": 1e3 * ours, "saved_mb": saved_mb(mesh, tmp)}
     for precision in precisions:
         # A fresh modifier per precision: rebinding a bound one only toggles it off until the next update.
@@ -132,11 +132,15 @@ def main():
         for storage in ("GRID", "DENSE") if a.only in (None, "production") else ():
             rows.append(case("armadillo x16", pv, pf, gv, gf, 64, storage, precisions=(5,), bake=False))
             print(rows[-1], flush=True)
+        if a.only in (None, "production"):   # Green coordinates through the grid, against the default above
+            rows.append(case("armadillo x16", pv, pf, gv, gf, 64, "GRID", precisions=(5,), bake=False, method="GREEN"))
+            print(rows[-1], flush=True)
     for storage in ("DENSE", "GRID", "TOPK") if a.only in (None, "armadillo") else ():
         rows.append(case("armadillo", mv, mf, cv, cf, 48, storage, precisions=(5, 6)))
         print(rows[-1], flush=True)
     if a.only in (None, "armadillo"):    # Green coordinates (their own storage), against the default above
         rows.append(case("armadillo", mv, mf, cv, cf, 48, "GRID", precisions=(5, 6), method="GREEN"))
+        rows.append(case("armadillo", mv, mf, cv, cf, 48, "DENSE", precisions=(5, 6), method="GREEN"))
         print(rows[-1], flush=True)
     for storage in ("DENSE", "GRID", "TOPK") if a.only in (None, "sphere") else ():
         rows.append(sphere_case(storage))
