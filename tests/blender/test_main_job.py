@@ -6,7 +6,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -17,18 +16,25 @@ from harness.paths import SCRIPTS
 bpy = pytest.importorskip("bpy")
 
 
-def run_demo(*args):
+def run_demo(*args, temp=None):
+    """The main job in a process of its own; with ``temp``, that is its temporary folder (TMPDIR)."""
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    if temp is not None:
+        env["TMPDIR"] = str(temp)
     return subprocess.run([sys.executable, str(SCRIPTS / "render_demo.py"), *args], capture_output=True,
-                          text=True, env={k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"})
+                          text=True, env=env)
 
 
-def sandboxes():
-    return set(Path(tempfile.gettempdir()).glob("stokes_cage_user_*"))
+def sandboxes(folder):
+    return set(Path(folder).glob("stokes_cage_user_*"))
 
 
 def test_the_main_job_renders_every_pose_in_frame_with_the_default_method(tmp_path):
-    before = sandboxes()
-    run = run_demo("--size", "64", "48", "--out", str(tmp_path))
+    # A temporary folder of the run's own: another Blender job on the machine (a second test run, a render)
+    # may make and remove sandboxes in the shared one meanwhile.
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    run = run_demo("--size", "64", "48", "--out", str(tmp_path), temp=temp)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     report = json.loads((tmp_path / "render_report.json").read_text())
     assert report["binding"]["method"] == "PROJECTED_HARMONIC" and report["binding"]["resolution"] == 64
@@ -43,7 +49,7 @@ def test_the_main_job_renders_every_pose_in_frame_with_the_default_method(tmp_pa
         background = px[-1, 0]
         assert np.abs(px[-1] - background).max() < 0.02, f"{f['pose']}: the model reaches the top edge"
     assert (tmp_path / "contact_sheet.png").stat().st_size > 0 and (tmp_path / "demo.blend").stat().st_size > 0
-    assert sandboxes() <= before, "the run left its Blender user folder behind"
+    assert not sandboxes(temp), "the run left its Blender user folder behind"
 
 
 def test_the_main_job_refuses_a_method_the_operator_does_not_offer(tmp_path):
