@@ -129,7 +129,8 @@ def _apply_green(obj, cage, phi, faces, cage_local, options, slot, prefix, grid=
     cage_local = np.asarray(cage_local, dtype=np.float64)
     name = names.green_faces_name(obj.name, cage.name)
     data = bpy.data.meshes.new(name)
-    data.from_pydata([tuple(p) for p in cage_local], [], [tuple(t) for t in triangles])
+    points = cage_local if grid is None else np.vstack([cage_local, grid.node_positions])   # nodes: loose points
+    data.from_pydata([tuple(p) for p in points], [], [tuple(t) for t in triangles])
     holder = _hidden_mesh_object(obj, name, data)
     c, extra = len(cage_local), dict(cage_triangles=len(triangles))
     if grid is None:
@@ -137,11 +138,6 @@ def _apply_green(obj, cage, phi, faces, cage_local, options, slot, prefix, grid=
         storage.write_green(obj.data, data, phi, faces.weights, rest, cage_local, triangles, prefix)
         tree = nodes.ensure_green_tree(c, len(triangles), prefix)
     else:
-        data.vertices.add(len(grid.node_weights))
-        co = np.empty(3 * len(data.vertices), dtype=np.float32)
-        data.vertices.foreach_get("co", co)
-        co[3 * c:] = np.ascontiguousarray(grid.node_positions, dtype=np.float32).ravel()
-        data.vertices.foreach_set("co", co)
         storage.write_green_grid(obj.data, data, grid, cage_local, triangles, faces.vectors(cage_local), prefix)
         tree = nodes.ensure_green_grid_tree(c, len(triangles))
         extra["grid_nodes"] = int(len(grid.node_weights))

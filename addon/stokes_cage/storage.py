@@ -63,15 +63,21 @@ def write_grid(mesh, nodes_mesh, corners: np.ndarray, coefficients: np.ndarray, 
                node_rest: np.ndarray, prefix: str = NAMESPACE) -> None:
     """Grid storage: each vertex's 8 nodes and coefficients on the mesh; on ``nodes_mesh`` (one vertex per
     node, already sized) every node's weights and rest term Σ_l u_l c_l."""
+    _write_cells(mesh, corners, coefficients, prefix)
+    write_lanes(nodes_mesh, node_weights)
+    r = nodes_mesh.attributes.new(NAMESPACE + REST, "FLOAT_VECTOR", "POINT")
+    r.data.foreach_set("vector", np.ascontiguousarray(node_rest, dtype=np.float32).ravel())
+
+
+def _write_cells(mesh, corners: np.ndarray, coefficients: np.ndarray, prefix: str) -> None:
+    """Each vertex's 8 grid nodes ``P g_<k>`` and trilinear coefficients ``P s_<k>`` (what
+    _corners_and_coefficients reads back)."""
     attrs = mesh.attributes
     for k in range(GRID_CORNERS):
         attrs.new(f"{prefix}{GRID_INDEX}{k}", "INT", "POINT").data.foreach_set(
             "value", np.ascontiguousarray(corners[:, k], dtype=np.int32))
         attrs.new(f"{prefix}{GRID_COEFF}{k}", "FLOAT", "POINT").data.foreach_set(
             "value", np.ascontiguousarray(coefficients[:, k], dtype=np.float32))
-    write_lanes(nodes_mesh, node_weights)
-    r = nodes_mesh.attributes.new(NAMESPACE + REST, "FLOAT_VECTOR", "POINT")
-    r.data.foreach_set("vector", np.ascontiguousarray(node_rest, dtype=np.float32).ravel())
 
 
 def write_lanes(mesh, weights: np.ndarray, name: str = NAMESPACE + GRID_LANES) -> None:
@@ -115,12 +121,7 @@ def write_green_grid(mesh, faces_mesh, grid, rest_cage: np.ndarray, triangles: n
     points after those are the nodes, every node's φ and ψ packed and its rest term Σ φ c + Σ ψ n (zero on
     the cage's own points), and each triangle's rest edge data."""
     c = len(rest_cage)
-    attrs = mesh.attributes
-    for k in range(GRID_CORNERS):
-        attrs.new(f"{prefix}{GRID_INDEX}{k}", "INT", "POINT").data.foreach_set(
-            "value", np.ascontiguousarray(grid.corners[:, k].astype(np.int64) + c, dtype=np.int32))
-        attrs.new(f"{prefix}{GRID_COEFF}{k}", "FLOAT", "POINT").data.foreach_set(
-            "value", np.ascontiguousarray(grid.coefficients[:, k], dtype=np.float32))
+    _write_cells(mesh, grid.corners.astype(np.int64) + c, grid.coefficients, prefix)
 
     def padded(rows):
         return np.vstack([np.zeros((c, rows.shape[1])), rows])
@@ -247,10 +248,9 @@ def read_rest(mesh, meta: dict) -> np.ndarray:
     """Every vertex's rest term Σ_l w_l c_l, (N, 3) float64, whichever storage the bind used."""
     prefix = meta.get("prefix", NAMESPACE)
     if meta.get("storage") == "GREEN" and meta.get("grid_nodes"):   # Σ φ c + Σ ψ n, interpolated
-        rest = np.empty(len(grid_nodes(meta).vertices) * 3, dtype=np.float32)
-        grid_nodes(meta).attributes[NAMESPACE + REST].data.foreach_get("vector", rest)
-        grid = _green_grid(mesh, _nodes_or_raise(meta), meta)
-        return grid.gather(rest.reshape(-1, 3)[int(meta["cage_vertices"]):].astype(np.float64))
+        faces_mesh = _nodes_or_raise(meta)
+        node_rest = read_rest_term(faces_mesh)[int(meta["cage_vertices"]):]
+        return _green_grid(mesh, faces_mesh, meta).gather(node_rest)
     if meta.get("storage") != "GRID":
         return read_rest_term(mesh, prefix)   # Green: Σ φ c + Σ ψ n, the rest of its offset form
     grid, node_rest = read_grid(mesh, meta)
@@ -271,8 +271,8 @@ def read_dense_weights(mesh, meta: dict) -> np.ndarray:
     prefix = meta.get("prefix", NAMESPACE)
     if meta.get("storage") == "GRID":
         return read_grid(mesh, meta)[0].dense()
-    if meta.get("storage") == "GREEN" and meta.get("grid_nodes"):
-        return read_green(mesh, meta)[0]
+    if meta.get("storage") == "GREEN" and meta.get("grid_nodes"):   # φ interpolated (ψ is not needed)
+        return _green_grid(mesh, _nodes_or_raise(meta), meta).dense()
     if meta.get("storage") == "GREEN":   # the vertex coordinates φ (the face terms are not weights)
         return read_lanes(mesh, c, prefix + GRID_LANES).astype(np.float64)
     if meta.get("storage") != "TOPK":
