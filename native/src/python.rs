@@ -212,6 +212,21 @@ fn load_obj<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<(Bound<'
     Ok((PyArray2::from_owned_array(py, v), m.faces))
 }
 
+/// What the OS says about memory, read the way this platform reports it: `physical` and `available`
+/// bytes (None where it would not say), this process's `peak_resident` bytes, the `default_budget` a bind
+/// gets without `memory_budget`, and `source` (which calls were read).
+#[pyfunction]
+fn system_memory(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
+    let d = pyo3::types::PyDict::new(py);
+    let m = crate::memory::system_memory();
+    d.set_item("physical", m.map(|m| m.physical))?;
+    d.set_item("available", m.map(|m| m.available))?;
+    d.set_item("peak_resident", crate::memory::peak_resident())?;
+    d.set_item("default_budget", crate::memory::default_budget())?;
+    d.set_item("source", crate::memory::SYSTEM_SOURCE)?;
+    Ok(d)
+}
+
 /// Panics inside the core on purpose, to test that a panic becomes an exception, never a crash.
 #[pyfunction]
 fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
@@ -380,6 +395,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(generate_cage, m)?)?;
     m.add_function(wrap_pyfunction!(fit_cage_sequence, m)?)?;
     m.add_function(wrap_pyfunction!(fit_skinning, m)?)?;
+    m.add_function(wrap_pyfunction!(system_memory, m)?)?;
     let err_type = m.py().get_type::<StokesCageError>();
     // Class-level defaults, so errors raised from Python (input checks) carry the same fields.
     err_type.setattr("kind", "bad_input")?;

@@ -18,7 +18,7 @@ import numpy as np
 from . import _native
 from ._inputs import faces as _faces, points3 as _points
 from ._native import (Cancelled, StokesCageError, MIN_RESOLUTION, MAX_RESOLUTION, DEFAULT_TOL, METHODS,  # noqa: F401
-                      OPTIONS)
+                      OPTIONS, system_memory)
 
 if TYPE_CHECKING:  # the option names as Literal types, the reports as TypedDicts (_native.pyi)
     from ._native import BindReport, Boundary, Form, Method, Outside, Solver
@@ -28,7 +28,7 @@ from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage,
 from .skinning import SkinningFit, fit_skinning, skin, skin_bones  # noqa: E402
 
 __all__ = ["bind", "deform", "load_obj", "Binding", "GridWeights", "FaceTerms", "StokesCageError", "Cancelled",
-           "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "METHODS", "OPTIONS", "generate_cage", "fit_cage_sequence", "SequenceFit",
+           "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "METHODS", "OPTIONS", "system_memory", "generate_cage", "fit_cage_sequence", "SequenceFit",
            "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume",
            "fit_skinning", "skin", "skin_bones", "SkinningFit"]
 

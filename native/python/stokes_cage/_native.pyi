@@ -201,4 +201,14 @@ def fit_skinning(weights: F64, cage_frames: npt.NDArray[np.float64], rest_cage: 
                  progress: Progress = None, max_bones: Optional[int] = None,
                  targets: Optional[npt.NDArray[np.float64]] = None
                  ) -> tuple[npt.NDArray[np.int32], F64, SkinningReport, Optional[tuple[npt.NDArray[np.float64], F64]]]: ...
+class SystemMemory(TypedDict):
+    """What the OS says about memory, read the way each platform reports it (native/src/memory/system.rs)."""
+    physical: Optional[int]          # installed physical memory, bytes (None where the OS would not say)
+    available: Optional[int]         # what the OS could hand out now without swapping, bytes
+    peak_resident: Optional[int]     # this process's high-water mark of physical memory, bytes
+    default_budget: int              # the memory budget a bind gets without memory_budget: half of physical
+    source: str                      # which calls were read, e.g. "windows: GlobalMemoryStatusEx, ..."
+
+
+def system_memory() -> SystemMemory: ...
 def _panic_for_test() -> None: ...

@@ -10,6 +10,9 @@
 //! # fn main() {}
 //! ```
 
+mod system;
+pub use system::{memory as system_memory, peak_resident, SystemMemory, SOURCE as SYSTEM_SOURCE};
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -135,41 +138,41 @@ fn fit_resolution(budget: usize, parts: &[(usize, i32)], fixed: usize, resolutio
     if fit >= min_resolution { fit } else { 0 }
 }
 
-/// Half the machine's physical memory (Linux: /proc/meminfo), or 8 GiB where it cannot be read.
+/// Half the machine's physical memory as the operating system reports it ([`system::memory`]), or 8 GiB
+/// where it cannot be read.
 pub fn default_budget() -> usize {
-    let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
-        m.lines()
-            .find(|l| l.starts_with("MemTotal:"))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|kb| kb.parse::<usize>().ok())
-            .map(|kb| kb * 1024)
-    });
-    total.unwrap_or(16 << 30) / 2
+    system::memory().map_or(16 << 30, |m| m.physical) / 2
 }
 
-
 /// A zeroed vector of `len` values, its pages mapped up front where that is cheaper than faulting them
-/// in one by one: Linux ≥ 5.14 `madvise(MADV_POPULATE_WRITE)`, in parallel chunks (elsewhere, or where
-/// the kernel declines, the pages are mapped on first write as usual).
+/// in one by one: Linux ≥ 5.14 `madvise(MADV_POPULATE_WRITE)`, in parallel chunks. Windows and macOS
+/// have no such call for a heap block (their calloc hands out demand-zero pages too), so there, as where
+/// the kernel declines, the pages are mapped on first write.
 pub fn populated_zeros(len: usize) -> Vec<f64> {
-    use rayon::prelude::*;
+    #[cfg_attr(not(target_os = "linux"), allow(unused_mut))]
     let mut v = vec![0.0f64; len];
     #[cfg(target_os = "linux")]
-    if len * 8 >= POPULATE_MIN_BYTES {
-        const PAGE: usize = 4096;
-        v.par_chunks_mut(POPULATE_CHUNK / 8).for_each(|c| {
-            let (start, end) = (c.as_mut_ptr() as usize, c.as_mut_ptr() as usize + c.len() * 8);
-            let (lo, hi) = (start.next_multiple_of(PAGE), end / PAGE * PAGE);
-            if hi > lo {
-                // A hint: if the kernel declines (EINVAL before 5.14), the first writes map the pages.
-                unsafe { libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_POPULATE_WRITE) };
-            }
-        });
-    }
+    populate(&mut v);
     v
 }
 
-/// Below this, populating up front is not worth a system call.
-const POPULATE_MIN_BYTES: usize = 64 << 20;
-/// Populated in chunks of this size, in parallel.
-const POPULATE_CHUNK: usize = 32 << 20;
+#[cfg(target_os = "linux")]
+fn populate(v: &mut [f64]) {
+    use rayon::prelude::*;
+    /// Below this, populating up front is not worth a system call.
+    const POPULATE_MIN_BYTES: usize = 64 << 20;
+    /// Populated in chunks of this size, in parallel.
+    const POPULATE_CHUNK: usize = 32 << 20;
+    const PAGE: usize = 4096;
+    if v.len() * 8 < POPULATE_MIN_BYTES {
+        return;
+    }
+    v.par_chunks_mut(POPULATE_CHUNK / 8).for_each(|c| {
+        let (start, end) = (c.as_mut_ptr() as usize, c.as_mut_ptr() as usize + c.len() * 8);
+        let (lo, hi) = (start.next_multiple_of(PAGE), end / PAGE * PAGE);
+        if hi > lo {
+            // A hint: if the kernel declines (EINVAL before 5.14), the first writes map the pages.
+            unsafe { libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_POPULATE_WRITE) };
+        }
+    });
+}
