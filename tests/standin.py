@@ -11,6 +11,10 @@ per folder), so every test that reads a shipped model also runs on a user's clon
 - ``botijo``: a genus-1 surface (a torus);
 - ``arm``: a bent cylinder, closed at both ends.
 
+Besides them, ``write_elongated`` makes a Z-up capsule three times longer than it is high, lying along y
+(facing -y, as ``--up-axis Z`` reads it) in a box cage, with poses that raise one end: a camera that looks
+along a model's length, or frames only its rest pose, shows it badly (tests/blender/test_main_job.py).
+
 Cages come from ``stokes_cage.generate_cage`` (closed, outward, around every vertex, tested in
 native/tests/capture.rs), poses from smooth maps of the cage. Everything is deterministic.
 """
@@ -105,6 +109,60 @@ def poses_of(cv: np.ndarray, count: int) -> list:
             p[:, 2] -= 0.1 * amount * h * (y + 0.5) ** 2
         out.append(p)
     return out
+
+
+def capsule(length: float, radius: float, rings: int = 40, segments: int = 24):
+    """A closed capsule along y, centred, tips at ±length/2, z up: vertices and outward faces, its rings
+    evenly spaced along the profile so a bend of the straight part bends the mesh smoothly."""
+    straight, arc = length - 2 * radius, np.pi * radius / 2
+    s = np.linspace(0, 2 * arc + straight, rings + 2)[1:-1]              # the tips are vertices of their own
+    back, front = s < arc, s > arc + straight
+    y = np.where(back, -straight / 2 - radius * np.cos(s / radius), -straight / 2 + (s - arc))
+    y = np.where(front, straight / 2 + radius * np.sin((s - arc - straight) / radius), y)
+    rho = np.where(back, radius * np.sin(s / radius), radius)
+    rho = np.where(front, radius * np.cos((s - arc - straight) / radius), rho)
+    ph = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    v = np.stack([np.outer(rho, np.cos(ph)), np.repeat(y[:, None], segments, 1), np.outer(rho, np.sin(ph))], -1)
+    v = np.vstack([[0.0, -length / 2, 0.0], v.reshape(-1, 3), [0.0, length / 2, 0.0]])
+    idx = lambda i, j: 1 + i * segments + (j % segments)  # noqa: E731
+    tip = len(v) - 1
+    faces = [[0, idx(0, j), idx(0, j + 1)] for j in range(segments)]
+    faces += [[idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)] for i in range(rings - 1) for j in range(segments)]
+    faces += [[tip, idx(rings - 1, j + 1), idx(rings - 1, j)] for j in range(segments)]
+    return v, faces
+
+
+def raise_end(cv: np.ndarray, degrees: float, front: bool = True) -> np.ndarray:
+    """The cage bent up about the x axis over its `front` (-y) or back half, the bend growing towards that
+    end: a raised neck, or a raised tail."""
+    lo, hi = cv.min(0), cv.max(0)
+    sign = -1.0 if front else 1.0
+    pivot = (lo[1] + hi[1]) / 2
+    end = lo[1] if front else hi[1]
+    a = np.radians(degrees) * np.clip((cv[:, 1] - pivot) / (end - pivot), 0, 1)
+    dy, dz = cv[:, 1] - pivot, cv[:, 2] - lo[2]
+    # Rotate (dy, dz) so the end rises: towards +z for both ends.
+    turn = sign * a
+    p = cv.copy()
+    p[:, 1] = pivot + dy * np.cos(turn) - dz * np.sin(turn)
+    p[:, 2] = lo[2] + dy * np.sin(turn) + dz * np.cos(turn)
+    return p
+
+
+def write_elongated(folder: Path) -> Path:
+    """A Z-up capsule 3 units long and 1 high along y, in a 6 x 2 x 2 box cage, with four poses raising its
+    ends (cage_deformed_01..04: neck up 35 and 70 degrees, tail up 35, both up 35); returns the folder."""
+    from harness.shapes import box_cage
+    folder.mkdir(parents=True, exist_ok=True)
+    v, f = capsule(3.0, 0.5)
+    cv, cf = box_cage(v.min(0) - 0.08, v.max(0) + 0.08, segs=(2, 6, 2))
+    write_obj(folder / "mesh.obj", v, f)
+    write_obj(folder / "cage.obj", cv, cf)
+    poses = [raise_end(cv, 35), raise_end(cv, 70), raise_end(cv, 35, front=False),
+             raise_end(raise_end(cv, 35), 35, front=False)]
+    for k, p in enumerate(poses, 1):
+        write_obj(folder / f"cage_deformed_{k:02d}.obj", p, cf)
+    return folder
 
 
 def write_obj(path: Path, v, faces) -> None:

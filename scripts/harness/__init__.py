@@ -4,7 +4,8 @@
     sandbox      a throwaway Blender user folder, the extension built and installed there, an empty scene
     blender      bpy, imported after the sandbox: `from harness.blender import bpy`
     scene_data   meshes into and out of a Blender scene as NumPy arrays, the selection the bind operator reads
-    render       the demos' stage (floor, sun, camera framed on a model), Suzanne, contact sheets
+    render       the demos' stage (floor, sun, camera framed on a model or on its poses), Suzanne, a cage
+                 wireframe, labelled contact sheets
     shapes       generated shapes: a box cage and its procedural poses (NumPy only)
     models       a model folder of the shipped data (mesh.obj, cage.obj, cage_deformed_NN.obj)
     timing       wall time, peak resident memory, a modifier's execution time over cage edits
