@@ -4,6 +4,7 @@
 //! Inputs are points and triangles as `DVec3` corners; outputs are scalars or yes/no answers, with the
 //! tolerances each predicate states.
 
+use super::math;
 use glam::DVec3;
 
 /// Closest point on triangle abc to p, as barycentric coordinates.
@@ -62,7 +63,7 @@ pub fn solid_angle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let (la, lb, lc) = (a.length(), b.length(), c.length());
     let det = a.dot(b.cross(c));
     let den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
-    2.0 * det.atan2(den)
+    2.0 * math::atan2(det, den)
 }
 
 pub fn triangles_intersect(a: &[DVec3; 3], b: &[DVec3; 3]) -> bool {

@@ -23,6 +23,7 @@
 //! refuses them.
 
 use super::geometry::point_triangle_distance;
+use super::math;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -60,7 +61,7 @@ fn tri_int(p: DVec3, v1: DVec3, v2: DVec3, eta: DVec3) -> f64 {
     let lambda = (twice_area / le).powi(2); // squared distance from p to the line through v1 and v2
     let c = (p - eta).length_squared();
     // The angle at p (accurate near 0 and π), which only √c β needs.
-    let beta = if c > 0.0 { twice_area.atan2(pv1.dot(pv2)) } else { 0.0 };
+    let beta = if c > 0.0 { math::atan2(twice_area, pv1.dot(pv2)) } else { 0.0 };
     let (sc, sl) = (c.sqrt(), lambda.sqrt());
     // (sin θ, cos θ, 1 − cos θ, 1 + cos θ) for θ = π − α and θ = γ.
     let (a_minus, a_plus) = one_minus_plus(cos_a, sin_a);
@@ -72,12 +73,12 @@ fn tri_int(p: DVec3, v1: DVec3, v2: DVec3, eta: DVec3) -> f64 {
             continue;
         }
         let s2 = s * s;
-        let at = if c > 0.0 { 2.0 * sc * (sc * co / (lambda + s2 * c).sqrt()).atan() } else { 0.0 };
+        let at = if c > 0.0 { 2.0 * sc * math::atan(sc * co / (lambda + s2 * c).sqrt()) } else { 0.0 };
         // The paper's 1 − 2cC / (c(1 + C) + λ + R) with the subtraction done exactly: (c(1 − C) + λ + R) /
         // (c(1 + C) + λ + R), every term non-negative.
         let r = (lambda * lambda + lambda * c * s2).sqrt();
         let inner = (c * one_minus + lambda + r) / (c * one_plus + lambda + r);
-        let lg = sl * (2.0 * sl * s2 / (one_minus * one_minus) * inner).ln();
+        let lg = sl * math::ln(2.0 * sl * s2 / (one_minus * one_minus) * inner);
         it[k] = -sign(s) / 2.0 * (at + lg);
     }
     -1.0 / (4.0 * PI) * (it[0] - it[1] - sc * beta).abs()

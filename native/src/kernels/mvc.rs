@@ -4,6 +4,7 @@
 //! (exact linear precision), smooth off the cage and equal to the piecewise-linear hat functions on it.
 //! Valid outside the cage too (weights may be negative there). Cost O(T) per point.
 
+use super::math;
 use crate::mesh::Cage;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -39,7 +40,7 @@ pub fn mvc_into(cage: &Cage, x: DVec3, w: &mut [f64], scratch: &mut [(f64, DVec3
             // to π (2 asin(|a − b|/2) loses half the digits there, next to an edge seen edge-on).
             let (a, b) = (u[(i + 1) % 3], u[(i + 2) % 3]);
             let (lm, lp) = ((a - b).length(), (a + b).length());
-            theta[i] = 2.0 * lm.atan2(lp);
+            theta[i] = 2.0 * math::atan2(lm, lp);
             let n = (lm * lm + lp * lp).sqrt();
             half[i] = (lm / n, lp / n);
         }

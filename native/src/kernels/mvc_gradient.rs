@@ -12,6 +12,7 @@
 //! coordinates are smooth across the plane of a triangle away from it.
 
 use super::mvc::{half_angle_trig, project_onto};
+use super::math;
 use crate::mesh::Cage;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -40,7 +41,7 @@ impl D {
     /// atan2(self, x): the angle of (x, self), d = (x dy − y dx) / (x² + y²).
     fn atan2(self, x: D) -> D {
         let n = 1.0 / (x.re * x.re + self.re * self.re);
-        D { re: self.re.atan2(x.re), d: std::array::from_fn(|a| (x.re * self.d[a] - self.re * x.d[a]) * n) }
+        D { re: math::atan2(self.re, x.re), d: std::array::from_fn(|a| (x.re * self.d[a] - self.re * x.d[a]) * n) }
     }
 }
 
