@@ -1,5 +1,6 @@
 """The Python module on the shared models: shapes, dtypes, errors, cancellation, GIL release, deform."""
 import json
+import os
 import threading
 import time
 
@@ -153,6 +154,39 @@ def test_gil_is_released_during_bind(data):
     t.join()
     # With the GIL held the thread could not have run at all during the bind.
     assert ticks[0] > 0.2 * elapsed / 0.001 * 0.1
+
+
+def test_a_bind_on_a_python_thread_reports_progress_there_and_cancels(data):
+    """As the add-on runs it (worker.py): the bind on a Python thread, progress called on that thread,
+    a cancel from the main thread honoured; the pool is as wide as the CPUs the OS gives this process."""
+    cv, cf = sc.load_obj(data / "armadillo" / "cage.obj")
+    mv, _ = sc.load_obj(data / "armadillo" / "mesh.obj")
+    seen, stop, out = [], threading.Event(), {}
+
+    def progress(f):
+        seen.append((threading.get_ident(), f))
+        return not stop.is_set()
+
+    def work(**kw):
+        try:
+            out["binding"] = sc.bind(cv, cf, mv, resolution=24, progress=progress, **kw)
+        except sc.Cancelled as e:
+            out["cancelled"] = e
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert {who for who, _ in seen} == {t.ident} and seen[-1][1] == 1.0
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert out["binding"].report["threads"] == cpus
+    seen.clear()
+    t = threading.Thread(target=work, kwargs=dict(method="stokes"))
+    t.start()
+    while not seen:
+        time.sleep(0.001)
+    stop.set()
+    t.join(5.0)
+    assert not t.is_alive() and "cancelled" in out
 
 
 def test_shipped_poses_deform_where_the_cage_moved(armadillo, data):

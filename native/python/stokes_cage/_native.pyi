@@ -113,6 +113,7 @@ class BindReport(TypedDict):
     stages: list[StageInfo]
     seconds: float
     peak_bytes: int
+    threads: int                     # worker threads: one per CPU the OS gives this process
     warnings: list[str]
 
 

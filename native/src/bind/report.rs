@@ -67,6 +67,9 @@ pub struct Report {
     pub stages: Vec<Stage>,
     pub seconds: f64,
     pub peak_bytes: usize,
+    /// Worker threads the bind ran on: rayon's pool, one per CPU the OS lets this process use
+    /// (RAYON_NUM_THREADS overrides it).
+    pub threads: usize,
     pub warnings: Vec<String>,
 }
 
@@ -150,6 +153,7 @@ impl Report {
             seconds: t0.elapsed().as_secs_f64(),
             peak_bytes: stages.iter().map(|s| s.peak_bytes).max().unwrap_or(0),
             stages,
+            threads: rayon::current_num_threads(),
             warnings,
         }
     }
