@@ -238,6 +238,21 @@ def cage_wire(cage, radius, colour=(0.04, 0.08, 0.18)):
     return wire
 
 
+def picture(path) -> np.ndarray:
+    """The pixels of an image file, (height, width, 4) float32, rows bottom up as Blender keeps them.
+
+    Packed before it is read: Blender's reader maps the file into memory, which Wine refuses ("couldn't get
+    mapping", so Blender for Windows under Wine reads nothing: scripts/test_windows.sh), while a packed image
+    is decoded from the bytes Blender read itself. The same decoder, so the same pixels everywhere."""
+    im = bpy.data.images.load(str(path))
+    try:
+        im.pack()
+        w, h = im.size
+        return np.array(im.pixels[:], dtype=np.float32).reshape(h, w, 4)
+    finally:
+        bpy.data.images.remove(im)
+
+
 def contact_sheet(paths, out, cols=4, labels=None, title=None):
     """The PNGs at `paths` tiled `cols` to a row, first top-left, saved as the PNG `out`. Cells the frames
     do not fill take the first frame's top-left pixel (its backdrop), not white. With `labels` (one per
@@ -245,13 +260,7 @@ def contact_sheet(paths, out, cols=4, labels=None, title=None):
     under it that names it, all in one size, so no label hides the picture; a `title` takes a line above
     the grid. Text needs blf.bind_imbuf (Blender 5.0; 4.2 has none): without it the sheet has neither.
     Returns the layout, in pixels: the tile's (w, h), the label strip's and the title's height."""
-    imgs = []
-    for p in paths:
-        im = bpy.data.images.load(str(p))
-        w, h = im.size
-        px = np.array(im.pixels[:], dtype=np.float32).reshape(h, w, 4)
-        imgs.append(px)
-        bpy.data.images.remove(im)
+    imgs = [picture(p) for p in paths]
     h, w, _ = imgs[0].shape
     cols = min(cols, len(imgs))
     rows = (len(imgs) + cols - 1) // cols
@@ -348,6 +357,7 @@ def _recompress(path):
     """Saves the PNG at `path` again as 8-bit RGB at compression 90 (imbuf writes it less compressed), through
     a scene of its own whose Standard view leaves every pixel as it is: a fifth smaller."""
     im = bpy.data.images.load(str(path))
+    im.pack()                                   # read from memory, as `picture` explains
     scene = bpy.data.scenes.new("PNG")
     scene.view_settings.view_transform, scene.view_settings.look = "Standard", "None"
     settings = scene.render.image_settings

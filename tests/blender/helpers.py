@@ -2,9 +2,10 @@
 import bpy
 import numpy as np
 
+from harness.render import picture
 from harness.scene_data import evaluated_positions, mesh_object, select_for_bind, set_positions as set_cage
 
-__all__ = ["blob_scene", "box_cage", "clean_scene", "draw_panel", "evaluated_positions", "key_cage_poses", "mesh_object",
+__all__ = ["picture", "blob_scene", "box_cage", "clean_scene", "draw_panel", "evaluated_positions", "key_cage_poses", "mesh_object",
            "procedural_poses", "reopened_and_appended", "select_for_bind", "set_cage", "undo_context", "bind_recording"]
 
 

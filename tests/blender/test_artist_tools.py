@@ -7,7 +7,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import (blob_scene, clean_scene, draw_panel, evaluated_positions, mesh_object, select_for_bind,  # noqa: E402
+from helpers import (blob_scene, clean_scene, draw_panel, evaluated_positions, mesh_object, picture, select_for_bind,  # noqa: E402
                      set_cage, undo_context)
 
 INFLUENCE = "Stokes Influence"
@@ -100,10 +100,7 @@ def test_influence_renders_the_same_and_leaves_nothing_in_the_file(extension, tm
     def render(name):
         scene.render.filepath = str(tmp_path / name)
         bpy.ops.render.render(write_still=True)
-        img = bpy.data.images.load(str(tmp_path / name))
-        px = np.array(img.pixels[:])
-        bpy.data.images.remove(img)
-        return px
+        return picture(tmp_path / name).ravel()
 
     plain = render("plain.png")
     bpy.context.view_layer.objects.active = mesh

@@ -17,6 +17,7 @@ import pytest
 from harness.paths import SCRIPTS
 
 bpy = pytest.importorskip("bpy")
+from helpers import picture  # noqa: E402
 
 # In a fresh process without the add-on (factory preferences): for every frame, the box of the evaluated
 # mesh's vertices in the camera's frame (0..1 from the bottom-left; z is the depth), and the wire's and the
@@ -86,11 +87,7 @@ def assert_framed(out: Path, names) -> dict:
 
 
 def pixels(path: Path) -> np.ndarray:
-    im = bpy.data.images.load(str(path))
-    w, h = im.size
-    px = np.array(im.pixels[:], dtype=np.float32).reshape(h, w, 4)[:, :, :3]
-    bpy.data.images.remove(im)
-    return px
+    return picture(path)[:, :, :3]
 
 
 def sandboxes(folder):
