@@ -1,6 +1,6 @@
 //! Memory: heap accounting for the report, and the estimate a bind is checked against before it allocates.
 //!
-//! [`Counting`] is a thin wrapper over the system allocator that keeps the current and peak number of live
+//! [`Counting`] is a thin wrapper over the platform's allocator (`Heap` below) that keeps the current and peak number of live
 //! bytes, so each stage can say how much memory it needed. The library does not install it (a Rust user
 //! keeps their own allocator; the report's peaks then read 0); the Python module does, and so do the tests:
 //!
@@ -13,7 +13,16 @@
 mod system;
 pub use system::{memory as system_memory, peak_resident, SystemMemory, SOURCE as SYSTEM_SOURCE};
 
-use std::alloc::{GlobalAlloc, Layout, System};
+use std::alloc::{GlobalAlloc, Layout};
+
+/// The allocator under the counting one: the system's on Linux and macOS, whose malloc keeps freed large
+/// blocks for reuse; mimalloc on Windows, whose process heap returns every block over about 0.5 MB to the
+/// OS on free, so a solver that frees and allocates same-sized vectors block after block would fault in
+/// fresh zeroed pages every time (native/Cargo.toml says what that cost).
+#[cfg(not(windows))]
+use std::alloc::System as Heap;
+#[cfg(windows)]
+use mimalloc::MiMalloc as Heap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 pub struct Counting;
@@ -23,7 +32,7 @@ static PEAK: AtomicUsize = AtomicUsize::new(0);
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(layout) };
+        let p = unsafe { Heap.alloc(layout) };
         if !p.is_null() {
             let now = CURRENT.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
             PEAK.fetch_max(now, Ordering::Relaxed);
@@ -34,7 +43,7 @@ unsafe impl GlobalAlloc for Counting {
     // for a large block without touching them, so `vec![0.0; n]` costs no serial memset of memory that
     // is about to be written anyway (a million points' weights: see `populated_zeros`).
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc_zeroed(layout) };
+        let p = unsafe { Heap.alloc_zeroed(layout) };
         if !p.is_null() {
             let now = CURRENT.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
             PEAK.fetch_max(now, Ordering::Relaxed);
@@ -42,11 +51,11 @@ unsafe impl GlobalAlloc for Counting {
         p
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) };
+        unsafe { Heap.dealloc(ptr, layout) };
         CURRENT.fetch_sub(layout.size(), Ordering::Relaxed);
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        let p = unsafe { Heap.realloc(ptr, layout, new_size) };
         if !p.is_null() {
             if new_size > layout.size() {
                 let now = CURRENT.fetch_add(new_size - layout.size(), Ordering::Relaxed) + new_size - layout.size();
