@@ -1,6 +1,8 @@
 """The demos' pictures: a stage framed on a model (floor, sun, camera, Cycles on the CPU), Suzanne, a
 three-quarter camera framed on every posed vertex, a cage drawn as a wireframe, and a contact sheet of
 rendered frames (labelled, titled); used by the demos and by the comparison's pictures."""
+from pathlib import Path
+
 import numpy as np
 
 from harness.blender import bpy
@@ -334,7 +336,8 @@ def _write_text(path, tiles, title):
     Blender's own font and text drawing (blf into an image buffer: no GPU, no extra package)."""
     import blf
     import imbuf
-    font, buf = 0, imbuf.load(str(path))
+    # From its bytes, not its path: imbuf.load maps the file, which Wine refuses (see `picture`).
+    font, buf = 0, imbuf.load_from_buffer(Path(path).read_bytes())
     with blf.bind_imbuf(font, buf):
         for x, y, size, lines in tiles:
             blf.size(font, size)
