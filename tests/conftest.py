@@ -14,6 +14,9 @@ import pytest
 TESTS = Path(__file__).resolve().parent
 sys.path[:0] = [str(TESTS), str(TESTS.parent / "scripts")]
 DATA = TESTS.parent.parent / "shared" / "data"
+# tests/platforms check the other platforms' builds (scripts/release.sh, scripts/test_windows.sh set this):
+# they need the cross-built wheels or the Windows interpreter, which the README's test command never builds.
+collect_ignore = [] if os.environ.get("STOKES_PLATFORM_TESTS") == "1" else ["platforms"]
 
 
 def _real() -> bool:
