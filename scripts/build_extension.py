@@ -1,9 +1,11 @@
 """Builds the installable extension zip into dist/ with Blender's own extension CLI.
 
     .venv/bin/python scripts/build_extension.py [--blender-python PYTHON_WITH_BPY] [--out DIR] [--split-platforms]
+                                                [--wheels DIR]
 
 Copies addon/stokes_cage to a staging folder, bundles the native wheels (every stokes_cage abi3 wheel in
-target/wheels, built by scripts/setup.sh; a release may drop wheels for other platforms there too), writes
+target/wheels, built by scripts/setup.sh, or in --wheels DIR: scripts/release.sh gathers all four platforms'
+wheels in target/platform-wheels), writes
 blender_manifest.toml listing them and the platforms they cover, validates and builds with
 bpy/<version>/scripts/addons_core/bl_pkg/cli/blender_ext.py. With --split-platforms Blender's CLI writes one
 zip per platform (each with only its own wheel) instead of one for all.
@@ -80,10 +82,12 @@ def main() -> int:
                     help="a Python interpreter with bpy installed (default: this one)")
     ap.add_argument("--out", type=Path, default=ROOT / "dist")
     ap.add_argument("--split-platforms", action="store_true", help="one zip per platform")
+    ap.add_argument("--wheels", type=Path, default=ROOT / "target" / "wheels",
+                    help="the folder of native wheels to bundle (default: target/wheels)")
     a = ap.parse_args()
-    wheels = choose(glob.glob(str(ROOT / "target" / "wheels" / "stokes_cage-*-abi3-*.whl")))
+    wheels = choose(glob.glob(str(a.wheels / "stokes_cage-*-abi3-*.whl")))
     if not wheels:
-        print("no native wheel in target/wheels: run bash scripts/setup.sh first", file=sys.stderr)
+        print(f"no native wheel in {a.wheels}: run bash scripts/setup.sh (or scripts/release.sh) first", file=sys.stderr)
         return 1
     covered = sorted({p for w in wheels for p in platforms(w)})
     with tempfile.TemporaryDirectory() as tmp:
