@@ -8,7 +8,9 @@
 
 The folder (BLENDER_USER_RESOURCES, so the user's own Blender settings and extensions are never touched) and
 the extension zip built for it are removed when the process exits; dist/ is left alone. A folder the caller
-set in BLENDER_USER_RESOURCES is the caller's: used as it is and kept.
+set in BLENDER_USER_RESOURCES is the caller's: used as it is and kept. STOKES_EXTENSION_ZIP names a zip to
+install instead of building one (scripts/test_windows.sh: the release's windows-x64 zip, in Blender for
+Windows under Wine).
 """
 import atexit
 import os
@@ -56,7 +58,8 @@ def install_extension() -> str:
     """Builds the extension into the sandbox, installs and enables it; returns its module name."""
     import addon_utils
     import bpy
-    zip_path = build_extension(Path(tempfile.mkdtemp(prefix="build_", dir=FOLDER)))
+    given = os.environ.get("STOKES_EXTENSION_ZIP")
+    zip_path = Path(given) if given else build_extension(Path(tempfile.mkdtemp(prefix="build_", dir=FOLDER)))
     bpy.ops.extensions.package_install_files(filepath=str(zip_path), repo="user_default", enable_on_install=True)
     name = "bl_ext.user_default.stokes_cage"
     if addon_utils.check(name) != (True, True):

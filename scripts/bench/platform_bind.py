@@ -1,0 +1,96 @@
+"""The armadillo's bind on the Linux and the Windows module, timed side by side on this machine: the
+Windows one in its own CPython under Wine (scripts/test_windows.sh sets it up in target/wine).
+
+    .venv/bin/python scripts/bench_platform_bind.py --windows target/wine/python/python.exe [--rounds 3]
+
+The two interpreters bind in turn, one round each at a time, so a slower spell of the machine falls on both;
+each child times its own binds (the first, which maps the pages and starts the thread pool, is not counted).
+Prints a Markdown table with the best and median seconds of each and the Windows/Linux ratio of the medians
+(the target: at most 1.5), and writes bench_out/platform_bind.json.
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from harness.paths import ARMADILLO, BENCH_OUT, ROOT
+
+TARGET = 1.5
+
+
+def child(resolution: int, repeats: int) -> None:
+    """Runs in either interpreter: times `repeats` binds after one warm-up, prints JSON."""
+    import stokes_cage as sc
+    d = ARMADILLO
+    if not (d / "cage.obj").exists():
+        sys.path.insert(0, str(ROOT / "tests"))
+        from standin import write_standins
+        d = write_standins(ROOT / "target" / "standin") / "armadillo"
+    cv, cf = sc.load_obj(d / "cage.obj")
+    mv, _ = sc.load_obj(d / "mesh.obj")
+    sc.bind(cv, cf, mv, resolution=resolution)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        sc.bind(cv, cf, mv, resolution=resolution)
+        times.append(time.perf_counter() - t)
+    print(json.dumps({"times": times, "model": str(d.name), "points": len(mv), "platform": sys.platform}))
+
+
+def run(cmd, env=None) -> dict:
+    out = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True, text=True, env=env)
+    lines = [line for line in out.stdout.splitlines() if line.startswith("{")]
+    if out.returncode != 0 or not lines:
+        raise SystemExit(f"{cmd[0]} failed ({out.returncode}):\n{out.stdout}{out.stderr}")
+    return json.loads(lines[-1])
+
+
+def winpath(p: Path) -> str:
+    return "Z:" + str(p.resolve()).replace("/", "\\")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--windows", type=Path, help="the Windows python.exe (Wine)")
+    ap.add_argument("--resolution", type=int, default=64)
+    ap.add_argument("--rounds", type=int, default=3, help="turns each interpreter takes")
+    ap.add_argument("--repeats", type=int, default=2, help="timed binds per turn")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.child:
+        return child(a.resolution, a.repeats)
+    if a.windows is None:
+        raise SystemExit("--windows names the Windows python.exe: bash scripts/test_windows.sh sets it up")
+    me = Path(__file__).resolve().parents[1] / "bench_platform_bind.py"
+    args = ["--child", "--resolution", str(a.resolution), "--repeats", str(a.repeats)]
+    wine_root = a.windows.resolve().parents[1]
+    env = dict(os.environ, WINEPREFIX=str(wine_root / "prefix"), WINEDEBUG="-all", WINEARCH="win64",
+               PYTHONPATH=winpath(wine_root / "site"))
+    got = {"linux": [], "windows": []}
+    for _ in range(a.rounds):
+        lin = run([sys.executable, str(me), *args])
+        win = run(["wine", str(a.windows), winpath(me), *args], env)
+        assert win["platform"] == "win32" and lin["platform"] == "linux", (win["platform"], lin["platform"])
+        got["linux"] += lin["times"]
+        got["windows"] += win["times"]
+    med = {k: statistics.median(v) for k, v in got.items()}
+    ratio = med["windows"] / med["linux"]
+    print(f"The {lin['model']}'s bind ({lin['points']:,} points) at resolution {a.resolution}, "
+          f"{a.rounds} rounds of {a.repeats} binds each, in turn:\n")
+    print("| module | best s | median s |")
+    print("|---|---|---|")
+    for k in ("linux", "windows"):
+        print(f"| {k} | {min(got[k]):.2f} | {med[k]:.2f} |")
+    print(f"\nWindows / Linux (medians): {ratio:.2f} (target: at most {TARGET})")
+    BENCH_OUT.mkdir(exist_ok=True)
+    (BENCH_OUT / "platform_bind.json").write_text(json.dumps(
+        {"resolution": a.resolution, "model": lin["model"], "times": got, "median": med, "ratio": ratio,
+         "target": TARGET}, indent=1))
+    if ratio > TARGET:
+        # A benchmark, not a test (CI's machine is shared): it says so, and the exit status stays 0.
+        print(f"the Windows module's bind is {ratio:.2f}x the Linux one's: above the {TARGET}x target", file=sys.stderr)
+    return 0
