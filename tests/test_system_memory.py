@@ -35,12 +35,14 @@ def physical_and_peak():
         kernel32.GetCurrentProcess.restype = wintypes.HANDLE
         assert psapi.GetProcessMemoryInfo(kernel32.GetCurrentProcess(), ctypes.byref(c), c.cb)
         return m.total_phys, c.PeakWorkingSetSize
-    import resource
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     if sys.platform == "darwin":
+        import resource
         physical = int(subprocess.run(["sysctl", "-n", "hw.memsize"], capture_output=True, text=True).stdout)
-        return physical, peak                     # macOS: ru_maxrss in bytes
-    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"), peak * 1024   # Linux: KiB
+        return physical, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss     # macOS: bytes
+    # Linux: this image's high-water mark (ru_maxrss would carry the pre-exec image's over).
+    with open("/proc/self/status") as f:
+        peak = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmHWM:"))
+    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"), peak
 
 
 def test_physical_memory_and_the_default_budget_match_the_systems_own_reading():

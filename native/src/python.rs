@@ -220,7 +220,7 @@ fn system_memory(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
     let d = pyo3::types::PyDict::new(py);
     let m = crate::memory::system_memory();
     d.set_item("physical", m.map(|m| m.physical))?;
-    d.set_item("available", m.map(|m| m.available))?;
+    d.set_item("available", m.and_then(|m| m.available))?;
     d.set_item("peak_resident", crate::memory::peak_resident())?;
     d.set_item("default_budget", crate::memory::default_budget())?;
     d.set_item("source", crate::memory::SYSTEM_SOURCE)?;

@@ -3,8 +3,8 @@
 //!
 //! | OS | physical | available | peak resident |
 //! |---|---|---|---|
-//! | Linux | `/proc/meminfo` MemTotal | MemAvailable | `getrusage` ru_maxrss (KiB) |
-//! | macOS | `sysctl hw.memsize` | free + inactive + speculative + purgeable pages (`host_statistics64`) | `getrusage` ru_maxrss (bytes) |
+//! | Linux | `/proc/meminfo` MemTotal | MemAvailable | `/proc/self/status` VmHWM (KiB) |
+//! | macOS | `sysctl hw.memsize` | free + inactive + speculative pages (`host_statistics64`) | `getrusage` ru_maxrss (bytes) |
 //! | Windows | `GlobalMemoryStatusEx` ullTotalPhys | ullAvailPhys | `K32GetProcessMemoryInfo` PeakWorkingSetSize |
 //!
 //! Any other OS reads nothing ([`SOURCE`] is `"none"`): the budget then falls back to a fixed size, said
@@ -15,13 +15,14 @@
 pub struct SystemMemory {
     /// Installed physical memory.
     pub physical: usize,
-    /// What the OS could hand out now without swapping (its own estimate: page cache it would drop counts).
-    pub available: usize,
+    /// What the OS could hand out now without swapping (its own estimate: page cache it would drop counts);
+    /// `None` where the OS gave its size but not this.
+    pub available: Option<usize>,
 }
 
 /// Where [`memory`] and [`peak_resident`] read from on this build's OS.
 #[cfg(target_os = "linux")]
-pub const SOURCE: &str = "linux: /proc/meminfo, getrusage";
+pub const SOURCE: &str = "linux: /proc/meminfo, /proc/self/status";
 #[cfg(target_os = "macos")]
 pub const SOURCE: &str = "macos: sysctl hw.memsize, host_statistics64, getrusage";
 #[cfg(windows)]
@@ -39,7 +40,7 @@ pub fn peak_resident() -> Option<usize> {
     os::peak_resident()
 }
 
-#[cfg(unix)]
+#[cfg(target_os = "macos")]
 fn rusage_maxrss() -> Option<i64> {
     let mut u = std::mem::MaybeUninit::<libc::rusage>::zeroed();
     // SAFETY: getrusage writes the struct it is given; RUSAGE_SELF cannot fail on a valid pointer.
@@ -62,13 +63,16 @@ mod os {
         };
         let physical = field("MemTotal:")?;
         // MemAvailable exists since Linux 3.14; before it, free memory is the closest the kernel says.
-        let available = field("MemAvailable:").or_else(|| field("MemFree:"))?;
+        let available = field("MemAvailable:").or_else(|| field("MemFree:"));
         Some(SystemMemory { physical, available })
     }
 
+    /// VmHWM, the high-water mark of this image's resident set. Not getrusage's ru_maxrss, which Linux
+    /// carries over exec from the image before (a test binary started by cargo read cargo's 47 MB).
     pub fn peak_resident() -> Option<usize> {
-        // Linux reports ru_maxrss in KiB.
-        super::rusage_maxrss().map(|kb| kb as usize * 1024)
+        let text = std::fs::read_to_string("/proc/self/status").ok()?;
+        let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
+        line.split_whitespace().nth(1)?.parse::<usize>().ok().map(|kb| kb * 1024)
     }
 }
 
@@ -86,11 +90,11 @@ mod os {
         if !ok || physical == 0 {
             return None;
         }
-        Some(SystemMemory { physical: physical as usize, available: available().unwrap_or(physical as usize) })
+        Some(SystemMemory { physical: physical as usize, available: available() })
     }
 
-    /// Pages macOS would hand out without swapping: free, inactive, speculative and purgeable (what
-    /// Activity Monitor's "memory used" leaves out, bar the file cache it counts separately).
+    /// Pages macOS would hand out without swapping: free, inactive and speculative (purgeable pages are
+    /// counted among the active and inactive ones already).
     #[allow(deprecated)] // libc points mach calls at the mach2 crate; these two are stable system ABI.
     fn available() -> Option<usize> {
         let mut stats = std::mem::MaybeUninit::<libc::vm_statistics64>::zeroed();
@@ -103,7 +107,7 @@ mod os {
             return None;
         }
         let s = unsafe { stats.assume_init() };
-        let pages = s.free_count as usize + s.inactive_count as usize + s.speculative_count as usize + s.purgeable_count as usize;
+        let pages = s.free_count as usize + s.inactive_count as usize + s.speculative_count as usize;
         // SAFETY: vm_page_size is set by the system before main.
         Some(pages * unsafe { libc::vm_page_size } as usize)
     }
@@ -127,7 +131,7 @@ mod os {
         m.dwLength = std::mem::size_of::<MEMORYSTATUSEX>() as u32;
         let ok = unsafe { GlobalMemoryStatusEx(&mut m) } != 0;
         (ok && m.ullTotalPhys > 0)
-            .then(|| SystemMemory { physical: m.ullTotalPhys as usize, available: m.ullAvailPhys as usize })
+            .then(|| SystemMemory { physical: m.ullTotalPhys as usize, available: Some(m.ullAvailPhys as usize) })
     }
 
     pub fn peak_resident() -> Option<usize> {
@@ -167,17 +171,22 @@ mod tests {
         let pages = unsafe { libc::sysconf(libc::_SC_PHYS_PAGES) } as usize;
         let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) } as usize;
         assert_eq!(m.physical, pages * page);
-        assert!(m.available > 0 && m.available <= m.physical, "{m:?}");
+        let available = m.available.expect("Linux reports MemAvailable");
+        assert!(available > 0 && available <= m.physical, "{m:?}");
         assert_eq!(crate::memory::default_budget(), m.physical / 2);
     }
 
     #[test]
     fn the_peak_is_the_kernels_high_water_mark() {
-        // VmHWM and ru_maxrss are the same counter read two ways; other tests' threads may raise it
-        // between the reads, never lower it.
+        // Read here by hand and by the module in between; other tests' threads may raise it between the
+        // reads, never lower it. Then 64 MiB more touched must show.
         let before = status_kib("VmHWM:");
         let peak = peak_resident().expect("Linux reports the peak");
         let after = status_kib("VmHWM:");
-        assert!(before <= peak && peak <= after, "VmHWM {before} <= ru_maxrss {peak} <= VmHWM {after}");
+        assert!(before <= peak && peak <= after, "VmHWM {before} <= peak {peak} <= VmHWM {after}");
+        let block = vec![1u8; 64 << 20];
+        let (rss, peak) = (status_kib("VmRSS:"), peak_resident().unwrap());
+        assert!(peak >= rss && peak >= 64 << 20, "peak {peak} below the resident {rss} with 64 MiB touched");
+        assert_eq!(block.iter().map(|&b| b as usize).sum::<usize>(), 64 << 20);
     }
 }
