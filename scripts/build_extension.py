@@ -4,7 +4,7 @@
                                                 [--wheels DIR]
 
 Copies addon/stokes_cage to a staging folder, bundles the native wheels (every stokes_cage abi3 wheel in
-target/wheels, built by scripts/setup.sh, or in --wheels DIR: scripts/release.sh gathers all four platforms'
+target/wheels, built by scripts/setup.sh, or in --wheels DIR: scripts/release.sh gathers all five platforms'
 wheels in target/platform-wheels), writes
 blender_manifest.toml listing them and the platforms they cover, validates and builds with
 bpy/<version>/scripts/addons_core/bl_pkg/cli/blender_ext.py. With --split-platforms Blender's CLI writes one

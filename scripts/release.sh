@@ -31,7 +31,7 @@ step "setting up .venv and the linux-x64 wheel" bash scripts/setup.sh
 step "the cross toolchain (Debian's Rust, mingw-w64, llvm)" ensure_cross_toolchain
 WHEELS=target/platform-wheels
 mkdir -p "$WHEELS"
-rm -f "$WHEELS"/stokes_cage-*-manylinux*.whl
+rm -f "$WHEELS"/stokes_cage-*-manylinux*.whl "$WHEELS"/stokes_cage-*-linux_*.whl
 cp target/wheels/stokes_cage-*.whl "$WHEELS"/
 for target in x86_64-pc-windows-gnu aarch64-pc-windows-gnullvm aarch64-apple-darwin x86_64-apple-darwin; do
   step "the $target wheel (4 to 7 min the first time)" cross_wheel "$target" "$WHEELS"

@@ -21,9 +21,14 @@ source scripts/platforms/wheel.sh
 source scripts/platforms/wine_python.sh
 [ -x .venv/bin/python ] && .venv/bin/python -c "import stokes_cage" 2>/dev/null || bash scripts/setup.sh
 ensure_cross_toolchain
-say "the windows-x64 wheel (7 min the first time; a no-op when nothing changed)"
-cross_wheel x86_64-pc-windows-gnu target/platform-wheels
-wheel=$(ls target/platform-wheels/stokes_cage-*-win_amd64.whl)
+# Built unless it is newer than every source (scripts/release.sh built it, say): then the release's own zip
+# is the one Blender installs below.
+wheel=$(ls target/platform-wheels/stokes_cage-*-win_amd64.whl 2>/dev/null || true)
+if [ -z "$wheel" ] || [ -n "$(find native Cargo.toml Cargo.lock -type f -newer "$wheel" | head -1)" ]; then
+  say "the windows-x64 wheel (7 min the first time)"
+  cross_wheel x86_64-pc-windows-gnu target/platform-wheels
+  wheel=$(ls target/platform-wheels/stokes_cage-*-win_amd64.whl)
+fi
 ensure_wine_python
 wine_install_wheel "$wheel"
 say "Windows: $(winpy -c 'import sys, platform, stokes_cage; print(sys.version.split()[0], platform.system(), platform.release(), stokes_cage._native.__file__)' | tr -d '\r')"

@@ -156,6 +156,23 @@ def test_gil_is_released_during_bind(data):
     assert ticks[0] > 0.2 * elapsed / 0.001 * 0.1
 
 
+def cpus_for_rayon() -> int:
+    """The CPUs this process may use, as rayon sizes its pool: RAYON_NUM_THREADS if set, else the CPUs
+    the process is allowed (its affinity on Linux, capped by a cgroup v2 CPU quota; the count on Windows)."""
+    if os.environ.get("RAYON_NUM_THREADS", "0") != "0":
+        return int(os.environ["RAYON_NUM_THREADS"])
+    if not hasattr(os, "sched_getaffinity"):
+        return os.cpu_count()
+    cpus = len(os.sched_getaffinity(0))
+    try:
+        quota, period = open("/sys/fs/cgroup/cpu.max").read().split()
+        if quota != "max":
+            cpus = min(cpus, max(1, int(quota) // int(period)))
+    except (OSError, ValueError):
+        pass
+    return cpus
+
+
 def test_a_bind_on_a_python_thread_reports_progress_there_and_cancels(data):
     """As the add-on runs it (worker.py): the bind on a Python thread, progress called on that thread,
     a cancel from the main thread honoured; the pool is as wide as the CPUs the OS gives this process."""
@@ -177,12 +194,11 @@ def test_a_bind_on_a_python_thread_reports_progress_there_and_cancels(data):
     t.start()
     t.join()
     assert {who for who, _ in seen} == {t.ident} and seen[-1][1] == 1.0
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    assert out["binding"].report["threads"] == cpus
+    assert out["binding"].report["threads"] == cpus_for_rayon()
     seen.clear()
     t = threading.Thread(target=work, kwargs=dict(method="stokes"))
     t.start()
-    while not seen:
+    while not seen and t.is_alive():
         time.sleep(0.001)
     stop.set()
     t.join(5.0)

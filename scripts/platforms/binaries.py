@@ -7,7 +7,7 @@ their output parsed back. Only what the checks need is read; anything else in th
 
     pe(data)    -> PE(machine, exports, imports={dll: [names]})
     macho(data) -> MachO(cpu, filetype, minos, dylibs, exported, undefined, signature)
-    verify_code_signature(data, m) -> the number of pages whose SHA-256 matches (raises if one does not)
+    verify_code_signature(data, m) -> (pages, page size), every page's SHA-256 matched (raises if one does not)
 """
 import hashlib
 import struct
@@ -148,9 +148,9 @@ CSMAGIC_EMBEDDED_SIGNATURE, CSMAGIC_CODEDIRECTORY = 0xFADE0CC0, 0xFADE0C02
 CS_HASHTYPE_SHA256 = 2
 
 
-def verify_code_signature(data: bytes, m: MachO) -> int:
+def verify_code_signature(data: bytes, m: MachO) -> tuple:
     """Check the code directory of an (ad-hoc or linker) signature the way the kernel does when it maps a
-    page: every page's SHA-256 up to codeLimit equals the hash stored for it. Returns the page count."""
+    page: every page's SHA-256 up to codeLimit equals the hash stored for it. Returns (pages, page size)."""
     if m.signature is None:
         raise ValueError("no LC_CODE_SIGNATURE: arm64 macOS refuses to load unsigned code")
     off, size = m.signature
@@ -176,5 +176,5 @@ def verify_code_signature(data: bytes, m: MachO) -> int:
             got = hashlib.sha256(data[p * page:min((p + 1) * page, limit)]).digest()
             if got != want:
                 raise ValueError(f"page {p} of {ncode} does not match its signed hash: the file changed after signing")
-        return ncode
+        return ncode, page
     raise ValueError("the signature has no code directory")

@@ -5,7 +5,7 @@
 # Debian's Rust (rustc-web, 1.96) with its standard library's source (rust-web-src) and `-Z build-std`,
 # which RUSTC_BOOTSTRAP lets the stable compiler take. mingw-w64 links Windows, zig (the ziglang wheel in
 # .venv) links macOS, llvm-objdump inspects the Mach-O files, wine64 runs the Windows tests.
-CROSS_PACKAGES=(rustc-web cargo-web rust-web-src gcc-mingw-w64-x86-64 llvm wine64)
+CROSS_PACKAGES=(rustc-web cargo-web rust-web-src gcc-mingw-w64-x86-64 llvm wine wine64 unzip)
 # Debian's rustc, not rustup's: rustup's cargo first on PATH makes maturin ask rustup about targets.
 DEBIAN_RUST=/usr/bin
 

@@ -147,8 +147,8 @@ def test_macos_module_exports_little_beyond_its_entry_point(arch):
 def test_macos_arm64_module_carries_a_valid_signature():
     data = module("macosx_*_arm64", ".so")
     m = binaries.macho(data)
-    pages = binaries.verify_code_signature(data, m)
-    assert pages * 4096 >= m.signature[0] - 4096, "the signature covers the code up to itself"
+    pages, page = binaries.verify_code_signature(data, m)
+    assert pages * page >= m.signature[0] - page, "the signature covers the code up to itself"
     # The reader does see a change: one flipped byte in the code breaks its page's hash.
     spoilt = bytearray(data)
     spoilt[0x4000] ^= 0xFF
