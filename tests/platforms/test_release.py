@@ -28,8 +28,11 @@ def zips() -> dict:
 
 
 def manifest(z: Path) -> dict:
+    """The manifest as Blender reads it: a split zip's own platforms and wheels are in [build.generated],
+    which Blender's CLI writes and which stands over the top-level lists."""
     with zipfile.ZipFile(z) as f:
-        return tomllib.loads(f.read("blender_manifest.toml").decode())
+        m = tomllib.loads(f.read("blender_manifest.toml").decode())
+    return m | m.get("build", {}).get("generated", {})
 
 
 def test_one_zip_for_all_platforms_and_one_for_each():
