@@ -1,7 +1,7 @@
 """The armadillo's bind on the Linux and the Windows module, timed side by side on this machine: the
 Windows one in its own CPython under Wine (scripts/test_windows.sh sets it up in target/wine).
 
-    .venv/bin/python scripts/bench_platform_bind.py --windows target/wine/python/python.exe [--rounds 3]
+    .venv/bin/python scripts/bench_platform_bind.py --windows target/wine/python/python.exe [--rounds 5]
 
 The two interpreters bind in turn, one round each at a time, so a slower spell of the machine falls on both;
 each child times its own binds (the first, which maps the pages and starts the thread pool, is not counted).
@@ -57,7 +57,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--windows", type=Path, help="the Windows python.exe (Wine)")
     ap.add_argument("--resolution", type=int, default=64)
-    ap.add_argument("--rounds", type=int, default=3, help="turns each interpreter takes")
+    ap.add_argument("--rounds", type=int, default=5, help="turns each interpreter takes")
     ap.add_argument("--repeats", type=int, default=2, help="timed binds per turn")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
