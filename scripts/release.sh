@@ -11,7 +11,7 @@
 # (Blender's --split-platforms). Then it inspects the cross-built modules (tests/platforms/test_wheels.py)
 # and the zips (tests/platforms/test_release.py), and installs the all-platform zip in Blender 5.0 and 4.2.
 # On a fresh machine it installs Debian's cross toolchain first (root, apt): docs/development.md, Platforms.
-# About 30 minutes on 2 cores the first time, 3 when nothing changed.
+# About 20 minutes on 2 cores the first time (four cross builds of 4 to 6 minutes), seconds when nothing changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 say() { echo "release: $*" >&2; }
