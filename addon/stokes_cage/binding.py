@@ -29,10 +29,10 @@ def apply_all(jobs, options: dict) -> None:
     if any(j.result is None for j in jobs):
         raise RuntimeError("not every mesh has bound; nothing was written")
     for j in jobs:
-        if j.result._faces is not None:   # Green coordinates: their own storage, through the grid or not
+        if j.result.faces is not None:   # Green coordinates: their own storage, through the grid or not
             green = j.result.grid is None
             apply_binding(j.obj, j.cage, j.result.weights if green else None, j.cage_local,
-                          dict(options, storage="GREEN"), grid=j.result.grid, faces=j.result._faces)
+                          dict(options, storage="GREEN"), grid=j.result.grid, faces=j.result.faces)
         elif j.result.grid is not None:
             apply_binding(j.obj, j.cage, None, j.cage_local, options, grid=j.result.grid)
         else:

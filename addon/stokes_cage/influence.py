@@ -11,7 +11,6 @@ the mesh or the .blend. It changes no geometry.
 
 The display state lives in this module, not in the .blend, so a saved file never carries it.
 """
-import dataclasses
 
 import bpy
 
@@ -39,7 +38,7 @@ def weights_of(obj, meta, vertices) -> np.ndarray:
     if meta.get("storage") == "GRID":   # the chosen columns summed at the nodes, then interpolated
         grid, _ = storage.read_grid(obj.data, meta)
         at_nodes = grid.node_weights[:, list(vertices)].sum(1, keepdims=True)
-        return dataclasses.replace(grid, node_weights=at_nodes).dense()[:, 0]
+        return grid.dense(at_nodes)[:, 0]
     buf = np.empty(n, dtype=np.float32)
     for v in vertices:                  # dense: only the attributes of the chosen cage vertices
         obj.data.attributes[f"{prefix}w_{v}"].data.foreach_get("value", buf)

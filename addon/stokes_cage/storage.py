@@ -16,7 +16,6 @@ bound to several cages (layered: a body cage and a small face cage); binding k i
 - ``obj["stokes_cage"]`` (slot 0) or ``obj["stokes_cage.<k>"]``: what was bound to what, with which
   options, the rest cage, and the counts to detect a needed rebind; ``FORMAT`` versions it.
 """
-import dataclasses
 import re
 
 import numpy as np
@@ -254,7 +253,7 @@ def read_rest(mesh, meta: dict) -> np.ndarray:
     if meta.get("storage") != "GRID":
         return read_rest_term(mesh, prefix)   # Green: Σ φ c + Σ ψ n, the rest of its offset form
     grid, node_rest = read_grid(mesh, meta)
-    return dataclasses.replace(grid, node_weights=node_rest).dense()   # interpolated as the weights are
+    return grid.dense(node_rest)   # interpolated as the weights are
 
 
 def _nodes_or_raise(meta):
