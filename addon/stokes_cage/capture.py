@@ -70,7 +70,7 @@ def set_mean_pose(cage, mean) -> None:
 
 
 def ensure_edit_modifier(cage):
-    tree = nodes.ensure_edit_tree()
+    tree = ensure_edit_tree()
     mod = cage.modifiers.get(names.EDIT_MODIFIER)
     if mod is None:
         mod = cage.modifiers.new(names.EDIT_MODIFIER, "NODES")
@@ -79,6 +79,62 @@ def ensure_edit_modifier(cage):
         cage.data.vertices.foreach_get("co", co)
         mod[nodes.input_identifier(tree, "Pivot")] = tuple(co.reshape(-1, 3).mean(0))
     return mod, tree
+
+
+EDIT_TREE_VERSION = 1
+
+
+def ensure_edit_tree():
+    """The cage-motion edit, applied to the (fitted, animated) cage by a modifier, so every input can be
+    keyframed and the mesh follows live:
+
+        e  = m + Exaggerate (c - m)              m: the temporal mean pose, attribute ``.sc_mean``
+        c' = q + s a(a·(e - q)) + (e - q - a(a·(e - q))) / sqrt(s)
+
+    with q the Pivot, a the unit Axis and s the Stretch: a volume-preserving squash and stretch (det 1).
+    Without ``.sc_mean`` (a cage that was never fitted) exaggeration does nothing."""
+    tree, current = nodes.tree(names.EDIT_TREE_NAME, EDIT_TREE_VERSION)
+    if current:
+        return tree
+    nodes.socket(tree, "Geometry", "INPUT", "NodeSocketGeometry")
+    nodes.socket(tree, "Exaggerate", "INPUT", "NodeSocketFloat", 1.0, 0.0, 10.0)
+    nodes.socket(tree, "Stretch", "INPUT", "NodeSocketFloat", 1.0, 0.05, 20.0)
+    nodes.socket(tree, "Axis", "INPUT", "NodeSocketVector", (0.0, 0.0, 1.0))
+    nodes.socket(tree, "Pivot", "INPUT", "NodeSocketVector", (0.0, 0.0, 0.0))
+    nodes.socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
+    n, link = tree.nodes, tree.links.new
+    gi = n.new("NodeGroupInput")
+    go = n.new("NodeGroupOutput")
+    pos = n.new("GeometryNodeInputPosition")
+    mean = n.new("GeometryNodeInputNamedAttribute")
+    mean.data_type = "FLOAT_VECTOR"
+    mean.inputs["Name"].default_value = names.MEAN_ATTRIBUTE
+    switch = n.new("GeometryNodeSwitch")
+    switch.input_type = "VECTOR"
+    link(mean.outputs["Exists"], switch.inputs["Switch"])
+    link(pos.outputs["Position"], switch.inputs["False"])
+    link(mean.outputs["Attribute"], switch.inputs["True"])
+
+    vmath = nodes.vector_math(tree)
+
+    m = switch.outputs["Output"]
+    e = vmath("ADD", m, vmath("SCALE", vmath("SUBTRACT", pos.outputs["Position"], m), scale=gi.outputs["Exaggerate"]))
+    d = vmath("SUBTRACT", e, gi.outputs["Pivot"])
+    a = vmath("NORMALIZE", gi.outputs["Axis"])
+    along = vmath("SCALE", a, scale=vmath("DOT_PRODUCT", d, a))
+    across = vmath("SUBTRACT", d, along)
+    inv = n.new("ShaderNodeMath")
+    inv.operation = "POWER"
+    link(gi.outputs["Stretch"], inv.inputs[0])
+    inv.inputs[1].default_value = -0.5
+    moved = vmath("ADD", vmath("SCALE", along, scale=gi.outputs["Stretch"]), vmath("SCALE", across, scale=inv.outputs["Value"]))
+    final = vmath("ADD", moved, gi.outputs["Pivot"])
+    setpos = n.new("GeometryNodeSetPosition")
+    link(gi.outputs["Geometry"], setpos.inputs["Geometry"])
+    link(final, setpos.inputs["Position"])
+    link(setpos.outputs["Geometry"], go.inputs["Geometry"])
+    nodes.arrange(tree, 8, 200, 220)
+    return tree
 
 
 def bound_meshes(cage) -> list:

@@ -27,23 +27,9 @@ _shading = []     # (space, previous color_type) for the 3D views switched to At
 
 
 def weights_of(obj, meta, vertices) -> np.ndarray:
-    """The sum of the stored weights of these cage vertices at every mesh vertex (N,), dense, top-k, grid or
-    Green (its vertex terms)."""
-    n, prefix = len(obj.data.vertices), meta["prefix"]
-    out = np.zeros(n)
-    if not len(vertices):
-        return out
-    if meta.get("storage") in ("TOPK", "GREEN"):   # packed or scattered: read them all, sum the chosen
-        return storage.read_dense_weights(obj.data, meta)[:, list(vertices)].sum(1)
-    if meta.get("storage") == "GRID":   # the chosen columns summed at the nodes, then interpolated
-        grid, _ = storage.read_grid(obj.data, meta)
-        at_nodes = grid.node_weights[:, list(vertices)].sum(1, keepdims=True)
-        return grid.dense(at_nodes)[:, 0]
-    buf = np.empty(n, dtype=np.float32)
-    for v in vertices:                  # dense: only the attributes of the chosen cage vertices
-        obj.data.attributes[f"{prefix}w_{v}"].data.foreach_get("value", buf)
-        out += buf
-    return out
+    """The sum of the stored weights of these cage vertices at every mesh vertex (with face terms: the
+    vertex terms), as its storage reads them."""
+    return storage.read_influence(obj.data, meta, vertices)
 
 
 def ramp(values: np.ndarray) -> np.ndarray:

@@ -2,7 +2,7 @@
 node-tree, shape-key and material names. Saved files depend on them, so they change only with ``FORMAT``
 (storage) or a tree version (nodes). No bpy here."""
 
-# Weights and the rest term (storage.py): binding k owns the attribute namespace NAMESPACE (k = 0) or
+# Weights and the rest term (storages/): binding k owns the attribute namespace NAMESPACE (k = 0) or
 # ".sc<k>_"; inside it "w_<l>" per cage vertex, "rest", and with Top K storage "i_<j>" and "t_<j>".
 NAMESPACE = ".sc_"
 WEIGHT = "w_"
@@ -18,18 +18,20 @@ GRID_INDEX = "g_"
 GRID_COEFF = "s_"
 GRID_LANES = "x_"
 GRID_CORNERS = 8
-# Green storage (Green coordinates): on the mesh, in the binding's namespace, the vertex coordinates packed
-# as "x_<m>" (three cage vertices to a vector) and the face coordinates as "y_<m>" (three cage triangles),
-# and "rest"; on a hidden mesh of the cage's triangles (green_faces_name) each triangle's rest edge data,
-# FACE_REST = (|u|², |v|², u·v) and FACE_SCALE = 1 / (sqrt(8) area), for its stretch.
+# Face terms (Green coordinates), in dense storage: on the mesh, in the binding's namespace, the vertex
+# coordinates packed as "x_<m>" (three cage vertices to a vector) and the face coordinates as "y_<m>" (three
+# cage triangles), and "rest"; in grid storage the same at the nodes. On a hidden mesh of the cage's
+# triangles (green_faces_name) each triangle's rest edge data, FACE_REST = (|u|², |v|², u·v) and
+# FACE_SCALE = 1 / (sqrt(8) area), for its stretch.
 GREEN_FACE_LANES = "y_"
 FACE_REST = ".sc_ruv"
 FACE_SCALE = ".sc_ria"
-# Binding metadata on the object: META (slot 0) or "<META>.<k>"; FORMAT versions its layout.
+# Binding metadata on the object: META (slot 0) or "<META>.<k>"; FORMAT versions its layout (2: face terms
+# are the binding's "cage_triangles" in dense or grid storage; format 1 stored them as the storage "GREEN").
 META = "stokes_cage"
-FORMAT = 1
+FORMAT = 2
 
-# The live deformer (nodes.py) and its modifier, one per binding.
+# The live deformers (nodes/) and their modifier, one per binding.
 TREE_NAME = "Stokes Cage Deformer"
 TOPK_TREE_NAME = "Stokes Cage Deformer (Top K)"
 GRID_TREE_NAME = "Stokes Cage Deformer (Grid)"

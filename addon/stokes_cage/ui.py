@@ -45,7 +45,7 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
         row.label(text=f"Bound to {meta.get('cage')}", icon="LINKED")
         op = row.operator(OBJECT_OT_stokes_cage_unbind.bl_idname, text="", icon="X")
         op.cage = meta.get("cage", "")
-        box.label(text=f"{meta.get('method', '').replace('_', ' ').title()}, {_storage_text(meta)}, outside "
+        box.label(text=f"{meta.get('method', '').replace('_', ' ').title()}, {storage.describe(meta)}, outside "
                        f"{meta.get('outside', 'DEFORM').lower()}")
         baked = meta.get("rig")
         if baked is not None:
@@ -95,14 +95,3 @@ def menu(self, context):
 
 classes = (VIEW3D_PT_stokes_cage,)
 
-
-def _storage_text(meta) -> str:
-    """Where a binding's weights live, for its box: "grid 64 (9,037 nodes)", "dense, resolution 64",
-    "top 16, resolution 64", or "dense" (Green coordinates' closed form, mean value coordinates: no grid)."""
-    if meta.get("grid_nodes"):
-        return f"grid {meta.get('resolution')} ({int(meta['grid_nodes']):,} nodes)"
-    if meta.get("storage") == "TOPK":
-        return f"top {meta.get('top_k')}, resolution {meta.get('resolution')}"
-    if meta.get("storage") == "GREEN" or meta.get("method") == "MVC":
-        return "dense"
-    return f"dense, resolution {meta.get('resolution')}"

@@ -41,10 +41,12 @@ def test_influence_is_the_stored_weight_and_follows_the_selection(extension, sto
     from bl_ext.user_default.stokes_cage import influence, storage
     mesh, cage = blob_scene()
     select_for_bind(mesh, cage)
-    # Green coordinates have their own storage; Show Influence shows their vertex terms.
+    # Green coordinates: grid storage (the default) with face terms; Show Influence shows their vertex terms.
     kind = dict(method="GREEN", outside="FIXED") if storage_kind == "GREEN" else dict(storage=storage_kind, top_k=6)
     assert bpy.ops.object.stokes_cage_bind(resolution=16, **kind) == {"FINISHED"}
-    assert storage.metadata(mesh)["storage"] == storage_kind
+    stored = storage.metadata(mesh)
+    assert stored["storage"] == ("GRID" if storage_kind == "GREEN" else storage_kind)
+    assert ("cage_triangles" in stored) == (storage_kind == "GREEN")
     before, rest = traces(mesh), evaluated_positions(mesh)
     meta = storage.metadata(mesh)
     w = storage.read_dense_weights(mesh.data, meta)          # dense, or the top-k weights scattered back
@@ -233,7 +235,8 @@ def test_a_green_cage_layers_over_the_default_and_unbinds_alone(extension, data)
     # Through the grid (the default storage): its gather reads the ".sc1_" cells.
     assert bpy.ops.object.stokes_cage_bind(method="GREEN", outside="FIXED", resolution=32) == {"FINISHED"}
     metas = storage.bindings(mesh)
-    assert [(m["cage"], m["prefix"], m["storage"]) for m in metas] == [("Body", ".sc_", "GRID"), ("Head", ".sc1_", "GREEN")]
+    assert [(m["cage"], m["prefix"], m["storage"], "cage_triangles" in m) for m in metas] == [
+        ("Body", ".sc_", "GRID", False), ("Head", ".sc1_", "GRID", True)]
     pose = sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0]
     centre = bv.mean(0)
     head_pose = centre + (bv - centre) @ np.array([[1.1, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.95]]).T

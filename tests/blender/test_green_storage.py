@@ -25,9 +25,10 @@ def test_green_deforms_as_the_core_does_on_every_pose(bound, data):
     mesh, cage, mv, cv, cf, _ = bound
     from bl_ext.user_default.stokes_cage import storage
     meta = storage.metadata(mesh)
-    assert meta["storage"] == "GREEN" and meta["method"] == "GREEN"
-    faces = bpy.data.objects[meta["nodes_object"]]
+    # Face terms are a property of the binding (its cage_triangles), held by the grid or the dense storage.
     gridded = meta["grid_nodes"] if "grid_nodes" in meta else 0
+    assert meta["storage"] == ("GRID" if gridded else "DENSE") and meta["method"] == "GREEN"
+    faces = bpy.data.objects[meta["nodes_object"]]
     if gridded:
         # The grid is laid around the cage as the bind saw it (in the mesh's space, through float32): a
         # borderline extent there may place the grid half a cell apart from one around the OBJ's cage.

@@ -63,10 +63,10 @@ class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.O
         if problem:
             return f"{obj.name}: {problem}"
         self._cage = bpy.data.objects[meta["cage"]]
-        # Green coordinates are not linear in the cage: the fit gets their own offsets per frame (work), and
-        # their vertex terms only for its pull.
-        self._green = storage.read_green(obj.data, meta) if meta.get("storage") == "GREEN" else None
-        weights = self._green[0] if self._green else storage.read_dense_weights(obj.data, meta)
+        # Face terms (Green coordinates) are not linear in the cage: the fit gets the binding's own offsets
+        # per frame (work), and its vertex terms only for its pull.
+        self._faces = storage.read_face_terms(obj.data, meta)
+        weights = self._weights = storage.read_dense_weights(obj.data, meta)
         self._rest = rig.bind_rest_cage(obj, meta, weights)
         # The deformer's Strength and Mask scale its offsets: scaled rows put the rest on the static bone.
         self._gain = rig.deformer_gain(obj, mod)
@@ -92,8 +92,8 @@ class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.O
             return
         self._cages = np.array(self._read)
         targets = None
-        if self._green:
-            phi, faces = self._green
+        if self._faces is not None:
+            phi, faces = self._weights, self._faces
             rest_faces = faces.vectors(self._rest)
             targets = np.stack([phi @ (c - self._rest) + faces.weights @ (faces.vectors(c) - rest_faces)
                                 for c in self._cages]) * self._gain[None, :, None]

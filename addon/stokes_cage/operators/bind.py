@@ -2,7 +2,7 @@
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from .. import binding, core, scene_io, storage, worker
+from .. import binding, core, scene_io, storage, storages, worker
 
 # Menus, defaults and ranges come from the core's own tables (native/src/method.rs, options.rs): a method
 # or a choice added there shows up here with nothing to copy.
@@ -39,12 +39,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     resolution: IntProperty(**_option("resolution"), **core.value_range("resolution"))
     tolerance: FloatProperty(**_option("tol"), **core.value_range("tol"), precision=12)
     boundary: EnumProperty(**_option("boundary"), items=BOUNDARY, default=BOUNDARY[0][0])
-    storage: EnumProperty(name="Storage", items=[
-        ("DENSE", "Dense", "Every weight of every vertex (exact)"),
-        ("GRID", "Grid", "Weights at the grid nodes the mesh's cells use, 8 per vertex interpolated (exact, far "
-         "smaller and faster on dense meshes; Green coordinates: their closed form at the nodes, within about "
-         "2e-3 of the mesh's size of it at resolution 48; mean value coordinates: dense)"),
-        ("TOPK", "Top K", "The K largest weights per vertex, renormalised (approximate)")], default="GRID")
+    storage: EnumProperty(name="Storage", items=storages.menu(), default=storages.DEFAULT.tag)
     top_k: IntProperty(name="Top K", description="Weights kept per vertex with top-k storage",
                        default=16, min=4, max=32)
     outside: EnumProperty(**_option("outside"), items=OUTSIDE, default=OUTSIDE[0][0])
@@ -64,8 +59,8 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
             if option in applies:
                 layout.prop(self, prop)
         layout.prop(self, "storage")
-        if self.storage == "TOPK":
-            layout.prop(self, "top_k")
+        for prop in storages.get(self.storage).options:
+            layout.prop(self, prop)
         layout.prop(self, "outside")
 
     @classmethod
@@ -77,11 +72,9 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     def prepare(self, context):
         cage = context.active_object
         info = core.method_info(self.method)
-        # Green coordinates have a grid form too (their closed form at the nodes, interpolated).
-        grid = self.storage == "GRID" and (info["grid"] or info["face_terms"])
         kwargs = dict(method=self.method.lower(), resolution=self.resolution, boundary=self.boundary.lower(),
                       tol=self.tolerance, outside=self.outside.lower(),   # the core's names: lower-case
-                      form="grid" if grid else "dense")
+                      form=storages.get(self.storage).form(info))
         self._jobs = []
         for obj in context.selected_objects:
             if obj.type != "MESH" or obj is cage:

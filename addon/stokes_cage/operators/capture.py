@@ -9,7 +9,21 @@ from ..utils.frames import diagonal
 from .frame_range import BoundMeshFrameRange
 
 
-class OBJECT_OT_stokes_cage_generate(worker.Worker, bpy.types.Operator):
+class _OnMesh:
+    """The operators that act on the active mesh (a mesh to put a cage around, or a cage)."""
+
+    @classmethod
+    def poll(cls, context):
+        o = context.active_object
+        return o is not None and o.type == "MESH"
+
+    def no_motion(self, cage, what=""):
+        """The edits' refusal of a cage without a fitted motion (``what``: the data they looked for)."""
+        self.report({"ERROR"}, f"{cage.name} has no fitted motion{what}: run Fit Cage to Sequence on its mesh first")
+        return {"CANCELLED"}
+
+
+class OBJECT_OT_stokes_cage_generate(_OnMesh, worker.Worker, bpy.types.Operator):
     """Build a closed cage around the active mesh (any mesh: open, several pieces), ready to bind"""
 
     bl_idname = "object.stokes_cage_generate"
@@ -21,11 +35,6 @@ class OBJECT_OT_stokes_cage_generate(worker.Worker, bpy.types.Operator):
                                  default=100, min=8, max=1000)
     offset: FloatProperty(name="Offset", description="Distance of the cage from the mesh, as a fraction of "
                           "the mesh's bounding-box diagonal", default=0.03, min=0.002, max=0.5, precision=3)
-
-    @classmethod
-    def poll(cls, context):
-        o = context.active_object
-        return o is not None and o.type == "MESH"
 
     def prepare(self, context):
         self._obj = context.active_object
@@ -76,11 +85,9 @@ class OBJECT_OT_stokes_cage_fit_sequence(BoundMeshFrameRange, worker.Worker, bpy
         cage = bpy.data.objects.get(meta.get("cage", ""))
         if cage is None:
             return f"the cage '{meta.get('cage')}' of {obj.name} no longer exists: bind again"
-        if meta.get("storage") == "TOPK":
-            return f"{obj.name} is bound with Top K storage: rebind with Dense storage to fit a sequence"
-        if meta.get("storage") == "GREEN":   # the fit solves a linear system in the cage; the face terms are not
-            return (f"{obj.name} is bound with Green coordinates, whose face terms are not linear in the cage: "
-                    "rebind with Projected Harmonic (the default) to fit a sequence")
+        problem = storage.sequence_problem(meta)   # the fit solves a linear system in the cage
+        if problem:
+            return f"{obj.name} {problem}"
         problem = storage.binding_problem(obj, meta)
         if problem:
             return f"{obj.name}: {problem}"
@@ -126,14 +133,9 @@ class OBJECT_OT_stokes_cage_fit_sequence(BoundMeshFrameRange, worker.Worker, bpy
         return {"FINISHED"}
 
 
-class _EditOperator:
+class _EditOperator(_OnMesh):
     keyframe: BoolProperty(name="Insert Keyframe", description="Key the value at the current frame",
                            default=False)
-
-    @classmethod
-    def poll(cls, context):
-        o = context.active_object
-        return o is not None and o.type == "MESH"
 
     def _set(self, context, name, value):
         cage = context.active_object
@@ -183,36 +185,28 @@ class OBJECT_OT_stokes_cage_exaggerate(_EditOperator, bpy.types.Operator):
     factor: FloatProperty(name="Factor", default=1.5, min=0.0, max=10.0)
 
     def execute(self, context):
-        cage = context.active_object
-        if names.MEAN_ATTRIBUTE not in cage.data.attributes:
-            self.report({"ERROR"}, f"{cage.name} has no fitted motion: run Fit Cage to Sequence on its mesh first")
-            return {"CANCELLED"}
+        if names.MEAN_ATTRIBUTE not in context.active_object.data.attributes:
+            return self.no_motion(context.active_object)
         self._set(context, "Exaggerate", self.factor)
         self.report({"INFO"}, f"Cage motion scaled by {self.factor:g} about its average pose")
         return {"FINISHED"}
 
 
-class OBJECT_OT_stokes_cage_smooth_motion(bpy.types.Operator):
+class OBJECT_OT_stokes_cage_smooth_motion(_OnMesh, bpy.types.Operator):
     """Smooth the fitted cage trajectory over time (Gaussian, sigma in frames): removes capture jitter"""
 
     bl_idname = "object.stokes_cage_smooth_motion"
     bl_label = "Smooth Cage Motion"
     bl_options = {"REGISTER", "UNDO"}
 
-    sigma: FloatProperty(name="Sigma (frames)", default=1.5, min=0.1, max=50.0)
-
-    @classmethod
-    def poll(cls, context):
-        o = context.active_object
-        return o is not None and o.type == "MESH"
+    sigma: FloatProperty(name="Sigma (frames)", description="Width of the Gaussian over time: jitter shorter than "
+                         "this is smoothed away", default=1.5, min=0.1, max=50.0)
 
     def execute(self, context):
         cage = context.active_object
         frames, co = shapekeys.read_frame_keys(cage, names.CAGE_KEYS)
         if len(frames) < 2:
-            self.report({"ERROR"}, f"{cage.name} has no fitted motion ('{names.CAGE_KEYS} <frame>' shape keys): run "
-                                   "Fit Cage to Sequence first")
-            return {"CANCELLED"}
+            return self.no_motion(cage, f" ('{names.CAGE_KEYS} <frame>' shape keys)")
         smooth = core.smooth_trajectory(co, self.sigma)
         with scene_io.object_mode(context):  # shape keys written in Edit Mode would be lost on leaving it
             shapekeys.set_frame_keys(cage, names.CAGE_KEYS, smooth)
