@@ -5,9 +5,11 @@ Registration only. The layout (docs/development.md has the whole map):
 - ``worker.py``: the one way long work runs (thread, progress, Esc and Cancel, all-or-nothing apply);
 - ``scene_io.py``: reading scene data (positions, frames, sequences) and small writes (modifier order,
   the selection of a problem); ``names.py``: every name written into a .blend;
-- ``binding.py`` (write and remove a binding), ``storage.py`` (where its weights live), ``nodes.py`` (the
-  Geometry Nodes deformer), ``bake.py`` and ``rig.py`` (bakes), ``capture.py`` (performance capture),
-  ``influence.py`` (the influence display), ``shapekeys.py``, ``ui.py`` (panel and menu);
+- ``binding.py`` (write and remove a binding), ``storage.py`` (a mesh's bindings and their metadata),
+  ``storages/`` (the storage registry: one class per way the weights live in the .blend), ``attributes.py``
+  (point attributes as arrays), ``nodes/`` (the Geometry Nodes deformers, from shared blocks), ``bake.py``
+  and ``rig.py`` (bakes), ``capture.py`` (performance capture and its edit tree), ``influence.py`` (the
+  influence display), ``shapekeys.py``, ``ui.py`` (panel and menu);
 - ``utils/``: helpers without bpy, tested without Blender.
 """
 import bpy

@@ -4,8 +4,8 @@ and the cage-motion edits.
 The fitted animation: the cage gets one shape key per frame ("Fit <frame>"), the captured mesh one per
 frame with the detail the cage cannot carry ("Capture <frame>", the residual R_f, positioned so that the
 live deformer's offset form gives W C_f + R_f exactly). Edits are a Geometry Nodes modifier on the cage
-("Stokes Cage Edit", every input keyframable) or, for smoothing, a rewrite of the cage keys. The operators
-are operators/capture.py."""
+("Stokes Cage Edit", every input keyframable; its tree is built here from nodes/' blocks) or, for
+smoothing, a rewrite of the cage keys. The operators are operators/capture.py."""
 import bpy
 import numpy as np
 
