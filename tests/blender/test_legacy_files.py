@@ -59,14 +59,10 @@ def without_add_on(tmp_path_factory):
     "rest": (N, 3) with the cages at rest}}."""
     tmp = tmp_path_factory.mktemp("legacy")
     script = textwrap.dedent(f"""
-        import json, sys, bpy, numpy as np, addon_utils
-        def positions(ob):
-            dg = bpy.context.evaluated_depsgraph_get()
-            dg.update()
-            me = ob.evaluated_get(dg).data
-            a = np.empty(len(me.vertices) * 3, dtype=np.float32)
-            me.attributes["position"].data.foreach_get("vector", a)
-            return a.reshape(-1, 3)
+        import json, sys
+        sys.path.insert(0, {str(Path(__file__).resolve().parents[2] / "scripts")!r})
+        from harness.scene_data import bpy, evaluated_positions as positions
+        import addon_utils, numpy as np
         out = {{}}
         for rec in json.load(open({str(LEGACY / "legacy.json")!r}))["files"]:
             bpy.ops.wm.open_mainfile(filepath={str(LEGACY)!r} + "/" + rec["file"])
