@@ -31,6 +31,7 @@ import numpy as np
 
 import stokes_cage as sc
 
+from harness.markdown import table
 from harness.paths import ARMADILLO, BENCH_OUT, SCRIPTS
 R90 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) * 1.3
 
@@ -163,17 +164,17 @@ def main():
             print("Mesh Deform timing failed:\n" + out.stderr[-2000:], file=sys.stderr)
 
     print()
-    print("| method | data | res | bind s | voxel s | boundary s | solve s | peak MB | unknowns | CG it | residual | solved defect | Table 1 RMS | Table 1 max | affine max |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        st = r["stages"]
-        print(f"| {r['method']} | {r['boundary'] if r['method'] == 'stokes' else 'hat'} | {r['resolution']} | {r['wall_s']:.2f} | "
-              f"{st['voxelize']:.2f} | {st['boundary']:.2f} | {st['solve']:.2f} | {r['peak_mb']:.0f} | {r['unknowns']:,} | "
-              f"{r['iterations']} | {r['residual']:.1e} | {'' if r['solved_defect'] is None else format(r['solved_defect'], '.1e')} | "
-              f"{r['table1_rms']:.2e} | {r['table1_max']:.2e} | {r['affine_max']:.2e} |")
-    for m in md:
-        print(f"| Blender Mesh Deform | hat | p{m['precision']} ({m['grid']} cells) | {m['bind_s']:.2f} | | | | "
-              f"+{m['rss_after_mb'] - m['rss_before_mb']:.0f} (RSS growth) | | | | | | | {m['affine_max']:.2e} |")
+    header = ["method", "data", "res", "bind s", "voxel s", "boundary s", "solve s", "peak MB", "unknowns", "CG it",
+              "residual", "solved defect", "Table 1 RMS", "Table 1 max", "affine max"]
+    ours = [[r["method"], r["boundary"] if r["method"] == "stokes" else "hat", r["resolution"], f"{r['wall_s']:.2f}",
+             f"{r['stages']['voxelize']:.2f}", f"{r['stages']['boundary']:.2f}", f"{r['stages']['solve']:.2f}",
+             f"{r['peak_mb']:.0f}", f"{r['unknowns']:,}", r["iterations"], f"{r['residual']:.1e}",
+             "" if r["solved_defect"] is None else format(r["solved_defect"], ".1e"), f"{r['table1_rms']:.2e}",
+             f"{r['table1_max']:.2e}", f"{r['affine_max']:.2e}"] for r in rows]
+    theirs = [["Blender Mesh Deform", "hat", f"p{m['precision']} ({m['grid']} cells)", f"{m['bind_s']:.2f}", None, None,
+               None, f"+{m['rss_after_mb'] - m['rss_before_mb']:.0f} (RSS growth)", None, None, None, None, None, None,
+               f"{m['affine_max']:.2e}"] for m in md]
+    print(table(header, ours + theirs))
     for m in many:
         st = m["stages"]
         print(f"{m['points']:,} points, {m['method']} ({m['form']}), resolution 64: bind {m['wall_s']:.2f} s (validate {st['validate']:.2f} s, "
@@ -192,11 +193,10 @@ def main():
               + f"; multigrid {j['fast_solve_s']:.3f} s ({j['fast_iterations']} CG iterations): {j['speedup']:.0f}x faster")
     if tolerance:
         print()
-        print(f"| model | res | handles | CG it at {tol:.0e} | at 1e-13 | max weight change | max abs(sum of weights - 1) before the polish |")
-        print("|---|---|---|---|---|---|---|")
-        for t in tolerance:
-            print(f"| {t['model']} | {t['resolution']} | {t['handles']} | {t['iterations']} | {t['iterations_1e-13']} | "
-                  f"{t['max_weight_change']:.1e} | {t['pou_before_polish']:.1e} |")
+        print(table(["model", "res", "handles", f"CG it at {tol:.0e}", "at 1e-13", "max weight change",
+                     "max abs(sum of weights - 1) before the polish"],
+                    [[t["model"], t["resolution"], t["handles"], t["iterations"], t["iterations_1e-13"],
+                      f"{t['max_weight_change']:.1e}", f"{t['pou_before_polish']:.1e}"] for t in tolerance]))
     a.json.parent.mkdir(parents=True, exist_ok=True)
     a.json.write_text(json.dumps({"rows": rows, "jacobi": jacobi, "many_points": many, "tolerance": tolerance, "mesh_deform": md}, indent=1))
     print(f"wrote {a.json}")

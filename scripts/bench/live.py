@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.blender import bpy
+from harness.markdown import table
 from harness.paths import ARMADILLO, BENCH_OUT
 from harness.sandbox import install_extension
 from harness.scene_data import mesh_object, select_for_bind, set_positions
@@ -160,16 +161,13 @@ def sphere_case(storage):
 
 
 def report(rows, json_path):
-    print("| case | vertices | cage | ours: GN ms/update | Mesh Deform p5 ms/update | ratio | .blend MB (ours / Mesh Deform p5) | our bind s | Mesh Deform bind (p5) s | bake 100 frames s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        md = r["mesh_deform_p5_eval_ms"]
-        print(f"| {r['case']} | {r['vertices']:,} | {r['cage_vertices']} | {r['gn_eval_ms']:.2f} | {md:.2f} | "
-              f"{r['gn_eval_ms'] / md:.2f} | {r['saved_mb']:.1f} / {r['mesh_deform_p5_saved_mb']:.1f} | {r['bind_s']:.1f} | "
-              f"{r['mesh_deform_bind_p5_s']:.1f} | {r['bake_100_s']:.2f} |" if "bake_100_s" in r else
-              f"| {r['case']} | {r['vertices']:,} | {r['cage_vertices']} | {r['gn_eval_ms']:.2f} | {md:.2f} | "
-              f"{r['gn_eval_ms'] / md:.2f} | {r['saved_mb']:.1f} / {r['mesh_deform_p5_saved_mb']:.1f} | {r['bind_s']:.1f} | "
-              f"{r['mesh_deform_bind_p5_s']:.1f} | |")
+    header = ["case", "vertices", "cage", "ours: GN ms/update", "Mesh Deform p5 ms/update", "ratio",
+              ".blend MB (ours / Mesh Deform p5)", "our bind s", "Mesh Deform bind (p5) s", "bake 100 frames s"]
+    print(table(header, [[r["case"], f"{r['vertices']:,}", r["cage_vertices"], f"{r['gn_eval_ms']:.2f}",
+                          f"{r['mesh_deform_p5_eval_ms']:.2f}", f"{r['gn_eval_ms'] / r['mesh_deform_p5_eval_ms']:.2f}",
+                          f"{r['saved_mb']:.1f} / {r['mesh_deform_p5_saved_mb']:.1f}", f"{r['bind_s']:.1f}",
+                          f"{r['mesh_deform_bind_p5_s']:.1f}", f"{r['bake_100_s']:.2f}" if "bake_100_s" in r else None]
+                         for r in rows]))
     for r in rows:
         if "mesh_deform_p6_eval_ms" in r:
             print(f"{r['case']}: ours {r['gn_eval_ms']:.2f} ms against Mesh Deform p6 {r['mesh_deform_p6_eval_ms']:.2f} ms "
