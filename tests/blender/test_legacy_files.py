@@ -11,6 +11,7 @@ Show Influence shows the stored weights of a cage vertex, and Unbind leaves the 
 bind (its vertices to the bit, its attributes, no modifier, metadata or helper object left)."""
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -24,20 +25,31 @@ bpy = pytest.importorskip("bpy")
 from helpers import draw_panel, evaluated_positions  # noqa: E402
 
 LEGACY = Path(__file__).resolve().parents[1] / "fixtures" / "legacy"
-RECORD = json.loads((LEGACY / "legacy.json").read_text())
-FILES = {f["file"]: f for f in RECORD["files"]}
-WRITER = RECORD["written_by"]["blender"]
+
+
+def _version(text: str) -> tuple:
+    return tuple(int(x) for x in re.findall(r"\d+", text)[:3])
+
+
+# One set per Blender that wrote them (blender50: 5.0.1, blender42: 4.2 LTS), each with its legacy.json.
+SETS = {d.name: json.loads((d / "legacy.json").read_text()) for d in sorted(LEGACY.iterdir()) if (d / "legacy.json").exists()}
+FILES = {f"{s}/{f['file']}": dict(f, set=s, blender=r["written_by"]["blender"]) for s, r in SETS.items() for f in r["files"]}
 # The weights, the rest terms and every position are float32 in the file: each term of the deformer's sums
 # (26 cage vertices, and 48 triangles for Green coordinates) rounds at 6e-8 of its size, so a hundred such
 # roundings, 1e-5 of the diagonal, bound the distance to the float64 reference (the writer measured 1.2e-7
 # at most). The same Blender evaluating the same saved data must give the same bits.
 TOLERANCE = 1e-5
-SAME_BLENDER = bpy.app.version_string == WRITER
 
-pytestmark = pytest.mark.skipif(
-    tuple(bpy.app.version) < tuple(int(x) for x in WRITER.split(".")),
-    reason=f"the legacy fixtures were written by Blender {WRITER}, whose files Blender "
-           f"{bpy.app.version_string} cannot open ('not a blend file')")
+
+def readable(name) -> bool:
+    return _version(bpy.app.version_string)[:2] >= _version(FILES[name]["blender"])[:2]
+
+
+def cases(names):
+    """The files as parameters; those of a later Blender than this one skip with the reason."""
+    return [pytest.param(n, marks=pytest.mark.skipif(
+        not readable(n), reason=f"written by Blender {FILES[n]['blender']}, whose files Blender "
+                                f"{bpy.app.version_string} cannot open ('not a blend file')")) for n in names]
 
 
 def positions(record, key) -> np.ndarray:
@@ -49,42 +61,45 @@ def assert_at(got, record, what):
     diagonal of the reference in any."""
     off = np.abs(got - positions(record, "expected")).max() / record["diagonal"]
     assert off < TOLERANCE, f"{record['file']} {what}: {off:.2e} of the diagonal off the release's deform"
-    if SAME_BLENDER:
+    if record["blender"] == bpy.app.version_string:
         np.testing.assert_array_equal(got.astype(np.float32), positions(record, "evaluated"), err_msg=what)
 
 
 @pytest.fixture(scope="module")
 def without_add_on(tmp_path_factory):
-    """Every fixture opened in a fresh Blender whose user folder has no add-on: {file: {"posed": (N, 3),
-    "rest": (N, 3) with the cages at rest}}."""
+    """Every fixture this Blender can read, opened in a fresh Blender whose user folder has no add-on:
+    {name: {"posed": (N, 3), "rest": (N, 3) with the cages at rest}}."""
     tmp = tmp_path_factory.mktemp("legacy")
+    names = [n for n in FILES if readable(n)]
+    records = [(n, str(LEGACY / n), FILES[n]) for n in names]
+    (tmp / "records.json").write_text(json.dumps(records))
     script = textwrap.dedent(f"""
         import json, sys
         sys.path.insert(0, {str(Path(__file__).resolve().parents[2] / "scripts")!r})
         from harness.scene_data import bpy, evaluated_positions as positions
         import addon_utils, numpy as np
         out = {{}}
-        for rec in json.load(open({str(LEGACY / "legacy.json")!r}))["files"]:
-            bpy.ops.wm.open_mainfile(filepath={str(LEGACY)!r} + "/" + rec["file"])
+        for name, path, rec in json.loads(open({str(tmp / "records.json")!r}).read()):
+            bpy.ops.wm.open_mainfile(filepath=path)
             assert not any(m.__name__.endswith("stokes_cage") for m in addon_utils.modules()
                            if addon_utils.check(m.__name__)[1]), "the add-on is enabled"
             mesh = bpy.data.objects[rec["mesh"]]
-            out[rec["file"] + ":posed"] = positions(mesh)
+            out[name + ":posed"] = positions(mesh)
             for b in rec["bindings"]:
                 co = np.array(b["cage_rest"], dtype=np.float32).ravel()
                 bpy.data.objects[b["cage"]].data.vertices.foreach_set("co", co)
                 bpy.data.objects[b["cage"]].data.update()
-            out[rec["file"] + ":rest"] = positions(mesh)
+            out[name + ":rest"] = positions(mesh)
         np.savez({str(tmp / "positions.npz")!r}, **out)
     """)
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp / "fresh_user"))
     run = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-3000:]
     got = np.load(tmp / "positions.npz")
-    return {name: {"posed": got[name + ":posed"], "rest": got[name + ":rest"]} for name in FILES}
+    return {name: {"posed": got[name + ":posed"], "rest": got[name + ":rest"]} for name in names}
 
 
-@pytest.mark.parametrize("name", sorted(FILES))
+@pytest.mark.parametrize("name", cases(sorted(FILES)))
 def test_a_saved_file_evaluates_without_the_add_on(without_add_on, name):
     record = FILES[name]
     assert_at(without_add_on[name]["posed"].astype(np.float64), record, "at the saved pose")
@@ -98,7 +113,7 @@ def test_a_saved_file_evaluates_without_the_add_on(without_add_on, name):
 @pytest.fixture()
 def opened(extension, request):
     record = FILES[request.param]
-    bpy.ops.wm.open_mainfile(filepath=str(LEGACY / record["file"]))
+    bpy.ops.wm.open_mainfile(filepath=str(LEGACY / request.param))
     mesh = bpy.data.objects[record["mesh"]]
     bpy.ops.object.select_all(action="DESELECT")
     mesh.select_set(True)
@@ -107,7 +122,7 @@ def opened(extension, request):
     bpy.ops.wm.read_homefile(use_empty=True)
 
 
-@pytest.mark.parametrize("opened", sorted(FILES), indirect=True)
+@pytest.mark.parametrize("opened", cases(sorted(FILES)), indirect=True)
 def test_a_saved_file_reads_shows_influence_and_unbinds_with_the_add_on(opened):
     record, mesh = opened
     assert_at(evaluated_positions(mesh), record, "with the add-on")
