@@ -1,7 +1,7 @@
 """Saved files of a release, for tests/blender/test_legacy_files.py: small scenes bound by the add-on of one
 checkout with each storage, saved as compressed .blend files, and what each must evaluate to.
 
-    .venv/bin/python scripts/make_legacy_fixtures.py --out tests/fixtures/legacy [--checkout DIR]
+    .venv/bin/python scripts/make_legacy_fixtures.py --out tests/fixtures/legacy/blender50 [--checkout DIR]
 
 --checkout names the checkout whose add-on binds (its addon/ and target/wheels, built and installed into a
 throwaway Blender user folder by its own scripts/harness/sandbox.py; default: the checkout holding this
