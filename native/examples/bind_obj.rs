@@ -1,6 +1,6 @@
 //! Binds an OBJ mesh to an OBJ cage and prints the report and a linear-precision check:
 //! `cargo run --release --example bind_obj -- ../shared/data/sphere 32 stokes mvc multigrid`
-use stokes_cage::{bind, mesh::read_obj, progress::Progress, Options};
+use stokes_cage::{bind, read_obj, Progress, Options};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -23,6 +23,6 @@ fn main() {
     for (i, v) in mesh.vertices.iter().enumerate() {
         for a in 0..3 { maxe = maxe.max((p[(i, a)] - v[a]).abs()); }
     }
-    let (lo, hi) = stokes_cage::mesh::cage::bbox(&mesh.vertices.iter().map(|v| glam::DVec3::from_array(*v)).collect::<Vec<_>>());
+    let (lo, hi) = stokes_cage::bbox(&mesh.vertices.iter().map(|v| glam::DVec3::from_array(*v)).collect::<Vec<_>>());
     println!("linear precision max |p - Wc| / diag = {:.3e}", maxe / (hi - lo).length());
 }

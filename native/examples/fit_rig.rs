@@ -1,9 +1,9 @@
 //! Fits a rig within a bone budget to a model's shipped cage poses and prints the fit's figures: the quick
 //! loop for tuning `skinning::rigid_bones` (scripts/bench_skinning.py is the benchmark of record).
 //! `cargo run --release --example fit_rig -- ../shared/data/armadillo 32 4`   (folder, bones, influences)
-use stokes_cage::progress::Progress;
-use stokes_cage::skinning::fit_skinning::{fit_skinning, SkinningInput, SkinningOptions};
-use stokes_cage::{bind, mesh::read_obj, Options};
+use stokes_cage::Progress;
+use stokes_cage::{fit_skinning, SkinningInput, SkinningOptions};
+use stokes_cage::{bind, read_obj, Options};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -7,7 +7,7 @@
 //! `cargo run --release --example fuzz -- SECONDS [SEED]` (scripts/fuzz.sh)
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::{Duration, Instant};
-use stokes_cage::{bind, mesh::obj::parse_obj, progress::Progress, Options};
+use stokes_cage::{bind, parse_obj, Progress, Options};
 
 const SEED_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nv 0 0 1\nv 1 0 1\nv 0 1 1\nv 1 1 1\n\
 f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n";

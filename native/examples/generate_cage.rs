@@ -1,7 +1,7 @@
 //! Generates a cage for an OBJ mesh and writes it as OBJ:
 //! `cargo run --release --example generate_cage -- mesh.obj cage_out.obj [target_vertices] [offset]`
-use stokes_cage::capture::generate_cage::{generate_cage, CageOptions};
-use stokes_cage::progress::Progress;
+use stokes_cage::{generate_cage, CageOptions};
+use stokes_cage::Progress;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -9,7 +9,7 @@ fn main() {
         eprintln!("usage: generate_cage MESH.obj OUT.obj [target_vertices] [offset]");
         std::process::exit(2);
     }
-    let m = stokes_cage::mesh::read_obj(std::path::Path::new(&args[1])).unwrap_or_else(|e| {
+    let m = stokes_cage::read_obj(std::path::Path::new(&args[1])).unwrap_or_else(|e| {
         eprintln!("{e}");
         std::process::exit(1)
     });

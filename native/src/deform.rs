@@ -23,7 +23,7 @@ fn check(w: &ArrayView2<f64>, cage_rows: usize, cols: usize) -> crate::Result<()
 /// use ndarray::array;
 /// let w = array![[0.5, 0.5], [1.0, 0.0]];
 /// let c = array![[0.0, 0.0, 0.0], [2.0, 4.0, 6.0]];
-/// let p = stokes_cage::deform::deform(w.view(), c.view()).unwrap();
+/// let p = stokes_cage::deform(w.view(), c.view()).unwrap();
 /// assert_eq!(p, array![[1.0, 2.0, 3.0], [0.0, 0.0, 0.0]]);
 /// ```
 pub fn deform(w: ArrayView2<f64>, cage: ArrayView2<f64>) -> crate::Result<Array2<f64>> {

@@ -7,8 +7,7 @@
 //! Adding a method: a variant of [`Method`], its row in [`METHODS`], and (if no existing [`Plan`] computes
 //! it) the stage that does.
 
-use crate::boundary::BoundaryKind;
-use crate::solve::Equation;
+use crate::base::{BoundaryKind, Equation};
 use crate::{Error, Result};
 use serde::Serialize;
 
@@ -222,15 +221,6 @@ mod tests {
             assert_eq!(spec.method.spec().name, spec.name);
         }
         assert!("nope".parse::<Method>().unwrap_err().to_string().contains("\"projected_harmonic\""));
-    }
-
-    #[test]
-    fn every_option_a_method_names_exists() {
-        for spec in METHODS {
-            for o in spec.options {
-                assert!(crate::options::OPTIONS.iter().any(|x| x.name == *o), "{}: {o}", spec.name);
-            }
-        }
     }
 
     #[test]

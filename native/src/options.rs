@@ -3,9 +3,8 @@
 //! add-on's properties and the `.pyi`'s literals come from here instead of being copied. Which options
 //! apply to which method is in [`crate::method::METHODS`].
 
-use crate::boundary::BoundaryKind;
+use crate::base::{BoundaryKind, Form, Outside, SolverKind};
 use crate::method::Method;
-use crate::solve::SolverKind;
 use crate::{Error, Result};
 use serde::Serialize;
 
@@ -61,66 +60,6 @@ pub const MAX_RESOLUTION: usize = 256;
 /// Cells along the longest axis by default: every shipped model binds in about a second at 64, and its
 /// weights agree with 128's to the float32 the add-on stores them in on the smooth models.
 pub const DEFAULT_RESOLUTION: usize = 64;
-
-/// Points outside the cage (winding number below 1/2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Outside {
-    /// Weights from the boundary data extended outside (mean value coordinates or the closest hat):
-    /// finite, summing to one, continuous across the cage.
-    Deform,
-    /// Zero weight rows: in the offset form p' = p + W (C' − C) these points stay where they are.
-    Fixed,
-    /// Refuse the bind, saying how many points lie outside.
-    Refuse,
-}
-
-impl Outside {
-    /// Every name the parser accepts: Python's `OPTION_NAMES["outside"]`, which the typed stub is checked
-    /// against.
-    pub const NAMES: &'static [(&'static str, Outside)] =
-        &[("deform", Outside::Deform), ("fixed", Outside::Fixed), ("refuse", Outside::Refuse)];
-}
-
-impl std::str::FromStr for Outside {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match Self::NAMES.iter().find(|(name, _)| *name == s) {
-            Some(&(_, rule)) => Ok(rule),
-            None => Err(Error::BadOption(format!(
-                "unknown outside rule '{s}'; use \"deform\" (extend the weights), \"fixed\" (leave those points in place) or \"refuse\""
-            ))),
-        }
-    }
-}
-
-/// How a binding holds its weights.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Form {
-    /// W itself, points x handles.
-    Dense,
-    /// Per point 8 grid nodes and their trilinear coefficients, per node its weights (`grid_form.rs`):
-    /// N x 8 + M x C numbers, and exact where the node rows are.
-    Grid,
-}
-
-impl Form {
-    /// Every name the parser accepts: Python's `OPTION_NAMES["form"]`.
-    pub const NAMES: &'static [(&'static str, Form)] = &[("dense", Form::Dense), ("grid", Form::Grid)];
-}
-
-impl std::str::FromStr for Form {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match Self::NAMES.iter().find(|(name, _)| *name == s) {
-            Some(&(_, form)) => Ok(form),
-            None => Err(Error::BadOption(format!(
-                "unknown form '{s}'; use \"dense\" (the weight matrix) or \"grid\" (weights at the grid nodes, interpolated)"
-            ))),
-        }
-    }
-}
 
 /// One choice of an option with a fixed set of names, as a user sees it.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -249,6 +188,15 @@ pub(crate) fn check(opts: &Options) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_option_a_method_names_exists() {
+        for spec in crate::method::METHODS {
+            for o in spec.options {
+                assert!(OPTIONS.iter().any(|x| x.name == *o), "{}: {o}", spec.name);
+            }
+        }
+    }
 
     /// The choices shown to users are exactly the primary names the parsers accept, defaults first.
     #[test]

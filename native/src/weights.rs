@@ -10,7 +10,7 @@
 use crate::boundary::BoundaryData;
 use crate::grid_form::GridForm;
 use crate::kernels::mvc;
-use crate::mesh::Cage;
+use crate::base::Cage;
 use crate::stencil::domain::{Domain, EXT, NONE};
 use glam::DVec3;
 use rayon::prelude::*;

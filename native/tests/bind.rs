@@ -8,13 +8,13 @@ mod common;
 
 use common::{blob_in_cage, cube, data_dir, linear_precision_error, load};
 use stokes_cage::BoundaryKind;
-use stokes_cage::progress::Progress;
+use stokes_cage::Progress;
 use stokes_cage::SolverKind;
 use stokes_cage::{bind, Error, Method, Options, DEFAULT_TOL};
 
 // The report's peaks need the counting allocator, which the library leaves to the program (here, the test).
 #[global_allocator]
-static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
+static ALLOC: stokes_cage::Counting = stokes_cage::Counting;
 
 fn opts(resolution: usize) -> Options {
     Options { method: Method::Stokes, resolution, ..Options::default() }

@@ -3,9 +3,9 @@
 mod common;
 
 use glam::DVec3;
-use stokes_cage::capture::generate_cage::{clearance, generate_cage, topology, triangles_intersect, CageOptions};
-use stokes_cage::mesh::cage::validate_cage;
-use stokes_cage::progress::Progress;
+use stokes_cage::{clearance, generate_cage, topology, triangles_intersect, CageOptions};
+use stokes_cage::validate_cage;
+use stokes_cage::Progress;
 use stokes_cage::winding_number;
 
 /// Checks every promised property; returns (pieces, genus).

@@ -6,11 +6,11 @@
 mod common;
 
 use common::{blob_in_cage, linear_precision_error};
-use stokes_cage::progress::Progress;
+use stokes_cage::Progress;
 use stokes_cage::{bind, BoundaryKind, Error, Form, Method, Options, Outside};
 
 #[global_allocator]
-static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
+static ALLOC: stokes_cage::Counting = stokes_cage::Counting;
 
 fn both(method: Method, boundary: BoundaryKind, cv: &[[f64; 3]], cf: &[Vec<i64>], pts: &[[f64; 3]], outside: Outside) -> (stokes_cage::Binding, stokes_cage::Binding) {
     let o = Options { method, boundary, resolution: 24, outside, ..Options::default() };

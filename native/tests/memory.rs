@@ -6,12 +6,12 @@ mod common;
 
 use common::{blob_in_cage, cube, data_dir, load};
 use stokes_cage::BoundaryKind;
-use stokes_cage::progress::Progress;
+use stokes_cage::Progress;
 use stokes_cage::{bind, Error, Method, Options};
 
 // The report's peaks need the counting allocator, which the library leaves to the program (here, the test).
 #[global_allocator]
-static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
+static ALLOC: stokes_cage::Counting = stokes_cage::Counting;
 
 /// The tests below run one at a time, for the same reason.
 static ALONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -32,7 +32,7 @@ fn refused_then_fits(cv: &[[f64; 3]], cf: &[Vec<i64>], mv: &[[f64; 3]], budget: 
     // cached: after the first free-boundary factorisation, about 225 MB stay live here, the same after
     // every later one (per-thread buffers of the dense kernels faer calls; our crate holds no statics).
     // Measure from here.
-    let base = stokes_cage::memory::current() as f64;
+    let base = stokes_cage::heap_current() as f64;
     let b = bind(cv, cf, mv, &Options { memory_budget: Some(budget), ..opts(max_resolution) }, &Progress::none()).unwrap();
     let (est, peak) = (b.report.estimated_bytes as f64, b.report.peak_bytes as f64 - base);
     assert!(est <= budget as f64 && est > 0.8 * peak && est < 3.0 * peak, "estimate {est:.3e} vs peak {peak:.3e}");

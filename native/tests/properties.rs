@@ -4,7 +4,7 @@
 mod common;
 
 use proptest::prelude::*;
-use stokes_cage::progress::Progress;
+use stokes_cage::Progress;
 use stokes_cage::{bind, Method, Options};
 
 /// A box surface lattice (segs per axis) as quads, radially jittered, scaled per axis.
@@ -87,7 +87,7 @@ proptest! {
 
     #[test]
     fn obj_parser_never_panics(text in "[vf0-9 ./\\-\\n#a-z]{0,300}") {
-        let _ = stokes_cage::mesh::obj::parse_obj(&text);
+        let _ = stokes_cage::parse_obj(&text);
     }
 }
 

@@ -5,11 +5,13 @@
 use super::polish::{self, share_welded, Polished};
 use super::report::{SolveFacts, Stages};
 use super::{Computed, Validated, Voxelized, PROGRESS_BOUNDARY, PROGRESS_SOLVED, PROGRESS_VOXELIZED};
-use crate::boundary::{self, BoundaryData, BoundaryKind};
+use crate::base::BoundaryKind;
+use crate::boundary::{self, BoundaryData};
 use crate::memory;
 use crate::grid_form::GridForm;
-use crate::mesh::Cage;
-use crate::options::{Form, Options, MIN_RESOLUTION};
+use crate::base::Cage;
+use crate::base::Form;
+use crate::options::{Options, MIN_RESOLUTION};
 use crate::progress::Progress;
 use crate::solve::free_boundary::{stokes_free_grid_form, stokes_free_weights, FreeBind};
 use crate::solve::{solve_blocks, Equation, SolveOptions, Solved, SolverKind};

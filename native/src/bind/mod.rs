@@ -12,13 +12,15 @@ mod report;
 
 pub use report::{Report, Stage};
 
-use crate::boundary::BoundaryKind;
+use crate::base::BoundaryKind;
 use crate::grid_form::GridForm;
 use crate::kernels::{green, mvc};
 use crate::memory;
-use crate::mesh::{validate_cage, Cage};
+use crate::base::Cage;
+use crate::mesh::validate_cage;
 use crate::method::{Kernel, Plan};
-use crate::options::{self, Form, Options, Outside, MIN_RESOLUTION};
+use crate::base::{Form, Outside};
+use crate::options::{self, Options, MIN_RESOLUTION};
 use crate::progress::Progress;
 use crate::stencil::Domain;
 use crate::voxel::{inside_mask, outside_flags, Grid};
@@ -102,7 +104,7 @@ struct Computed {
 ///
 /// ```
 /// use stokes_cage::{bind, Options};
-/// use stokes_cage::progress::Progress;
+/// use stokes_cage::Progress;
 /// let v: Vec<[f64;3]> = (0..8).map(|i| [(i&1) as f64, ((i>>1)&1) as f64, ((i>>2)&1) as f64]).collect();
 /// let f = vec![vec![0,2,3,1], vec![4,5,7,6], vec![0,1,5,4], vec![2,6,7,3], vec![0,4,6,2], vec![1,3,7,5]];
 /// let opts = Options { resolution: 16, ..Options::default() };

@@ -9,7 +9,7 @@
 //! removed is reported. Projected harmonic coordinates are harmonic ones made exact the same way.
 
 use crate::kernels::mvc;
-use crate::mesh::Cage;
+use crate::base::Cage;
 use crate::weights::{max3, nan_as_infinity, polish_residuals};
 use crate::{Error, Result};
 use glam::DVec3;

@@ -3,11 +3,12 @@
 //! keys the stub's `BindReport` TypedDict lists (`_native.pyi`, checked both ways by the tests).
 
 use super::{Computed, GridFacts, Validated};
-use crate::boundary::BoundaryKind;
+use crate::base::BoundaryKind;
 use crate::memory;
 use crate::method::Method;
 use crate::grid_form::GridForm;
-use crate::options::{Form, Options, Outside};
+use crate::base::{Form, Outside};
+use crate::options::Options;
 use crate::solve::{BlockReport, SolverKind};
 use crate::voxel::Grid;
 use crate::Result;

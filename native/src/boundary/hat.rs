@@ -1,10 +1,10 @@
 //! Hat (fall-off) functions of the cage vertices evaluated at the closest cage point: the barycentric
 //! coordinates of the closest point on the closest triangle (Ericson, Real-Time Collision Detection 5.1.5).
 
-use crate::mesh::Cage;
+use crate::base::Cage;
 use glam::DVec3;
 
-pub use crate::kernels::geometry::closest_barycentric;
+pub use crate::base::geometry::closest_barycentric;
 
 /// Triangles whose distances differ by less than this fraction of the cage's diagonal tie for closest.
 const TIE: f64 = 1e-9;

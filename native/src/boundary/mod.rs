@@ -15,7 +15,8 @@ pub mod hat;
 
 use crate::kernels::mvc::mvc_into;
 use crate::kernels::mvc_gradient::{mvc_gradient_into, GradientScratch};
-use crate::mesh::Cage;
+use crate::base::BoundaryKind;
+use crate::base::Cage;
 use crate::voxel::Grid;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -23,36 +24,6 @@ use rayon::prelude::*;
 /// Central-difference step of the slopes, over the grid step: small against h so the slope is the node's
 /// own, large against round-off.
 const SLOPE_STEP: f64 = 1e-3;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum BoundaryKind {
-    Mvc,
-    Clamped,
-    /// No boundary data: the weights are free on the cage faces, only the cage vertices are constrained
-    /// (Stokes only, see `solve/free_boundary.rs`). Points outside the grid's node set read mean value
-    /// coordinates where data are asked for.
-    Free,
-}
-
-impl BoundaryKind {
-    /// Every name the parser accepts: Python's `OPTION_NAMES["boundary"]`, which the typed stub is
-    /// checked against.
-    pub const NAMES: &'static [(&'static str, BoundaryKind)] =
-        &[("mvc", BoundaryKind::Mvc), ("clamped", BoundaryKind::Clamped), ("free", BoundaryKind::Free)];
-}
-
-impl std::str::FromStr for BoundaryKind {
-    type Err = crate::Error;
-    fn from_str(s: &str) -> crate::Result<Self> {
-        match Self::NAMES.iter().find(|(name, _)| *name == s) {
-            Some(&(_, kind)) => Ok(kind),
-            None => Err(crate::Error::BadOption(format!(
-                "unknown boundary data '{s}'; use \"mvc\" (mean value slopes, exactly linearly precise), \"clamped\" (zero slope) or \"free\" (only the cage vertices constrained)"
-            ))),
-        }
-    }
-}
 
 /// φ and g = h∇φ for every handle at a list of nodes: phi[node * H + l], grad[(node * 3 + a) * H + l].
 #[derive(Debug, Clone)]

@@ -45,7 +45,7 @@ pub struct SequenceFit {
 /// Fits cage poses to `frames`; see the module documentation.
 ///
 /// ```
-/// use stokes_cage::capture::fit_sequence::fit_cage_sequence;
+/// use stokes_cage::fit_cage_sequence;
 /// // Two points, two handles with identity weights: the fit returns the frames themselves.
 /// let w = [1.0, 0.0, 0.0, 1.0];
 /// let rest = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0];

@@ -22,8 +22,8 @@
 //! needs it at the nodes just outside; [`bind`](crate::bind::bind) still keeps points outside fixed or
 //! refuses them.
 
-use super::geometry::point_triangle_distance;
-use super::math;
+use crate::base::geometry::point_triangle_distance;
+use crate::base::math;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;

@@ -4,8 +4,8 @@
 //! (exact linear precision), smooth off the cage and equal to the piecewise-linear hat functions on it.
 //! Valid outside the cage too (weights may be negative there). Cost O(T) per point.
 
-use super::math;
-use crate::mesh::Cage;
+use crate::base::math;
+use crate::base::Cage;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;

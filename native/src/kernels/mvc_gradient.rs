@@ -12,8 +12,8 @@
 //! coordinates are smooth across the plane of a triangle away from it.
 
 use super::mvc::{half_angle_trig, project_onto};
-use super::math;
-use crate::mesh::Cage;
+use crate::base::math;
+use crate::base::Cage;
 use glam::DVec3;
 use std::f64::consts::PI;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};

@@ -6,7 +6,7 @@
 //!
 //! ```no_run
 //! #[global_allocator]
-//! static ALLOC: stokes_cage::memory::Counting = stokes_cage::memory::Counting;
+//! static ALLOC: stokes_cage::Counting = stokes_cage::Counting;
 //! # fn main() {}
 //! ```
 

@@ -1,7 +1,8 @@
 //! Mesh stage: reading OBJ files and turning a user's polygon cage into a validated triangle cage.
-pub mod cage;
-pub mod obj;
-pub mod pieces;
+pub(crate) mod cage;
+pub(crate) mod obj;
+pub(crate) mod pieces;
 
-pub use cage::{validate_cage, Cage};
-pub use obj::{read_obj, ObjMesh};
+pub use cage::validate_cage;
+pub use obj::{parse_obj, read_obj, ObjMesh};
+pub use pieces::piece_of_vertex;

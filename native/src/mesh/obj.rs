@@ -21,7 +21,7 @@ pub fn read_obj(path: &std::path::Path) -> Result<ObjMesh> {
 /// Parses OBJ text.
 ///
 /// ```
-/// let m = stokes_cage::mesh::obj::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/2 -1\n").unwrap();
+/// let m = stokes_cage::parse_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/2 -1\n").unwrap();
 /// assert_eq!(m.faces, vec![vec![0, 1, 2]]);
 /// ```
 pub fn parse_obj(text: &str) -> Result<ObjMesh> {

@@ -6,7 +6,7 @@
 /// Piece id of every vertex; vertices no face uses are pieces of their own.
 ///
 /// ```
-/// let piece = stokes_cage::mesh::pieces::piece_of_vertex(5, &[[0u32, 1, 2], [3, 4, 3]]);
+/// let piece = stokes_cage::piece_of_vertex(5, &[[0u32, 1, 2], [3, 4, 3]]);
 /// assert!(piece[0] == piece[2] && piece[3] == piece[4] && piece[0] != piece[3]);
 /// ```
 pub fn piece_of_vertex<F: AsRef<[u32]>>(vertex_count: usize, faces: &[F]) -> Vec<usize> {

@@ -29,7 +29,7 @@
 //! indices and weights N x k (largest first; unused slots repeat the first index with weight 0) and a
 //! report with the error of every frame.
 
-use super::simplex_lsq::{simplex_lsq, simplex_lsq_from};
+use super::simplex_lsq::sparse_fit;
 use crate::{Error, Result};
 use crate::progress::Progress;
 use rayon::prelude::*;
@@ -42,7 +42,6 @@ pub const DEFAULT_REGULARIZATION: f64 = 0.03;
 /// on the armadillo's poses two rounds of six recover most of what an exhaustive swap search gains
 /// (RMS 2.8e-3 -> 2.4e-3 at k = 4) for a fraction of its time.
 const SWAP_ROUNDS: usize = 2;
-const SWAP_CANDIDATES: usize = 6;
 /// Vertices per parallel work item: large enough to amortise scheduling, small enough to cancel quickly.
 const CHUNK: usize = 256;
 
@@ -114,8 +113,8 @@ pub struct SkinningInput<'a> {
 /// Fits skinning weights; see the module documentation.
 ///
 /// ```
-/// use stokes_cage::progress::Progress;
-/// use stokes_cage::skinning::fit_skinning::{fit_skinning, SkinningInput, SkinningOptions};
+/// use stokes_cage::Progress;
+/// use stokes_cage::{fit_skinning, SkinningInput, SkinningOptions};
 /// // One point halfway between two handles; the handles move apart: weights (½, ½) reproduce it.
 /// let (weights, rest) = ([0.5, 0.5], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
 /// let frames = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 0.0, 2.0, 0.0, 0.0];
@@ -298,61 +297,6 @@ fn report(input: &SkinningInput, opts: &SkinningOptions, bones: usize, k: usize,
         rms_all,
         seconds: t0.elapsed().as_secs_f64(),
     }
-}
-
-/// The simplex fit without a limit, then backward elimination down to `k` non-zeros; if the fit on the
-/// `k` largest prior weights (the support truncation would keep) is better, that one, so the result is
-/// never worse than truncating the dense weights; then `swap_rounds` rounds of best-improvement swaps.
-pub(super) fn sparse_fit(q_mat: &[f64], b: usize, q: &[f64], prior: &[f64], k: usize, swap_rounds: usize) -> Vec<(usize, f64)> {
-    let all: Vec<usize> = (0..b).collect();
-    let unlimited = simplex_lsq(q_mat, b, q, &all);
-    if unlimited.len() <= k {
-        return unlimited;
-    }
-    let mut sol = unlimited.clone();
-    let mut largest = all.clone();
-    largest.sort_by(|&i, &j| prior[j].total_cmp(&prior[i]));
-    largest.truncate(k);
-    let truncated = simplex_lsq(q_mat, b, q, &largest);
-    while sol.len() > k {
-        // The solution is sorted largest first: drop the smallest and fit again on the rest, starting
-        // from what is left of the previous solution (renormalised, so still feasible).
-        sol.pop();
-        let total: f64 = sol.iter().map(|x| x.1).sum();
-        sol.iter_mut().for_each(|x| x.1 /= total);
-        let keep: Vec<usize> = sol.iter().map(|x| x.0).collect();
-        sol = simplex_lsq_from(q_mat, b, q, &keep, &sol);
-    }
-    let value = |s: &[(usize, f64)]| {
-        let quad: f64 = s.iter().map(|&(i, x)| s.iter().map(|&(j, y)| x * q_mat[i * b + j] * y).sum::<f64>()).sum();
-        0.5 * quad - s.iter().map(|&(i, x)| q[i] * x).sum::<f64>()
-    };
-    let mut sol = if value(&truncated) < value(&sol) { truncated } else { sol };
-    // Swaps: elimination is greedy, so try trading each kept bone for one the unlimited fit used.
-    let mut best = value(&sol);
-    for _ in 0..swap_rounds {
-        let kept: Vec<usize> = sol.iter().map(|x| x.0).collect();
-        let mut improved = None;
-        for &out in &kept {
-            // The unlimited fit is sorted largest first: its strongest bones left out are the likely trades.
-            for &(inn, _) in unlimited.iter().filter(|x| !kept.contains(&x.0)).take(SWAP_CANDIDATES) {
-                let support: Vec<usize> = kept.iter().map(|&j| if j == out { inn } else { j }).collect();
-                // Warm start: the current weights with the outgoing bone's share handed to the incoming one.
-                let start: Vec<(usize, f64)> = sol.iter().map(|&(j, x)| (if j == out { inn } else { j }, x)).collect();
-                let trial = simplex_lsq_from(q_mat, b, q, &support, &start);
-                let v = value(&trial);
-                if v < best - 1e-12 * best.abs().max(f64::MIN_POSITIVE) {
-                    best = v;
-                    improved = Some(trial);
-                }
-            }
-        }
-        match improved {
-            Some(s) => sol = s,
-            None => break,
-        }
-    }
-    sol
 }
 
 /// Checks shapes, values and options; returns the number of frames.

@@ -23,7 +23,7 @@
 //! [`super::fit_skinning`], transforms F x B x 12 (R row-major, then T), bone heads B x 3 (where each bone's
 //! weight sits at rest: the weighted mean of its vertices).
 
-use super::fit_skinning::sparse_fit;
+use super::simplex_lsq::sparse_fit;
 use crate::{Error, Result};
 use crate::progress::Progress;
 use faer::Mat;
@@ -42,7 +42,6 @@ const RIDGE: f64 = 1e-9;
 
 /// A fitted rig: skin weights and per-frame rigid bone transforms.
 pub struct RigidFit {
-    pub bones: usize,
     pub indices: Vec<i32>,
     pub weights: Vec<f64>,
     /// F x B x 12: R (row-major) then T, mapping rest positions to frame f.
@@ -124,7 +123,7 @@ pub fn fit_rigid_bones(
             heads[j * 3 + d] = if mass[j] > 0.0 && !(static_bone && j == moving) { heads[j * 3 + d] / mass[j] } else { centre[d] };
         }
     }
-    Ok(RigidFit { bones, indices: idx, weights: wts, transforms: tr, heads, skinned })
+    Ok(RigidFit { indices: idx, weights: wts, transforms: tr, heads, skinned })
 }
 
 const IDENTITY: [f64; 12] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];

@@ -25,7 +25,7 @@ const KKT_TOLERANCE: f64 = 1e-12;
 /// Solves the program above; see the module documentation.
 ///
 /// ```
-/// use stokes_cage::skinning::simplex_lsq::simplex_lsq;
+/// use stokes_cage::simplex_lsq;
 /// // Q = I, q = (0.9, 0.4, −1): the projection of q onto the simplex is (0.75, 0.25, 0).
 /// let q_mat = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 /// let s = simplex_lsq(&q_mat, 3, &[0.9, 0.4, -1.0], &[0, 1, 2]);
@@ -142,6 +142,65 @@ fn subproblem(qq: &impl Fn(usize, usize) -> f64, q: &[f64], passive: &[usize]) -
     let (sum_x, sum_y): (f64, f64) = (0..m).fold((0.0, 0.0), |(a, b), i| (a + x[(i, 0)], b + x[(i, 1)]));
     let nu = if sum_y.abs() > 0.0 { (sum_x - 1.0) / sum_y } else { 0.0 };
     (0..m).map(|i| x[(i, 0)] - nu * x[(i, 1)]).collect()
+}
+
+/// Swap candidates per kept bone in [`sparse_fit`]: the strongest bones the unlimited fit used and the
+/// support left out.
+const SWAP_CANDIDATES: usize = 6;
+
+/// The simplex fit without a limit, then backward elimination down to `k` non-zeros; if the fit on the
+/// `k` largest prior weights (the support truncation would keep) is better, that one, so the result is
+/// never worse than truncating the dense weights; then `swap_rounds` rounds of best-improvement swaps.
+pub(crate) fn sparse_fit(q_mat: &[f64], b: usize, q: &[f64], prior: &[f64], k: usize, swap_rounds: usize) -> Vec<(usize, f64)> {
+    let all: Vec<usize> = (0..b).collect();
+    let unlimited = simplex_lsq(q_mat, b, q, &all);
+    if unlimited.len() <= k {
+        return unlimited;
+    }
+    let mut sol = unlimited.clone();
+    let mut largest = all.clone();
+    largest.sort_by(|&i, &j| prior[j].total_cmp(&prior[i]));
+    largest.truncate(k);
+    let truncated = simplex_lsq(q_mat, b, q, &largest);
+    while sol.len() > k {
+        // The solution is sorted largest first: drop the smallest and fit again on the rest, starting
+        // from what is left of the previous solution (renormalised, so still feasible).
+        sol.pop();
+        let total: f64 = sol.iter().map(|x| x.1).sum();
+        sol.iter_mut().for_each(|x| x.1 /= total);
+        let keep: Vec<usize> = sol.iter().map(|x| x.0).collect();
+        sol = simplex_lsq_from(q_mat, b, q, &keep, &sol);
+    }
+    let value = |s: &[(usize, f64)]| {
+        let quad: f64 = s.iter().map(|&(i, x)| s.iter().map(|&(j, y)| x * q_mat[i * b + j] * y).sum::<f64>()).sum();
+        0.5 * quad - s.iter().map(|&(i, x)| q[i] * x).sum::<f64>()
+    };
+    let mut sol = if value(&truncated) < value(&sol) { truncated } else { sol };
+    // Swaps: elimination is greedy, so try trading each kept bone for one the unlimited fit used.
+    let mut best = value(&sol);
+    for _ in 0..swap_rounds {
+        let kept: Vec<usize> = sol.iter().map(|x| x.0).collect();
+        let mut improved = None;
+        for &out in &kept {
+            // The unlimited fit is sorted largest first: its strongest bones left out are the likely trades.
+            for &(inn, _) in unlimited.iter().filter(|x| !kept.contains(&x.0)).take(SWAP_CANDIDATES) {
+                let support: Vec<usize> = kept.iter().map(|&j| if j == out { inn } else { j }).collect();
+                // Warm start: the current weights with the outgoing bone's share handed to the incoming one.
+                let start: Vec<(usize, f64)> = sol.iter().map(|&(j, x)| (if j == out { inn } else { j }, x)).collect();
+                let trial = simplex_lsq_from(q_mat, b, q, &support, &start);
+                let v = value(&trial);
+                if v < best - 1e-12 * best.abs().max(f64::MIN_POSITIVE) {
+                    best = v;
+                    improved = Some(trial);
+                }
+            }
+        }
+        match improved {
+            Some(s) => sol = s,
+            None => break,
+        }
+    }
+    sol
 }
 
 #[cfg(test)]

@@ -10,7 +10,8 @@ use super::direct::Direct;
 use super::jacobi::jacobi;
 use super::multigrid::Hierarchy;
 use super::schur::schur_pcg_rhs;
-use super::{SchurWorkspace, SolverKind};
+use super::SchurWorkspace;
+use crate::base::{Equation, SolverKind};
 use crate::boundary::BoundaryData;
 use crate::progress::Progress;
 use crate::stencil::laplacian;
@@ -27,15 +28,6 @@ const DEFAULT_CG_ITERATIONS: usize = 2000;
 const DEFAULT_JACOBI_SWEEPS: usize = 10_000_000;
 /// Jacobi reports progress every this many sweeps (a report costs more than a sweep on tiny grids).
 const JACOBI_REPORT_EVERY: usize = 16;
-
-/// Which equation the weights solve.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Equation {
-    /// Harmonic coordinates: the 7-point Laplacian.
-    Laplace,
-    /// Stokes coordinates: the compact biharmonic scheme.
-    Biharmonic,
-}
 
 #[derive(Debug, Clone, Copy)]
 pub struct SolveOptions {

@@ -13,7 +13,7 @@
 
 use crate::grid_form::GridForm;
 use crate::kernels::mvc;
-use crate::mesh::Cage;
+use crate::base::Cage;
 use crate::progress::Progress;
 use crate::solve::point_constrained::solve_point_constrained;
 use crate::stencil::domain::NONE;

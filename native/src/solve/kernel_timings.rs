@@ -10,7 +10,8 @@
 //! Prints the multigrid level sizes, the cost of one V-cycle, one Schur product S x, and one block's solve
 //! (its iterations) by block CG, the default, and by plain CG, side by side.
 use super::{cg, schur, schur_pcg, SchurWorkspace};
-use crate::boundary::{data_at_nodes, BoundaryKind};
+use crate::base::BoundaryKind;
+use crate::boundary::data_at_nodes;
 use crate::mesh::{obj::read_obj, validate_cage};
 use crate::stencil::stokes::{apply_schur, coupled_rhs, schur_rhs, LineScratch};
 use crate::stencil::{zeros, Domain};

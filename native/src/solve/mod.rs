@@ -18,39 +18,6 @@ pub mod schur;
 #[cfg(test)]
 mod numerics_tests;
 
-pub use blocks::{solve_blocks, BlockReport, Equation, SolveOptions, Solved};
+pub use crate::base::{Equation, SolverKind};
+pub use blocks::{solve_blocks, BlockReport, SolveOptions, Solved};
 pub use schur::{schur_pcg, SchurWorkspace};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SolverKind {
-    Multigrid,
-    Jacobi,
-    Direct,
-}
-
-impl SolverKind {
-    /// Every name the parser accepts: Python's `OPTION_NAMES["solver"]`, which the typed stub is checked
-    /// against.
-    pub const NAMES: &'static [(&'static str, SolverKind)] = &[
-        ("multigrid", SolverKind::Multigrid),
-        ("mg", SolverKind::Multigrid),
-        ("auto", SolverKind::Multigrid),
-        ("direct", SolverKind::Direct),
-        ("cholesky", SolverKind::Direct),
-        ("jacobi", SolverKind::Jacobi),
-    ];
-}
-
-impl std::str::FromStr for SolverKind {
-    type Err = crate::Error;
-    fn from_str(s: &str) -> crate::Result<Self> {
-        match Self::NAMES.iter().find(|(name, _)| *name == s) {
-            Some(&(_, kind)) => Ok(kind),
-            None => Err(crate::Error::BadOption(format!(
-                "unknown solver '{s}'; use \"multigrid\" (fast, default), \"direct\" (sparse Cholesky, small grids) or \"jacobi\" (damped, reference on tiny grids)"
-            ))),
-        }
-    }
-}
-

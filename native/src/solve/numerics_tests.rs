@@ -2,7 +2,8 @@
 //! function (convergence order), the matrix itself (symmetry), and the three solvers against each other.
 
 use glam::DVec3;
-use crate::boundary::{data_at_nodes, BoundaryData, BoundaryKind};
+use crate::base::BoundaryKind;
+use crate::boundary::{data_at_nodes, BoundaryData};
 use crate::mesh::validate_cage;
 use crate::solve::{direct::Direct, jacobi::jacobi, multigrid::Hierarchy, schur, schur_pcg, SchurWorkspace};
 use crate::stencil::stokes::{apply_schur, coupled_rhs, coupled_triplets, schur_rhs, schur_rhs_of_data, LineScratch};
@@ -190,7 +191,7 @@ fn schur_product_matches_the_eliminated_coupled_system() {
     assert_eq!(sphi[n], [0.0; LANES], "the sentinel row of S x must stay zero");
 }
 
-fn cube_domain(res: usize) -> (crate::mesh::Cage, Domain) {
+fn cube_domain(res: usize) -> (crate::base::Cage, Domain) {
     let (v, f) = crate::mesh::cage::tests::cube();
     let cage = validate_cage(&v, &f).unwrap();
     let (lo, hi) = cage.bbox();

@@ -3,4 +3,4 @@ pub mod grid;
 pub mod winding;
 
 pub use grid::Grid;
-pub use winding::{inside_mask, outside_flags, winding_number};
+pub use winding::{inside_mask, outside_flags};

@@ -9,24 +9,15 @@
 //! carry boundary data, which is the cage's own value there).
 
 use super::Grid;
-use crate::kernels::geometry::{point_triangle_distance, solid_angle};
-use crate::mesh::Cage;
+use crate::base::geometry::point_triangle_distance;
+use crate::base::winding_number;
+use crate::base::Cage;
 use glam::DVec3;
 use rayon::prelude::*;
 
 /// Nodes closer to the surface than this fraction of the cage's diagonal count as on it (so outside), and
 /// rays that pass this close to a triangle edge fall back to the generalized winding number.
 const ON_SURFACE: f64 = 1e-10;
-
-/// Generalized winding number of the triangle surface at `p` (van Oosterom-Strackee solid angles / 4π).
-pub fn winding_number(cage: &Cage, p: DVec3) -> f64 {
-    let mut total = 0.0;
-    for t in &cage.triangles {
-        let [a, b, c] = t.map(|i| cage.vertices[i as usize]);
-        total += solid_angle(p, a, b, c);
-    }
-    total / (4.0 * std::f64::consts::PI)
-}
 
 /// Distance from p to the nearest cage triangle.
 pub fn distance_to_surface(cage: &Cage, p: DVec3) -> f64 {

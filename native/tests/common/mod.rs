@@ -21,7 +21,7 @@ pub fn data_dir() -> PathBuf {
 }
 
 pub fn load(dir: &std::path::Path, name: &str) -> (Vec<[f64; 3]>, Vec<Vec<i64>>) {
-    let m = stokes_cage::mesh::read_obj(&dir.join(name)).unwrap();
+    let m = stokes_cage::read_obj(&dir.join(name)).unwrap();
     let f = m.faces.iter().map(|f| f.iter().map(|&i| i as i64).collect()).collect();
     (m.vertices, f)
 }

@@ -6,7 +6,7 @@
 //! the faces of the ring that survive it (`moved`). Output: whether the collapse keeps the cage valid.
 
 use super::decimate::Decimator;
-use crate::kernels::geometry::{point_triangle_distance, shared_vertex_overlap, solid_angle, triangles_intersect};
+use crate::base::geometry::{point_triangle_distance, shared_vertex_overlap, solid_angle, triangles_intersect};
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
 

@@ -26,14 +26,14 @@ mod level_set;
 mod quadric;
 
 use crate::{Error, Result};
-use crate::kernels::geometry::point_triangle_distance;
+use crate::base::geometry::point_triangle_distance;
 use crate::progress::Progress;
 use decimate::Decimator;
 use glam::DVec3;
 use level_set::Field;
 use std::time::Instant;
 
-pub use crate::kernels::geometry::triangles_intersect;
+pub use crate::base::geometry::triangles_intersect;
 
 /// Default offset from the mesh, as a fraction of its bounding-box diagonal.
 const DEFAULT_OFFSET: f64 = 0.03;
@@ -89,9 +89,9 @@ pub struct GeneratedCage {
 /// Builds a cage around `points`; see the module documentation.
 ///
 /// ```
-/// use stokes_cage::capture::generate_cage::{generate_cage, CageOptions};
+/// use stokes_cage::{generate_cage, CageOptions};
 /// let pts: Vec<[f64; 3]> = (0..200).map(|i| { let t = i as f64 * 0.1; [t.cos(), t.sin(), 0.01 * i as f64] }).collect();
-/// let cage = generate_cage(&pts, &[], &CageOptions { target_vertices: 40, ..Default::default() }, &stokes_cage::progress::Progress::none()).unwrap();
+/// let cage = generate_cage(&pts, &[], &CageOptions { target_vertices: 40, ..Default::default() }, &stokes_cage::Progress::none()).unwrap();
 /// assert!(cage.report.vertices <= 40 && cage.report.genus == 0);
 /// ```
 pub fn generate_cage(points: &[[f64; 3]], faces: &[Vec<u32>], opt: &CageOptions, progress: &Progress) -> Result<GeneratedCage> {
