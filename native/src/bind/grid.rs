@@ -11,7 +11,7 @@ use crate::memory;
 use crate::grid_form::GridForm;
 use crate::base::Cage;
 use crate::base::Form;
-use crate::options::{Options, MIN_RESOLUTION};
+use crate::options::Options;
 use crate::progress::Progress;
 use crate::solve::free_boundary::{stokes_free_grid_form, stokes_free_weights, FreeBind};
 use crate::solve::{solve_blocks, Equation, SolveOptions, Solved, SolverKind};
@@ -176,11 +176,8 @@ pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, st
             let weights = pts.len() * cage.vertices.len() * std::mem::size_of::<f64>();
             let estimate = factor + other + weights;
             estimated.set(estimate);
-            if estimate > budget {
-                let max_resolution = memory::max_resolution_for_factor(budget, (factor, other, weights), opts.resolution, MIN_RESOLUTION);
-                return Err(Error::TooBig { resolution: opts.resolution, estimated: estimate, budget, max_resolution });
-            }
-            Ok(())
+            let growth = memory::Growth::Powers(&[(factor, 4), (other, 3)], weights);
+            memory::check_budget(Some(budget), opts.resolution, estimate, growth).map(|_| ())
         };
         let bind = FreeBind {
             cage,

@@ -20,7 +20,7 @@ use crate::base::Cage;
 use crate::mesh::validate_cage;
 use crate::method::{Kernel, Plan};
 use crate::base::{Form, Outside};
-use crate::options::{self, Options, MIN_RESOLUTION};
+use crate::options::{self, Options};
 use crate::progress::Progress;
 use crate::stencil::Domain;
 use crate::voxel::{inside_mask, outside_flags, Grid};
@@ -226,13 +226,9 @@ fn green_grid(input: &Validated, opts: &Options, stages: &mut Stages, progress: 
     let (corners, coefficients, nodes) = stages.time("voxelize", || Ok(cells_of(&grid, &input.pts, &input.outside)))?;
     let (c, t) = (cage.vertices.len(), cage.triangles.len());
     let bytes_at = |nodes: usize| 8 * nodes * (c + t) + 72 * input.pts.len();
-    let (m, bytes) = (nodes.len(), bytes_at(nodes.len()));
-    let budget = opts.memory_budget.unwrap_or_else(memory::default_budget);
-    if bytes > budget {
-        let fits = |r: &usize| bytes_at(cells_of(&Grid::around(lo, hi, *r), &input.pts, &input.outside).2.len()) <= budget;
-        let max_resolution = (MIN_RESOLUTION..opts.resolution).rev().step_by(4).find(fits).unwrap_or(0);
-        return Err(Error::TooBig { resolution: opts.resolution, estimated: bytes, budget, max_resolution });
-    }
+    let m = nodes.len();
+    let at = |r: usize| bytes_at(cells_of(&Grid::around(lo, hi, r), &input.pts, &input.outside).2.len());
+    let (bytes, budget) = memory::check_budget(opts.memory_budget, opts.resolution, bytes_at(m), memory::Growth::Computed(&at))?;
     progress.report(PROGRESS_VOXELIZED)?;
     let positions: Vec<DVec3> = nodes.iter().map(|q| grid.position(q[0], q[1], q[2])).collect();
     let span = PROGRESS_SOLVED - PROGRESS_VOXELIZED;
@@ -311,14 +307,9 @@ fn voxelize(input: &Validated, opts: &Options, progress: &Progress) -> Result<Vo
 /// Refuses a bind whose estimated peak exceeds the budget, before anything large is allocated, naming the
 /// largest resolution that fits; returns (the estimate, the budget).
 fn check_memory(dom: &Domain, handles: usize, points: usize, opts: &Options) -> Result<(usize, usize)> {
-    let budget = opts.memory_budget.unwrap_or_else(memory::default_budget);
-    let parts = memory::estimate_bytes(dom.n(), dom.exterior.len(), handles, points);
-    let estimate = parts.0 + parts.1 + parts.2;
-    if estimate > budget {
-        let max_resolution = memory::max_resolution_within(budget, parts, opts.resolution, MIN_RESOLUTION);
-        return Err(Error::TooBig { resolution: opts.resolution, estimated: estimate, budget, max_resolution });
-    }
-    Ok((estimate, budget))
+    let (volume, surface, fixed) = memory::estimate_bytes(dom.n(), dom.exterior.len(), handles, points);
+    let growth = memory::Growth::Powers(&[(volume, 3), (surface, 2)], fixed);
+    memory::check_budget(opts.memory_budget, opts.resolution, volume + surface + fixed, growth)
 }
 
 /// Holds the weights to partition of unity (it holds to round-off because the scheme reproduces

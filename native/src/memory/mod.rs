@@ -109,28 +109,31 @@ pub fn estimate_bytes(interior: usize, exterior: usize, handles: usize, points: 
     )
 }
 
-/// The largest resolution whose estimate fits the budget, given the parts estimated at `resolution`, or 0
-/// when even the lowest (`min_resolution`) would not. Interior storage scales like resolution³, the
-/// exterior layer's like resolution², the points' not at all.
-pub fn max_resolution_within(
-    budget: usize,
-    (volume_part, surface_part, point_part): (usize, usize, usize),
-    resolution: usize,
-    min_resolution: usize,
-) -> usize {
-    fit_resolution(budget, &[(volume_part, 3), (surface_part, 2)], point_part, resolution, min_resolution)
+/// How a bind's memory grows with its resolution, from what was estimated at the one asked for: what
+/// [`check_budget`] needs to name the largest resolution that fits.
+pub(crate) enum Growth<'a> {
+    /// Parts growing like resolution^power (interior storage like resolution³, the exterior layer's like
+    /// resolution², a sparse Cholesky factor's fill like resolution⁴) and a fixed part (the points').
+    Powers(&'a [(usize, i32)], usize),
+    /// The estimate at any resolution, computed (Green coordinates through the grid: the nodes the
+    /// points' cells use), tried every 4 resolutions down from the one asked for.
+    Computed(&'a dyn Fn(usize) -> usize),
 }
 
-/// [`max_resolution_within`] for a bind whose memory, measured at `resolution`, splits into a part that
-/// grows like resolution⁴ (a sparse Cholesky factor's fill on a 3-D grid), one like resolution³ (grid
-/// storage) and a fixed one (the points' weights).
-pub fn max_resolution_for_factor(
-    budget: usize,
-    (factor_part, volume_part, fixed_part): (usize, usize, usize),
-    resolution: usize,
-    min_resolution: usize,
-) -> usize {
-    fit_resolution(budget, &[(factor_part, 4), (volume_part, 3)], fixed_part, resolution, min_resolution)
+/// The one memory check of every bind, before anything large is allocated: the estimate at `resolution`
+/// (bytes) against the budget (`None`: [`default_budget`]). Returns (estimate, budget), or
+/// [`Error::TooBig`](crate::Error::TooBig) naming the largest resolution that fits (0: none does).
+pub(crate) fn check_budget(budget: Option<usize>, resolution: usize, estimate: usize, growth: Growth) -> crate::Result<(usize, usize)> {
+    let budget = budget.unwrap_or_else(default_budget);
+    if estimate <= budget {
+        return Ok((estimate, budget));
+    }
+    let min = crate::options::MIN_RESOLUTION;
+    let max_resolution = match growth {
+        Growth::Powers(parts, fixed) => fit_resolution(budget, parts, fixed, resolution, min),
+        Growth::Computed(at) => (min..resolution).rev().step_by(4).find(|r| at(*r) <= budget).unwrap_or(0),
+    };
+    Err(crate::Error::TooBig { resolution, estimated: estimate, budget, max_resolution })
 }
 
 /// The largest scale s with Σ part·s^power within the room the fixed part leaves (by bisection), as a
