@@ -45,7 +45,7 @@ def test_deform_takes_a_grid_binding_as_it_takes_the_weights():
     offset = sc.deform(b, poses[1], rest_points=mv, rest_cage=cv)
     np.testing.assert_allclose(offset, mv + w @ (poses[1] - cv), atol=1e-12)
     np.testing.assert_array_equal(sc.deform(b, cv, rest_points=mv, rest_cage=cv), mv)   # rest: exact
-    assert b._weights is None, "deforming through the grid formed the dense matrix"
+    assert not b.has_dense_weights, "deforming through the grid formed the dense matrix"
     with pytest.raises(sc.StokesCageError, match="both rest_points and rest_cage"):
         sc.deform(b, cv, rest_points=mv)
 

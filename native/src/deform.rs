@@ -71,3 +71,122 @@ pub fn deform_offset(
     Zip::from(&mut out).and(&rest_points).for_each(|o, p| *o += p);
     Ok(out)
 }
+
+/// A binding's rows as views, for [`deform_binding`]: the dense weights W (N x C), or the grid's cells
+/// (corners and coefficients, N x 8) and node rows U (M x C).
+pub enum Rows<'a> {
+    Dense(ArrayView2<'a, f64>),
+    Grid { corners: ArrayView2<'a, u32>, coefficients: ArrayView2<'a, f64>, nodes: ArrayView2<'a, f64> },
+}
+
+/// Green coordinates' face terms as views: ψ (rows as the binding's: its points, or through the grid its
+/// nodes; x T), the triangles (T x 3) and the rest cage (C x 3) each triangle's stretch is measured against.
+pub struct Faces<'a> {
+    pub weights: ArrayView2<'a, f64>,
+    pub triangles: ArrayView2<'a, u32>,
+    pub rest_cage: ArrayView2<'a, f64>,
+}
+
+impl Rows<'_> {
+    fn handles(&self) -> usize {
+        match self {
+            Rows::Dense(w) => w.ncols(),
+            Rows::Grid { nodes, .. } => nodes.ncols(),
+        }
+    }
+
+    fn points(&self) -> usize {
+        match self {
+            Rows::Dense(w) => w.nrows(),
+            Rows::Grid { corners, .. } => corners.nrows(),
+        }
+    }
+}
+
+/// s_j n'_j (T x 3) of one pose (C x 3): [`face_vectors`](crate::kernels::green::face_vectors) on views.
+pub fn pose_face_vectors(faces: &Faces, pose: ArrayView2<f64>) -> Array2<f64> {
+    let to = |a: ArrayView2<f64>| a.rows().into_iter().map(|r| glam::DVec3::new(r[0], r[1], r[2])).collect::<Vec<_>>();
+    let tris: Vec<[u32; 3]> = faces.triangles.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
+    let f = crate::kernels::green::face_vectors(&to(faces.rest_cage), &to(pose), &tris);
+    Array2::from_shape_fn((f.len(), 3), |(j, a)| f[j][a])
+}
+
+/// p' for every pose of a stack (F x C x 3) -> F x N x 3, through whatever a binding holds: the dense
+/// weights (P' = W C'), or the grid (Y = U C' per node, then 8 per point; W is never formed), plus Green's
+/// face terms Ψ F(C') (F the triangles' stretched normals). With `rest` (the rest points, the rest cage),
+/// the offset form p + W (C' − C) (+ Ψ (F(C') − F(C))), exact at rest.
+pub fn deform_binding(
+    rows: &Rows,
+    faces: Option<&Faces>,
+    poses: ArrayView3<f64>,
+    rest: Option<(ArrayView2<f64>, ArrayView2<f64>)>,
+) -> crate::Result<Array3<f64>> {
+    let (c, n) = (rows.handles(), rows.points());
+    let with_c = || format!("(C, 3) or (F, C, 3) with C = {c}");
+    if poses.dim().1 != c || poses.dim().2 != 3 {
+        return Err(crate::Error::Shape { what: "cage_positions", expected: with_c(), got: shape_text(&poses.shape()[1..]) });
+    }
+    if let Some((points, rest_cage)) = rest {
+        if points.dim() != (n, 3) {
+            return Err(crate::Error::Shape { what: "rest_points", expected: format!("({n}, 3)"), got: shape_text(points.shape()) });
+        }
+        if rest_cage.dim() != (c, 3) {
+            return Err(crate::Error::Shape { what: "rest_cage", expected: format!("({c}, 3)"), got: shape_text(rest_cage.shape()) });
+        }
+    }
+    if let Some(f) = faces {
+        let t = f.triangles.nrows();
+        if f.rest_cage.dim() != (c, 3) || f.triangles.ncols() != 3 || f.triangles.iter().any(|&i| i as usize >= c) {
+            return Err(crate::Error::Shape { what: "the face terms' triangles and rest cage", expected: format!("(T, 3) indexing ({c}, 3)"), got: shape_text(f.rest_cage.shape()) });
+        }
+        if f.weights.ncols() != t {
+            return Err(crate::Error::Shape { what: "the face weights", expected: format!("(rows, {t})"), got: shape_text(f.weights.shape()) });
+        }
+    }
+    let rest_faces = match (faces, rest) {
+        (Some(f), Some((_, rest_cage))) => Some(pose_face_vectors(f, rest_cage)),
+        _ => None,
+    };
+    let mut out = Array3::zeros((poses.dim().0, n, 3));
+    for (mut o, pose) in out.axis_iter_mut(Axis(0)).zip(poses.axis_iter(Axis(0))) {
+        let moved = match rest {
+            Some((_, rest_cage)) => &pose - &rest_cage,
+            None => pose.to_owned(),
+        };
+        let face_terms = faces.map(|f| {
+            let v = pose_face_vectors(f, pose);
+            let v = match &rest_faces {
+                Some(r) => v - r,
+                None => v,
+            };
+            (f, v)
+        });
+        // The values the rows combine: the pose's own at the points (dense), or at the grid's nodes.
+        let at_rows = |w: ArrayView2<f64>| -> crate::Result<Array2<f64>> {
+            let mut y = deform(w, moved.view())?;
+            if let Some((f, v)) = &face_terms {
+                y += &f.weights.dot(v);
+            }
+            Ok(y)
+        };
+        let p = match rows {
+            Rows::Dense(w) => at_rows(*w)?,
+            Rows::Grid { corners, coefficients, nodes } => {
+                crate::grid_form::interpolate(*corners, *coefficients, at_rows(*nodes)?.view())
+            }
+        };
+        o.assign(&p);
+        if let Some((points, _)) = rest {
+            o += &points;
+        }
+    }
+    Ok(out)
+}
+
+/// A shape as Python writes it: `(3,)`, `(5, 2)`.
+pub fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [one] => format!("({one},)"),
+        _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}

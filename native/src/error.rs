@@ -7,6 +7,16 @@ use std::fmt;
 pub enum Error {
     /// An input array has the wrong shape or is empty.
     BadInput(String),
+    /// An array has the wrong shape for what it is passed with (`got` as Python writes a shape).
+    Shape { what: &'static str, expected: String, got: String },
+    /// The offset form was asked for with only one of the rest points and the rest cage.
+    OffsetNeedsBoth,
+    /// A `Binding` was made with neither its dense weights nor a grid.
+    NoWeights,
+    /// `Binding.from_arrays` lacks an array the others need.
+    MissingArray { name: &'static str },
+    /// An array is not laid out as the core reads it without a copy.
+    Layout { what: &'static str, layout: &'static str },
     /// A coordinate is NaN or infinite.
     NonFinite { what: &'static str, index: usize },
     /// A face refers to a vertex that does not exist.
@@ -73,6 +83,7 @@ impl Error {
         use Error::*;
         match self {
             BadInput(_) => "bad_input",
+            Shape { .. } | OffsetNeedsBoth | Layout { .. } | NoWeights | MissingArray { .. } => "bad_input",
             NonFinite { .. } => "non_finite",
             IndexOutOfRange { .. } => "index_out_of_range",
             TooSmall { .. } => "too_small",
@@ -135,6 +146,17 @@ impl fmt::Display for Error {
         use Error::*;
         match self {
             BadInput(m) => write!(f, "{m}"),
+            Shape { what, expected, got } => write!(f, "{what} must have shape {expected}; got {got}"),
+            OffsetNeedsBoth => write!(
+                f,
+                "the offset form needs both rest_points and rest_cage; pass both (the rest pose's points and cage) or neither"
+            ),
+            NoWeights => write!(f, "a Binding needs its weights (N, C) or a grid (GridWeights); pass one of them"),
+            MissingArray { name } => write!(
+                f,
+                "the arrays have no '{name}', which the others need; pass everything Binding.to_arrays() gave"
+            ),
+            Layout { what, layout } => write!(f, "{what} must be {layout}; pass np.ascontiguousarray({what}, dtype=...)"),
             NonFinite { what, index } => write!(
                 f,
                 "{what} {index} has a NaN or infinite coordinate; fix or delete that vertex and bind again"

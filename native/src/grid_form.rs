@@ -14,8 +14,21 @@
 //! Shapes: `corners` N x 8 (rows of `node_weights`), `coefficients` N x 8 (summing to 1, or all 0 for a
 //! point left fixed), `node_weights` M x C row-major, `node_positions` M x 3.
 
-use ndarray::{Array2, ArrayView2};
+use ndarray::{Array2, ArrayView2, Zip};
 use rayon::prelude::*;
+
+/// Σ_k t_k Y(j_k) for every point, of per-node rows Y (M x K) -> N x K: each row summed from zero, corner
+/// by corner in the order the cell lists them (W itself when Y = U; a pose's points when Y = U C'). Every
+/// corner must be a row of `values`.
+pub fn interpolate(corners: ArrayView2<u32>, coefficients: ArrayView2<f64>, values: ArrayView2<f64>) -> Array2<f64> {
+    let mut out = Array2::zeros((corners.nrows(), values.ncols()));
+    Zip::from(out.rows_mut()).and(corners.rows()).and(coefficients.rows()).par_for_each(|mut row, js, ts| {
+        for (&j, &t) in js.iter().zip(ts) {
+            row.iter_mut().zip(values.row(j as usize)).for_each(|(w, &a)| *w += t * a);
+        }
+    });
+    out
+}
 
 #[derive(Debug, Clone)]
 pub struct GridForm {
@@ -32,20 +45,10 @@ impl GridForm {
 
     /// The dense weights W (points x handles): each row the trilinear sum of its corners' rows.
     pub fn dense(&self) -> Array2<f64> {
-        let h = self.node_weights.ncols();
-        let u = self.node_weights.as_slice().expect("node weights are row-major");
-        let mut w = Array2::zeros((self.points(), h));
-        w.as_slice_mut()
-            .expect("row-major")
-            .par_chunks_mut(h.max(1))
-            .zip(self.corners.par_iter().zip(&self.coefficients))
-            .for_each(|(row, (js, ts))| {
-                for (&j, &t) in js.iter().zip(ts) {
-                    let r = &u[j as usize * h..(j as usize + 1) * h];
-                    row.iter_mut().zip(r).for_each(|(w, &a)| *w += t * a);
-                }
-            });
-        w
+        let n = self.points();
+        let corners = ArrayView2::from_shape((n, 8), self.corners.as_flattened()).expect("N x 8");
+        let coefficients = ArrayView2::from_shape((n, 8), self.coefficients.as_flattened()).expect("N x 8");
+        interpolate(corners, coefficients, self.node_weights.view())
     }
 
     /// p' = Σ_k t_k (U C')_{j_k} for one pose of the cage (handles x 3); with `rest` (the rest points and

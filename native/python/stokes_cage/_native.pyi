@@ -1,6 +1,6 @@
 """Types of the Rust extension module (native/src/python.rs). The public API is the package's own
 functions (``stokes_cage.bind`` and so on), which normalise their inputs and call these."""
-from typing import Callable, Literal, Optional, TypedDict, Union
+from typing import Callable, Literal, Mapping, Optional, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -182,12 +182,72 @@ class Cancelled(Exception):
     """The progress callback cancelled the work; nothing was changed."""
 
 
+class GridWeights:
+    """A binding through the grid (``form="grid"``): per point the 8 nodes of its grid cell and their trilinear
+    coefficients, per node used its weights and position (and Green's face weights). Built by ``bind``, or
+    from stored arrays (any array-likes; converted, not copied where they are C-contiguous of the type)."""
+    def __init__(self, corners: npt.ArrayLike, coefficients: npt.ArrayLike, node_weights: npt.ArrayLike,
+                 node_positions: npt.ArrayLike, node_face_weights: Optional[npt.ArrayLike] = None) -> None: ...
+    @property
+    def corners(self) -> npt.NDArray[np.uint32]: ...        # (N, 8): rows of node_weights
+    @property
+    def coefficients(self) -> F64: ...                      # (N, 8): summing to 1 (0 for a point left fixed)
+    @property
+    def node_weights(self) -> F64: ...                      # (M, C)
+    @property
+    def node_positions(self) -> F64: ...                    # (M, 3)
+    @property
+    def node_face_weights(self) -> Optional[F64]: ...       # (M, T): Green coordinates' face weights
+    def dense(self, node_values: Optional[npt.ArrayLike] = None) -> F64: ...   # W (N, C), or node rows (M, K) -> (N, K)
+    def gather(self, node_values: npt.ArrayLike) -> F64: ...                   # (M, D) -> (N, D), (F, M, D) -> (F, N, D)
+    def deform(self, cage_positions: npt.ArrayLike, rest_points: Optional[npt.ArrayLike] = None,
+               rest_cage: Optional[npt.ArrayLike] = None) -> F64: ...          # (C, 3) -> (N, 3), (F, C, 3) -> (F, N, 3)
+
+
+class FaceTerms:
+    """Green coordinates' face part: ψ over the cage's triangles (as the bind oriented them) and the rest
+    cage each triangle's stretch is measured against. Through the grid, ``weights`` is interpolated from the
+    grid's ``node_face_weights`` on first read."""
+    def __init__(self, weights: npt.ArrayLike, triangles: npt.ArrayLike, rest_cage: npt.ArrayLike) -> None: ...
+    @property
+    def weights(self) -> F64: ...                           # (N, T)
+    @property
+    def triangles(self) -> npt.NDArray[np.uint32]: ...      # (T, 3)
+    @property
+    def rest_cage(self) -> F64: ...                         # (C, 3)
+    def vectors(self, cage_positions: npt.ArrayLike) -> F64: ...   # s_j n'_j: (C, 3) -> (T, 3), (F, C, 3) -> (F, T, 3)
+
+
+class Binding:
+    """What ``bind`` returns and ``deform``, ``fit_skinning`` and ``fit_cage_sequence`` take: dense or through
+    the grid, with Green's face terms, its report and outside flags. Stored with ``to_arrays`` (``np.savez``)
+    and ``from_arrays``; it pickles the same way."""
+    def __init__(self, weights: Optional[npt.ArrayLike] = None, report: Optional[BindReport] = None,
+                 outside: Optional[npt.ArrayLike] = None, grid: Optional[GridWeights] = None,
+                 faces: Optional[FaceTerms] = None) -> None: ...
+    @property
+    def weights(self) -> F64: ...                           # (N, C); through the grid interpolated on first read, kept
+    @property
+    def has_dense_weights(self) -> bool: ...                # the (N, C) matrix is held (dense form, or weights read)
+    @property
+    def outside(self) -> npt.NDArray[np.bool_]: ...         # (N,)
+    @property
+    def report(self) -> BindReport: ...
+    @property
+    def grid(self) -> Optional[GridWeights]: ...            # form="grid"
+    @property
+    def faces(self) -> Optional[FaceTerms]: ...             # method="green"
+    def deform(self, cage_positions: npt.ArrayLike, rest_points: Optional[npt.ArrayLike] = None,
+               rest_cage: Optional[npt.ArrayLike] = None) -> F64: ...          # (C, 3) -> (N, 3), (F, C, 3) -> (F, N, 3)
+    def to_arrays(self) -> dict[str, np.ndarray]: ...       # outside, report (JSON, 0-d str), weights or the grid's, faces'
+    @staticmethod
+    def from_arrays(arrays: Mapping[str, np.ndarray]) -> "Binding": ...
+
+
 def bind(cage_vertices: F64, cage_faces: list[list[int]], points: F64, method: Method, resolution: int,
          boundary: Boundary, solver: Solver, tol: float, max_iterations: Optional[int] = None,
          progress: Progress = None, outside: Outside = "deform",
-         memory_budget: Optional[int] = None, form: Form = "dense"
-         ) -> tuple[F64, list[bool], BindReport, Optional[tuple[npt.NDArray[np.uint32], F64, F64, F64]],
-                    Optional[tuple[F64, npt.NDArray[np.uint32]]]]: ...   # faces' rows: the points', or with a grid the nodes'
+         memory_budget: Optional[int] = None, form: Form = "dense") -> Binding: ...
 def deform(weights: F64, cage: F64) -> F64: ...
 def deform_stack(weights: F64, poses: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def deform_offset(weights: F64, rest_points: F64, rest_cage: F64, cage: F64) -> F64: ...

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _native
 from ._inputs import faces as index_lists, points3
-from ._native import StokesCageError
+from ._native import Binding, StokesCageError
 
 
 class SequenceFit(tuple):
@@ -62,16 +62,21 @@ def cage_edges(cage_faces) -> list:
     return sorted(edges)
 
 
+def _weights(weights):
+    """The (N, C) weights of a :class:`Binding`, or the matrix itself."""
+    return weights.weights if isinstance(weights, Binding) else weights
+
+
 def fit_cage_sequence(weights, frames, *, rest_cage, cage_faces=None, regularization: float = 1e-4) -> SequenceFit:
     """Cage poses C_f minimizing |W C_f - P_f|^2 + lambda |L (C_f - C_rest)|^2 for every frame at once.
 
-    ``weights`` (N, C) from :func:`bind`; ``frames`` (F, N, 3), the captured positions of the same N vertices;
+    ``weights`` (N, C), or the :class:`Binding` from :func:`bind`; ``frames`` (F, N, 3), the captured positions of the same N vertices;
     ``rest_cage`` (C, 3). ``L`` is the uniform Laplacian of the cage's edges (from ``cage_faces``; without
     faces, the identity), ``lambda = regularization * tr(W^T W) / tr(L^T L)``, so the default 1e-4 is the same
     gentle pull for any mesh size or unit. Returns :class:`SequenceFit` ``(cages, residuals)``; with the
     residuals R_f = P_f - W C_f, ``rebuild_frames(weights, cages, residuals)`` gives the frames back exactly.
     """
-    w = np.ascontiguousarray(weights, dtype=np.float64)
+    w = np.ascontiguousarray(_weights(weights), dtype=np.float64)
     p = np.ascontiguousarray(frames, dtype=np.float64)
     if p.ndim == 2:
         p = p[None]
@@ -86,7 +91,7 @@ def fit_cage_sequence(weights, frames, *, rest_cage, cage_faces=None, regulariza
 
 def rebuild_frames(weights, cages, residuals) -> np.ndarray:
     """P'_f = W C'_f + R_f for an edited cage animation (F, C, 3): (F, N, 3)."""
-    w = np.ascontiguousarray(weights, dtype=np.float64)
+    w = np.ascontiguousarray(_weights(weights), dtype=np.float64)
     return np.einsum("nc,fcd->fnd", w, np.asarray(cages, dtype=np.float64)) + np.asarray(residuals)
 
 

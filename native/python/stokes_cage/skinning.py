@@ -3,7 +3,7 @@ translation-only bone per cage vertex or, within a bone budget, rigid bones (glT
 Godot take at most 4 or 8 non-negative weights per vertex, and budget tens of bones per mesh).
 
     >>> b = sc.bind(cage_v, cage_f, mesh_v)
-    >>> idx, s, report = sc.fit_skinning(b.weights, poses, cage_v, max_influences=4)   # poses (F, C, 3)
+    >>> idx, s, report = sc.fit_skinning(b, poses, cage_v, max_influences=4)           # poses (F, C, 3)
     >>> frames = sc.skin(mesh_v, idx, s, poses, cage_v)                                # (F, N, 3)
     >>> report["rms_all"], report["max_all"]                                           # over the diagonal
     >>> fit = sc.fit_skinning(b.weights, poses, cage_v, max_bones=32, rest_points=mesh_v)
@@ -17,7 +17,7 @@ import numpy as np
 
 from . import _native
 from ._inputs import points3
-from ._native import StokesCageError
+from ._native import Binding, StokesCageError
 
 
 def _frames(cage_frames, c: int) -> np.ndarray:
@@ -53,7 +53,7 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
     with the cage vertices: min over s of sum_f |sum_j s_j (c'_fj - c_j) - (W (c'_f - c))_i|^2 per vertex, over
     the given frames (include poses the rig must hold; the rest pose adds nothing).
 
-    ``weights`` (N, C) from :func:`bind` (rows may sum to less than 1 with ``static_bone``: a mask or a
+    ``weights``: the :class:`Binding` from :func:`bind`, or its (N, C) weights (rows may sum to less than 1 with ``static_bone``: a mask or a
     strength); ``cage_frames`` (F, C, 3); ``rest_cage`` (C, 3). ``static_bone=True`` adds bone C, which never
     moves and takes the weight 1 - sum(w). ``regularization`` pulls the fit towards the dense weights
     (relative to the motion's size), so poses outside the fitted frames deform sensibly too: on the armadillo,
@@ -69,14 +69,16 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
 
     ``targets`` (F, N, 3): the offsets the rig must reproduce in each frame, for a deformer that is not linear
     in the cage (Green coordinates: ``deform(b, frames, rest_points=p, rest_cage=c) - p``); ``weights`` then
-    only set the fit's pull (Green's vertex terms). Default: W (c'_f - c).
+    only set the fit's pull (Green's vertex terms). Default: W (c'_f - c), or for a :class:`Binding` with face
+    terms (Green coordinates) its own offsets, ``b.deform(frames, rest_points=0, rest_cage=rest_cage)``.
 
     Returns a :class:`SkinningFit`, ``(indices (N, k) int32, skin_weights (N, k) float64, report)``; rows are
     sorted largest first and unused slots repeat the first index with weight 0. The report has the error per
     frame (``rms``, ``max``) and overall (``rms_all``, ``max_all``) as fractions of the diagonal, ``bones``,
     and the time in ``seconds``.
     """
-    w = np.ascontiguousarray(weights, dtype=np.float64)
+    binding = weights if isinstance(weights, Binding) else None
+    w = np.ascontiguousarray(binding.weights if binding is not None else weights, dtype=np.float64)
     if w.ndim != 2:
         raise StokesCageError(f"weights must have shape (N, C); got {w.shape}")
     rc = points3(rest_cage, "rest_cage")
@@ -87,6 +89,8 @@ def fit_skinning(weights, cage_frames, rest_cage, *, max_influences: int = 4, st
         raise StokesCageError(f"max_bones must be at least 1 (engines budget 50 to 150 per mesh); got {max_bones}")
     frames = _frames(cage_frames, rc.shape[0])
     tg = None
+    if targets is None and binding is not None and binding.faces is not None:   # not linear in the cage
+        targets = binding.deform(frames, np.zeros((w.shape[0], 3)), rc)
     if targets is not None:
         tg = np.ascontiguousarray(targets, dtype=np.float64)
         if tg.shape != (frames.shape[0], w.shape[0], 3):
