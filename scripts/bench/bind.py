@@ -128,8 +128,8 @@ def main():
                 b = sc.bind(cage_v, cage_f, pts, method=method, resolution=64, form=form)
                 wall = time.perf_counter() - t0
                 st = {s["name"]: s["seconds"] for s in b.report["stages"]}
-                # What the binding keeps: the (N, C) matrix, or the grid form's four arrays.
-                kept = b._weights.nbytes if b.grid is None else sum(x.nbytes for x in vars(b.grid).values())
+                # What the binding keeps: the (N, C) matrix, or the grid form's four arrays (as it stores them).
+                kept = sum(x.nbytes for k, x in b.to_arrays().items() if k not in ("outside", "report"))
                 many.append({"method": method, "form": form, "points": a.million_points, "wall_s": wall, "stages": st,
                              "outside": b.report["points_outside_cage"], "peak_mb": b.report["peak_bytes"] / 2 ** 20,
                              "kept_mb": kept / 2 ** 20, "grid_nodes": b.report["grid_nodes"]})
