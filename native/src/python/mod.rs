@@ -3,12 +3,13 @@
 //! with the same message, in one place ([`to_py`]).
 //!
 //! - `functions.rs`: the module's functions (bind, the raw deforms, OBJ, capture, skinning, memory);
-//! - `binding.rs`: `Binding`, `GridWeights` and `FaceTerms`, the classes a bind returns;
+//! - `binding.rs`: `Binding`, the class a bind returns; `terms.rs`: its parts `GridWeights` and `FaceTerms`;
 //! - `tables.rs`: the method and option tables as Python sees them.
 
 mod binding;
 mod functions;
 mod tables;
+mod terms;
 
 use crate::Error;
 use numpy::{Element, PyArray, PyUntypedArray, PyUntypedArrayMethods};
@@ -137,8 +138,8 @@ pub(crate) fn py_callback<'a>(progress: &'a Option<Py<PyAny>>, raised: &'a Mutex
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     functions::register(m)?;
     m.add_class::<binding::Binding>()?;
-    m.add_class::<binding::GridWeights>()?;
-    m.add_class::<binding::FaceTerms>()?;
+    m.add_class::<terms::GridWeights>()?;
+    m.add_class::<terms::FaceTerms>()?;
     let err_type = m.py().get_type::<StokesCageError>();
     // Class-level defaults, so errors raised from Python (input checks) carry the same fields.
     err_type.setattr("kind", "bad_input")?;
