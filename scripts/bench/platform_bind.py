@@ -9,6 +9,7 @@ Prints a Markdown table with the best and median seconds of each and the Windows
 (the target: at most 1.5), and writes bench_out/platform_bind.json.
 """
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -49,6 +50,45 @@ def run(cmd, env=None) -> dict:
     return json.loads(lines[-1])
 
 
+@contextlib.contextmanager
+def booted_wine(env):
+    """A Wine server that stays up for every round, with the prefix's services booted and settled first.
+    Without it each `wine` start boots wineserver, services.exe, winedevice.exe, explorer.exe and the rest
+    again, and on 2 cores they ran beside the timed binds: perf found about a quarter of the Windows child's
+    samples in those processes, none of which a Windows machine runs per process."""
+    subprocess.run(["wineserver", "-p"], env=env)   # exits 2 where one is up already: that one serves
+    try:
+        # Its services outlive it: they must not hold a pipe of ours open (a run's output would never end).
+        subprocess.run(["wineboot"], env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+        settle(env)
+        yield
+    finally:
+        subprocess.run(["wineserver", "-k"], env=env)
+
+
+def settle(env, quiet_for: float = 2.0, at_most: float = 60.0) -> None:
+    """Waits until Wine's own processes have used no CPU for `quiet_for` seconds (at most `at_most`)."""
+    def busy() -> int:
+        ticks = 0
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                parts = stat.read_text().rsplit(")", 1)
+                name = parts[0].split("(", 1)[1]
+            except (OSError, IndexError):
+                continue
+            if name.startswith(("wine", "services", "explorer", "plugplay", "svchost", "rpcss")) or ".exe" in name:
+                fields = parts[1].split()
+                ticks += int(fields[11]) + int(fields[12])   # utime + stime
+        return ticks
+    start, last, quiet_since = time.monotonic(), busy(), time.monotonic()
+    while time.monotonic() - start < at_most and time.monotonic() - quiet_since < quiet_for:
+        time.sleep(0.5)
+        now = busy()
+        if now != last:
+            last, quiet_since = now, time.monotonic()
+
+
 def winpath(p: Path) -> str:
     return "Z:" + str(p.resolve()).replace("/", "\\")
 
@@ -71,12 +111,13 @@ def main():
     env = dict(os.environ, WINEPREFIX=str(wine_root / "prefix"), WINEDEBUG="-all", WINEARCH="win64",
                PYTHONPATH=winpath(wine_root / "site"))
     got = {"linux": [], "windows": []}
-    for _ in range(a.rounds):
-        lin = run([sys.executable, str(me), *args])
-        win = run(["wine", str(a.windows), winpath(me), *args], env)
-        assert win["platform"] == "win32" and lin["platform"] == "linux", (win["platform"], lin["platform"])
-        got["linux"] += lin["times"]
-        got["windows"] += win["times"]
+    with booted_wine(env):
+        for _ in range(a.rounds):
+            lin = run([sys.executable, str(me), *args])
+            win = run(["wine", str(a.windows), winpath(me), *args], env)
+            assert win["platform"] == "win32" and lin["platform"] == "linux", (win["platform"], lin["platform"])
+            got["linux"] += lin["times"]
+            got["windows"] += win["times"]
     med = {k: statistics.median(v) for k, v in got.items()}
     ratio = med["windows"] / med["linux"]
     print(f"The {lin['model']}'s bind ({lin['points']:,} points) at resolution {a.resolution}, "

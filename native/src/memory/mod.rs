@@ -22,8 +22,62 @@ use std::alloc::{GlobalAlloc, Layout};
 #[cfg(not(windows))]
 use std::alloc::System as Heap;
 #[cfg(windows)]
-use mimalloc::MiMalloc as Heap;
+use windows_heap::Heap;
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// mimalloc with an arena reserved up front. Without one, mimalloc takes every block too large for its
+/// pages (the solver's vectors: megabytes each) straight from the OS and hands it back on free, so each
+/// block of handles faulted in fresh zeroed pages again: perf under Wine put a third of the bind's samples
+/// in the kernel's page faults (clear_page, unmap_page_range, TLB shootdowns) against a tenth on Linux.
+/// From an arena they are reused, and mimalloc still gives idle memory back to the OS after its purge
+/// delay. The armadillo's bind at 64 went from 0.39 s to 0.23 s under Wine (Linux's: 0.22 s), at 128
+/// from 3.1 s to 1.9 s (scripts/bench_platform_bind.py times it beside Linux's).
+#[cfg(windows)]
+mod windows_heap {
+    use mimalloc::MiMalloc;
+    use std::alloc::{GlobalAlloc, Layout};
+    use std::sync::Once;
+
+    /// Address space only (nothing committed until used, nothing counted against the commit limit):
+    /// mimalloc takes more from the OS as before when a bind outgrows it.
+    const ARENA_BYTES: usize = 4 << 30;
+
+    extern "C" {
+        // mimalloc.h: `int mi_reserve_os_memory(size_t size, bool commit, bool allow_large)`, in the
+        // library the mimalloc crate links (its Rust declaration sits behind a feature the crate does not
+        // forward). Returns 0, or an errno when the OS refuses, in which case nothing changes.
+        fn mi_reserve_os_memory(size: usize, commit: bool, allow_large: bool) -> std::ffi::c_int;
+    }
+
+    static ARENA: Once = Once::new();
+
+    fn arena() {
+        // SAFETY: a plain call into mimalloc, which takes care of its own locking.
+        ARENA.call_once(|| unsafe {
+            mi_reserve_os_memory(ARENA_BYTES, false, false);
+        });
+    }
+
+    pub struct Heap;
+
+    unsafe impl GlobalAlloc for Heap {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            arena();
+            unsafe { MiMalloc.alloc(layout) }
+        }
+        unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+            arena();
+            unsafe { MiMalloc.alloc_zeroed(layout) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            unsafe { MiMalloc.dealloc(ptr, layout) }
+        }
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            arena();
+            unsafe { MiMalloc.realloc(ptr, layout, new_size) }
+        }
+    }
+}
 
 pub struct Counting;
 
