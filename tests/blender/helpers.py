@@ -6,7 +6,9 @@ from harness.render import picture
 from harness.scene_data import evaluated_positions, mesh_object, select_for_bind, set_positions as set_cage
 
 __all__ = ["picture", "blob_scene", "box_cage", "clean_scene", "draw_panel", "evaluated_positions", "key_cage_poses", "mesh_object",
-           "procedural_poses", "reopened_and_appended", "select_for_bind", "set_cage", "undo_context", "bind_recording"]
+           "procedural_poses", "reopened_and_appended", "select_for_bind", "set_cage", "undo_context", "bind_recording",
+           "assert_reopens_and_appends_as_here", "key_cage_scale", "assert_bake_plays_back_live", "mesh_record",
+           "assert_unbinds_to"]
 
 
 def clean_scene():
@@ -144,14 +146,70 @@ def reopened_and_appended(path, name: str, helper_prefix: str, tmp_path) -> dict
     return dict(np.load(out))
 
 
+def assert_reopens_and_appends_as_here(mesh, helper_prefix: str, tmp_path) -> None:
+    """The file saved now, reopened without the add-on and appended alone into an empty one
+    (reopened_and_appended, bringing its helper object, named from ``helper_prefix``, along): ``mesh``
+    evaluates there to the bit as it does here."""
+    here = evaluated_positions(mesh)
+    path = tmp_path / "saved.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    got = reopened_and_appended(path, mesh.name, helper_prefix, tmp_path)
+    np.testing.assert_array_equal(got["reopened"], here)
+    np.testing.assert_array_equal(got["appended"], here)
+
+
+def key_cage_scale(cage, keys: dict) -> None:
+    """The cage's object scale keyed: {frame: (x, y, z)}."""
+    for frame, scale in keys.items():
+        cage.scale = scale
+        cage.keyframe_insert("scale", frame=frame)
+
+
+def assert_bake_plays_back_live(mesh, frame_start: int, frame_end: int) -> list:
+    """The mesh's live positions on each frame (the cage's animation must move it), then a shape-key bake of
+    those frames, whose playback must be them within 1e-6 of the mesh's diagonal; returns the live ones."""
+    scene = bpy.context.scene
+    live = []
+    for f in range(frame_start, frame_end + 1):
+        scene.frame_set(f)
+        live.append(evaluated_positions(mesh))
+    assert np.abs(live[-1] - live[0]).max() > 1.0, "the cage's animation hardly moves the mesh"
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_bake(frame_start=frame_start, frame_end=frame_end,
+                                           target="SHAPE_KEYS") == {"FINISHED"}
+    co = np.empty(len(mesh.data.vertices) * 3, dtype=np.float32)
+    mesh.data.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    diag = np.linalg.norm(co.max(0) - co.min(0))
+    for f in range(frame_start, frame_end + 1):
+        scene.frame_set(f)
+        err = np.abs(evaluated_positions(mesh) - live[f - frame_start]).max() / diag
+        assert err < 1e-6, f"frame {f}: baked playback off the live result by {err:.2e}"
+    return live
+
+
+def mesh_record(mesh) -> tuple:
+    """What an unbind must restore: the mesh's vertex bytes, its attribute names, the objects in the file."""
+    co = np.empty(len(mesh.data.vertices) * 3, dtype=np.float32)
+    mesh.data.vertices.foreach_get("co", co)
+    return co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())
+
+
+def assert_unbinds_to(mesh, before) -> None:
+    """Unbind on ``mesh`` alone leaves it as ``before`` (mesh_record) and without a modifier."""
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
+    assert mesh_record(mesh) == before
+    assert not mesh.modifiers
+
+
 def bind_recording(armadillo, **bind_options):
     """Binds the armadillo fixture's mesh to its cage with these Bind options, after recording what an
-    unbind must restore (vertex bytes, attribute names, the objects in the file):
-    (mesh, cage, mesh vertices, cage vertices, cage faces, that record)."""
+    unbind must restore (mesh_record): (mesh, cage, mesh vertices, cage vertices, cage faces, that record)."""
     mesh, cage, mv, cv, cf = armadillo
-    co = np.empty(len(mv) * 3, dtype=np.float32)
-    mesh.data.vertices.foreach_get("co", co)
-    before = co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())
+    before = mesh_record(mesh)
     select_for_bind(mesh, cage)
     assert bpy.ops.object.stokes_cage_bind(**bind_options) == {"FINISHED"}
     return mesh, cage, mv, cv, cf, before

@@ -14,7 +14,8 @@ import stokes_cage as sc  # noqa: E402
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 
 
-from helpers import evaluated_positions, mesh_object, picture, select_for_bind, set_cage, undo_context  # noqa: E402
+from helpers import (assert_bake_plays_back_live, evaluated_positions, key_cage_scale, mesh_object,  # noqa: E402
+                     picture, select_for_bind, set_cage, undo_context)
 
 
 def snapshot(ob):
@@ -117,7 +118,6 @@ def test_bake_to_shape_keys_equals_the_live_result(armadillo):
     mesh, cage, mv, cv, cf = armadillo
     select_for_bind(mesh, cage)
     assert bpy.ops.object.stokes_cage_bind(resolution=16, method="MVC") == {"FINISHED"}
-    scene = bpy.context.scene
     # Animate the cage: a scale squash and a shape key that pulls one side.
     cage.shape_key_add(name="Basis")
     kb = cage.shape_key_add(name="Pull")
@@ -127,22 +127,9 @@ def test_bake_to_shape_keys_equals_the_live_result(armadillo):
     for f, v in ((1, 0.0), (4, 1.0)):
         kb.value = v
         kb.keyframe_insert("value", frame=f)
-    for f, s in ((1, 0.01), (4, 0.013)):
-        cage.scale = (s, s, 0.01)
-        cage.keyframe_insert("scale", frame=f)
-    live = []
-    for f in range(1, 5):
-        scene.frame_set(f)
-        live.append(evaluated_positions(mesh))
-    assert np.abs(live[3] - live[0]).max() > 1.0  # the cage animation moves the mesh
-    bpy.context.view_layer.objects.active = mesh
-    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=4, target="SHAPE_KEYS") == {"FINISHED"}
+    key_cage_scale(cage, {1: (0.01, 0.01, 0.01), 4: (0.013, 0.013, 0.01)})
+    assert_bake_plays_back_live(mesh, 1, 4)
     assert "stokes_cage" in mesh  # the live binding stays
-    diag = np.linalg.norm(mv.max(0) - mv.min(0))
-    for f in range(1, 5):
-        scene.frame_set(f)
-        err = np.abs(evaluated_positions(mesh) - live[f - 1]).max() / diag
-        assert err < 1e-6, f"frame {f}: baked playback off the live result by {err:.2e}"
 
 
 def test_saved_file_evaluates_the_same_without_the_extension(armadillo, tmp_path, data):

@@ -10,7 +10,8 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import bind_recording, draw_panel, evaluated_positions, reopened_and_appended, set_cage  # noqa: E402
+from helpers import (assert_bake_plays_back_live, assert_reopens_and_appends_as_here, assert_unbinds_to,  # noqa: E402
+                     bind_recording, draw_panel, evaluated_positions, key_cage_scale, set_cage)
 
 
 RESOLUTION = 40
@@ -72,39 +73,16 @@ def test_green_deforms_as_the_core_does_on_every_pose(bound, data):
 def test_green_saves_reopens_without_the_add_on_and_appends(bound, data, tmp_path):
     mesh, cage, *_ = bound
     set_cage(cage, sc.load_obj(data / "armadillo" / "cage_deformed_04.obj")[0])
-    here = evaluated_positions(mesh)
-    path = tmp_path / "green.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    got = reopened_and_appended(path, "Armadillo", "Armadillo Stokes Faces", tmp_path)
-    np.testing.assert_array_equal(got["reopened"], here)
-    np.testing.assert_array_equal(got["appended"], here)
+    assert_reopens_and_appends_as_here(mesh, "Armadillo Stokes Faces", tmp_path)
 
 
 def test_green_bakes_to_shape_keys_and_unbinds_to_the_mesh_as_it_was(bound):
     mesh, cage, mv, cv, cf, before = bound
-    scene = bpy.context.scene
-    for f, s in ((1, 0.01), (3, 0.013)):
-        cage.scale = (s, 0.01, s)
-        cage.keyframe_insert("scale", frame=f)
-    live = []
-    for f in range(1, 4):
-        scene.frame_set(f)
-        live.append(evaluated_positions(mesh))
-    assert np.abs(live[2] - live[0]).max() > 1.0
-    bpy.context.view_layer.objects.active = mesh
-    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=3, target="SHAPE_KEYS") == {"FINISHED"}
-    diag = np.linalg.norm(mv.max(0) - mv.min(0))
-    for f in range(1, 4):
-        scene.frame_set(f)
-        assert np.abs(evaluated_positions(mesh) - live[f - 1]).max() < 1e-6 * diag
+    key_cage_scale(cage, {1: (0.01, 0.01, 0.01), 3: (0.013, 0.01, 0.013)})
+    assert_bake_plays_back_live(mesh, 1, 3)
     # Unbind (the shape keys are the user's now): the binding's attributes and triangles mesh go.
     if mesh.data.shape_keys is not None:
         mesh.shape_key_clear()
     cage.animation_data_clear()
-    bpy.ops.object.select_all(action="DESELECT")
-    mesh.select_set(True)
-    bpy.context.view_layer.objects.active = mesh
-    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
-    co = np.empty(len(mesh.data.vertices) * 3, dtype=np.float32)
-    mesh.data.vertices.foreach_get("co", co)
-    assert (co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())) == before
+    assert_unbinds_to(mesh, before)
+

@@ -8,7 +8,8 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import bind_recording, evaluated_positions, reopened_and_appended, select_for_bind, set_cage  # noqa: E402
+from helpers import (assert_bake_plays_back_live, assert_reopens_and_appends_as_here, assert_unbinds_to,  # noqa: E402
+                     bind_recording, evaluated_positions, key_cage_scale, select_for_bind, set_cage)
 
 
 @pytest.fixture()
@@ -78,24 +79,12 @@ def test_grid_deformer_is_rest_plus_w_on_every_model_and_pose(extension, data):
 def test_grid_storage_saves_reopens_without_the_add_on_and_appends(bound, data, tmp_path):
     mesh, cage, *_ = bound
     set_cage(cage, sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0])
-    here = evaluated_positions(mesh)
-    path = tmp_path / "bound.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    got = reopened_and_appended(path, "Armadillo", "Armadillo Stokes Nodes", tmp_path)
-    np.testing.assert_array_equal(got["reopened"], here)
-    np.testing.assert_array_equal(got["appended"], here)
+    assert_reopens_and_appends_as_here(mesh, "Armadillo Stokes Nodes", tmp_path)
 
 
 def test_grid_unbind_restores_the_mesh_and_removes_the_nodes_object(bound):
     mesh, cage, *_, before = bound
-    bpy.ops.object.select_all(action="DESELECT")
-    mesh.select_set(True)
-    bpy.context.view_layer.objects.active = mesh
-    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
-    co = np.empty(len(mesh.data.vertices) * 3, dtype=np.float32)
-    mesh.data.vertices.foreach_get("co", co)
-    assert (co.tobytes(), sorted(a.name for a in mesh.data.attributes), set(bpy.data.objects.keys())) == before
-    assert not mesh.modifiers
+    assert_unbinds_to(mesh, before)
 
 
 def test_grid_rebind_replaces_its_nodes_object(bound):
@@ -114,20 +103,6 @@ def test_grid_rebind_replaces_its_nodes_object(bound):
 
 
 def test_grid_bake_to_shape_keys_equals_the_live_result(bound):
-    mesh, cage, mv, cv, cf, _ = bound
-    scene = bpy.context.scene
-    for f, s in ((1, 0.01), (3, 0.013)):
-        cage.scale = (s, s, 0.01)
-        cage.keyframe_insert("scale", frame=f)
-    live = []
-    for f in range(1, 4):
-        scene.frame_set(f)
-        live.append(evaluated_positions(mesh))
-    assert np.abs(live[2] - live[0]).max() > 1.0
-    bpy.context.view_layer.objects.active = mesh
-    assert bpy.ops.object.stokes_cage_bake(frame_start=1, frame_end=3, target="SHAPE_KEYS") == {"FINISHED"}
-    diag = np.linalg.norm(mv.max(0) - mv.min(0))
-    for f in range(1, 4):
-        scene.frame_set(f)
-        err = np.abs(evaluated_positions(mesh) - live[f - 1]).max() / diag
-        assert err < 1e-6, f"frame {f}: baked playback off the live result by {err:.2e}"
+    mesh, cage, *_ = bound
+    key_cage_scale(cage, {1: (0.01, 0.01, 0.01), 3: (0.013, 0.013, 0.01)})
+    assert_bake_plays_back_live(mesh, 1, 3)
