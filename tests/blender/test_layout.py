@@ -9,6 +9,7 @@ import ast
 from pathlib import Path
 
 import pytest
+from module_cycles import cycles
 
 ADDON = Path(__file__).resolve().parents[2] / "addon" / "stokes_cage"
 PACKAGE = "stokes_cage"
@@ -42,31 +43,7 @@ def imports(path: Path) -> set:
 
 def test_no_import_circle():
     graph = {m: imports(p) for m, p in MODULES.items()}
-    index, low, stack, on, circles = {}, {}, [], set(), []
-
-    def visit(v):   # Tarjan's strongly connected components
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on.add(v)
-        for w in graph[v]:
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            part = []
-            while True:
-                w = stack.pop()
-                on.discard(w)
-                part.append(w)
-                if w == v:
-                    break
-            if len(part) > 1:
-                circles.append(sorted(part))
-    for m in graph:
-        if m not in index:
-            visit(m)
+    circles = cycles(graph)   # the same check as the native crate's (scripts/module_cycles.py)
     assert not circles, f"modules importing each other around a loop: {circles}"
     assert graph[f"{PACKAGE}.storage"] and graph[f"{PACKAGE}.binding"]   # the reader sees the imports
 
