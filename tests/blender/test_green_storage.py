@@ -86,3 +86,42 @@ def test_green_bakes_to_shape_keys_and_unbinds_to_the_mesh_as_it_was(bound):
     cage.animation_data_clear()
     assert_unbinds_to(mesh, before)
 
+
+def test_layered_green_dense_bindings_share_one_tree_each_in_its_namespace(extension):
+    """Two Green coordinates bindings in dense storage on one mesh, to cages of one size: one tree serves
+    both, each modifier reading its binding's attributes through its Namespace input (".sc_", ".sc1_"),
+    and their offsets add as the core's two deformations do."""
+    from bl_ext.user_default.stokes_cage import nodes, storage
+    from helpers import blob_scene, box_cage, key_cage_poses, procedural_poses, select_for_bind
+    mesh, outer = blob_scene()
+    g = np.linspace(-1.0, 1.0, 3)
+    inner_rest = np.array([(x, y, z) for z in g for y in g for x in g]) * [1.15, 0.85, 1.45]
+    inner_rest = inner_rest[np.abs(inner_rest).max(1) > 0]
+    inner = box_cage(inner_rest, mesh, name="Inner")
+    inner_poses = [inner_rest, inner_rest * [1.0, 1.1, 1.0], inner_rest, inner_rest * [0.9, 1.0, 1.1]]
+    key_cage_poses(inner, inner_poses)
+    for cage in (outer, inner):
+        select_for_bind(mesh, cage)
+        assert bpy.ops.object.stokes_cage_bind(method="GREEN", outside="FIXED", storage="DENSE") == {"FINISHED"}
+    metas = storage.bindings(mesh)
+    assert [(m["cage"], m["prefix"], m["storage"], m["cage_triangles"]) for m in metas] == [
+        ("Box", ".sc_", "DENSE", 48), ("Inner", ".sc1_", "DENSE", 48)]
+    assert {m.node_group.name for m in mesh.modifiers} == {"Stokes Cage Deformer (Green) 26x48"}
+    assert [m[nodes.input_identifier(m.node_group, "Namespace")] for m in mesh.modifiers] == [".sc_", ".sc1_"]
+
+    def rest_of(ob):
+        co = np.empty(len(ob.data.vertices) * 3, dtype=np.float32)
+        ob.data.vertices.foreach_get("co", co)
+        return co.reshape(-1, 3).astype(np.float64)
+    rest, outer_rest = rest_of(mesh), rest_of(outer)
+    diag = np.linalg.norm(rest.max(0) - rest.min(0))
+    layers = [(outer_rest, outer, procedural_poses(outer_rest)), (inner_rest, inner, inner_poses)]
+    references = [sc.bind(c, [list(p.vertices) for p in ob.data.polygons], rest, method="green", outside="fixed")
+                  for c, ob, _ in layers]
+    for f in range(1, 5):
+        bpy.context.scene.frame_set(f)
+        offsets = [sc.deform(ref, poses[f - 1], rest_points=rest, rest_cage=c) - rest
+                   for ref, (c, _, poses) in zip(references, layers)]
+        err = np.abs(evaluated_positions(mesh) - (rest + sum(offsets))).max() / diag
+        assert err < 1e-5, f"frame {f}: layered Green deformers off the core's by {err:.2e} of the diagonal"
+    assert np.abs(offsets[1]).max() > 1e-2 * diag   # the second binding (".sc1_") does move the mesh

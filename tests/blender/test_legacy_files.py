@@ -151,3 +151,36 @@ def test_a_saved_file_reads_shows_influence_and_unbinds_with_the_add_on(opened):
     mesh.data.vertices.foreach_get("co", co)
     np.testing.assert_array_equal(co.reshape(-1, 3), positions(record, "rest"))
     np.testing.assert_array_equal(evaluated_positions(mesh).astype(np.float32), positions(record, "rest"))
+
+
+@pytest.mark.parametrize("opened", cases([n for n in sorted(FILES) if n.endswith("/green_dense.blend")]), indirect=True)
+def test_a_saved_green_tree_is_kept_as_saved_and_a_new_bind_uses_todays(opened):
+    """The release built a Green dense tree per namespace (its prefix in the tree's name and attribute
+    names); today's one tree reads the Namespace input. The saved binding keeps its saved tree and still
+    evaluates as recorded while a new Green binding beside it (slot 1) gets today's tree."""
+    record, mesh = opened
+    (b,) = record["bindings"]
+    old = mesh.modifiers[b["modifier"]].node_group
+    old_name = old.name
+    assert old_name.endswith(" " + b["prefix"]), old_name   # the release's per-namespace tree
+    box = bpy.data.objects[b["cage"]]
+    second = box.copy()
+    second.data = box.data.copy()
+    second.name = "Second"
+    mesh.users_collection[0].objects.link(second)
+    if second.data.shape_keys is not None:
+        second.shape_key_clear()
+    co = np.array(b["cage_rest"], dtype=np.float32).ravel()
+    second.data.vertices.foreach_set("co", co)   # at rest: its binding adds no offset
+    second.data.update()
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    second.select_set(True)
+    bpy.context.view_layer.objects.active = second
+    assert bpy.ops.object.stokes_cage_bind(method="GREEN", outside="FIXED", storage="DENSE") == {"FINISHED"}
+    new = mesh.modifiers["StokesCage Second"].node_group
+    assert mesh.modifiers[b["modifier"]].node_group == old and old.name == old_name
+    assert new != old and not new.name.endswith(b["prefix"]), new.name
+    # Within float32 of the recorded evaluation (the new binding's offset at rest is zero up to rounding).
+    off = np.abs(evaluated_positions(mesh) - positions(record, "expected")).max() / record["diagonal"]
+    assert off < TOLERANCE, f"{record['file']}: {off:.2e} of the diagonal off beside a new Green binding"

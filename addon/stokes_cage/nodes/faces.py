@@ -5,8 +5,8 @@ the mesh. The grid deformer (grid.py) takes the same face term at its nodes.
 The triangles are a hidden mesh the modifier names (its Faces input), whose points start with the cage's
 own, in order; each face holds its rest triangle's edge data, FACE_REST = (|u|², |v|², u·v) and
 FACE_SCALE = 1 / (sqrt(8) area)."""
-from . import (constant, forwarding, interface, math, named, object_geometry, offset_by, sample_index,
-               store_vector, tree, vector_math)
+from . import (attribute_name, constant, forwarding, interface, math, named, object_geometry, offset_by,
+               sample_index, store_vector, tree, vector_math)
 from .lanes import CAGE_LANES, cage_lanes, lane_sum, packed
 from ..names import FACE_REST, FACE_SCALE, GREEN_FACE_LANES, GREEN_TREE_NAME, GRID_LANES, REST
 
@@ -64,25 +64,29 @@ def stretched_normals(made, gi):
     return vertex_lanes, face_lanes, faces
 
 
-def ensure_tree(cage_vertices: int, triangles: int, prefix: str):
+def ensure_tree(cage_vertices: int, triangles: int):
     """Face terms kept on the mesh: p' = p + Σ_i φ_i c'_i + Σ_j ψ_j s_j n'_j − (Σ φ c + Σ ψ n), both sums
-    three handles per multiply-add. The attribute names are the binding's (``prefix``), so the trees are
-    built per namespace."""
-    made, current = tree(f"{GREEN_TREE_NAME} {cage_vertices}x{triangles} {prefix}", GREEN_TREE_VERSION)
+    three handles per multiply-add. The attributes are read in the binding's namespace (the Namespace
+    input), so one tree serves every binding of the size. Files of the release before this one hold a
+    tree per namespace, its prefix in its name and in its attribute names (``ensure_tree`` of then): they
+    keep it and evaluate as saved; a new bind uses this one."""
+    made, current = tree(f"{GREEN_TREE_NAME} {cage_vertices}x{triangles}", GREEN_TREE_VERSION)
     if current:
         return made
-    return forwarding(made, _core(cage_vertices, triangles, prefix), FACES_HELPER)
+    return forwarding(made, _core(cage_vertices, triangles), FACES_HELPER)
 
 
-def _core(cage_vertices: int, triangles: int, prefix: str):
-    made, current = tree(f"{GREEN_TREE_NAME} Core {cage_vertices}x{triangles} {prefix}", GREEN_TREE_VERSION)
+def _core(cage_vertices: int, triangles: int):
+    made, current = tree(f"{GREEN_TREE_NAME} Core {cage_vertices}x{triangles}", GREEN_TREE_VERSION)
     if current:
         return made
     interface(made, FACES_HELPER)
     gi, go = made.nodes.new("NodeGroupInput"), made.nodes.new("NodeGroupOutput")
-    vmath = vector_math(made)
+    vmath, namespace = vector_math(made), gi.outputs["Namespace"]
     vertex_lanes, face_lanes, _ = stretched_normals(made, gi)
-    total = vmath("ADD", lane_sum(made, vertex_lanes, cage_vertices, prefix + GRID_LANES, CAGE_LANES, "POINT"),
-                  lane_sum(made, face_lanes, triangles, prefix + GREEN_FACE_LANES, FACE_LANES, "FACE"))
-    offset_by(made, gi, go, vmath("SUBTRACT", total, named(made, "FLOAT_VECTOR", prefix + REST)))
+    total = vmath("ADD",
+                  lane_sum(made, vertex_lanes, cage_vertices, GRID_LANES, CAGE_LANES, "POINT", namespace=namespace),
+                  lane_sum(made, face_lanes, triangles, GREEN_FACE_LANES, FACE_LANES, "FACE", namespace=namespace))
+    rest = named(made, "FLOAT_VECTOR", name_socket=attribute_name(made, namespace, REST))
+    offset_by(made, gi, go, vmath("SUBTRACT", total, rest))
     return made

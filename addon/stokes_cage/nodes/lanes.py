@@ -2,7 +2,7 @@
 multiply-add takes three; the node pass (D = Σ_h w_h x'_h − rest over the grid nodes, stored on them) and
 the gather (each vertex's Σ_k s_k D(g_k) over its cell's 8 nodes)."""
 from . import (balanced_sum, attribute_name, named, sample_index, socket, store_vector, tree, vector_math)
-from ..names import GRID_COEFF, GRID_CORNERS, GRID_INDEX, LANES_TREE_NAME
+from ..names import GRID_COEFF, GRID_CORNERS, GRID_INDEX, LANES_TREE_NAME, NAMESPACE
 
 LANES_VERSION = 2
 # The node pass's running sum, an attribute of the nodes geometry inside the tree (never saved), and the
@@ -19,6 +19,13 @@ LANE_BLOCK = 16
 # block of 16 4.3 to 5.7; the default's grid (37 groups) stays one part: split in three it took 2.7
 # against 1.9 ms.
 PART_GROUPS = 36
+# A namespaced lane block's input (the deformer's own Namespace, forwarded), and its size: its names are
+# joined at run time, one Join Strings node per weight (each node some µs per update: on the armadillo's
+# Green dense tree, 37 vertex and 72 face groups, blocks of 16 cost 0.2 to 0.3 ms more than the per-prefix
+# tree's fixed names), and each nested group costs too, so fewer, larger blocks win that back (blocks of
+# 24: +0.13 ms, 40: +0.12 ms, within this machine's noise, 80: +0.8 ms; medians of 30 rounds, one process).
+NAMESPACE_INPUT = "Namespace"
+NAMESPACED_LANE_BLOCK = 40
 
 
 def packed(made, geometry, domain: str, value, names):
@@ -51,16 +58,22 @@ def cage_lanes(made, cage, position=None):
     return packed(made, cage, "POINT", position, CAGE_LANES)
 
 
-def lane_sum(made, lanes, handles: int, weights: str, lane_names, domain: str, groups=None):
+def lane_sum(made, lanes, handles: int, weights: str, lane_names, domain: str, groups=None, namespace=None):
     """Σ_h w_h x_h as a field: the packed weights "<weights><m>" (fields of the geometry evaluating it) times
     the packed handle values ``lane_names`` of ``lanes`` (on ``domain``), in blocks of LANE_BLOCK groups,
-    the blocks summed as a balanced tree. With ``groups`` (a range of m), only those groups of three."""
+    the blocks summed as a balanced tree. With ``groups`` (a range of m), only those groups of three. With
+    ``namespace`` (a string socket of ``made``) the weights are "<namespace><weights><m>", their names joined
+    in the blocks at run time, so the blocks serve every namespace."""
     groups = range((handles + 2) // 3) if groups is None else groups
     sums = []
-    for first in range(groups.start, groups.stop, LANE_BLOCK):
+    block = LANE_BLOCK if namespace is None else NAMESPACED_LANE_BLOCK
+    for first in range(groups.start, groups.stop, block):
         node = made.nodes.new("GeometryNodeGroup")
-        node.node_tree = _lane_block(first, min(LANE_BLOCK, groups.stop - first), weights, lane_names, domain)
+        node.node_tree = _lane_block(first, min(block, groups.stop - first), weights, lane_names, domain,
+                                     namespace is not None)
         made.links.new(lanes, node.inputs["Lanes"])
+        if namespace is not None:
+            made.links.new(namespace, node.inputs[NAMESPACE_INPUT])
         sums.append(node.outputs["Sum"])
     return balanced_sum(sums, vector_math(made))
 
@@ -91,20 +104,29 @@ def node_pass(made, nodes_geometry, terms, rest: str):
     return store_vector(made, first, DISPLACEMENT, total)
 
 
-def _lane_block(first: int, count: int, weights: str, lane_names, domain: str):
-    """Σ_{m = first}^{first + count - 1} of the packed weights "<weights><m>" (a field) times the handles'
-    packed values at element m of Lanes (single values): a chain of multiply-adds per axis (in a nested
-    group a chain costs the field evaluator no more than a balanced tree), each axis's three lanes summed
-    at the end. Built once per file for each (first, count, weights, lanes)."""
-    made, current = tree(f"{LANES_TREE_NAME} {first}+{count} {weights} {domain.lower()}", LANES_VERSION)
+def _lane_block(first: int, count: int, weights: str, lane_names, domain: str, namespaced: bool = False):
+    """Σ_{m = first}^{first + count - 1} of the packed weights "<weights><m>" (a field; ``namespaced``:
+    "<Namespace><weights><m>", the block's Namespace input joined to each name) times the handles' packed
+    values at element m of Lanes (single values): a chain of multiply-adds per axis (in a nested group a
+    chain costs the field evaluator no more than a balanced tree), each axis's three lanes summed at the
+    end. Built once per file for each (first, count, weights, lanes, namespaced)."""
+    prefix = f"<{NAMESPACE_INPUT}>" if namespaced else ""
+    made, current = tree(f"{LANES_TREE_NAME} {first}+{count} {prefix}{weights} {domain.lower()}", LANES_VERSION)
     if current:
         return made
     socket(made, "Lanes", "INPUT", "NodeSocketGeometry")
+    if namespaced:
+        socket(made, NAMESPACE_INPUT, "INPUT", "NodeSocketString", NAMESPACE)
     socket(made, "Sum", "OUTPUT", "NodeSocketVector")
     n, link = made.nodes, made.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     lane_fields = [named(made, "FLOAT_VECTOR", name) for name in lane_names]
-    weight_fields = [named(made, "FLOAT_VECTOR", f"{weights}{m}") for m in range(first, first + count)]
+    if namespaced:
+        own = [f"{weights}{m}" for m in range(first, first + count)]
+        names = _namespaced(made, gi.outputs[NAMESPACE_INPUT], own)
+        weight_fields = [named(made, "FLOAT_VECTOR", name_socket=name) for name in names]
+    else:
+        weight_fields = [named(made, "FLOAT_VECTOR", f"{weights}{m}") for m in range(first, first + count)]
     total = n.new("ShaderNodeCombineXYZ")
     for axis in range(3):
         acc = None
@@ -127,6 +149,23 @@ def _lane_block(first: int, count: int, weights: str, lane_names, domain: str):
     for i, node in enumerate(made.nodes):
         node.location = (200 * (i % 14), -220 * (i // 14))
     return made
+
+
+def _namespaced(made, namespace, names) -> list:
+    """"<namespace><name>" for each of ``names``, one Join Strings node each: the namespace and one shared
+    empty string joined with the name as the delimiter (every node of a tree costs the evaluator some µs
+    per update: with a String node per name as well, as ``attribute_name`` makes, the armadillo's Green
+    dense tree took 0.5 ms more than with fixed names, with this 0.2 to 0.3 ms). Join Strings joins in the
+    reverse of link order: the empty string is linked first."""
+    empty = made.nodes.new("FunctionNodeInputString").outputs["String"]
+    out = []
+    for name in names:
+        join = made.nodes.new("GeometryNodeStringJoin")
+        join.inputs["Delimiter"].default_value = name
+        made.links.new(empty, join.inputs["Strings"])
+        made.links.new(namespace, join.inputs["Strings"])
+        out.append(join.outputs["String"])
+    return out
 
 
 def gather(made, gi, displaced):

@@ -30,7 +30,7 @@ class Dense(Storage):
         attributes.write_lanes(mesh, faces.weights, prefix + GREEN_FACE_LANES)
         attributes.write_vector(mesh, prefix + REST, phi @ cage_local + faces.weights @ faces.vectors(cage_local))
         write_face_rest(holder.data, cage_local, triangles)
-        return Written(faces_tree.ensure_tree(len(cage_local), len(triangles), prefix),
+        return Written(faces_tree.ensure_tree(len(cage_local), len(triangles)),
                        {faces_tree.FACES_HELPER[0]: holder},
                        dict(nodes_object=holder.name, cage_triangles=len(triangles)))
 
