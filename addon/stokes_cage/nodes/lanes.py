@@ -23,7 +23,10 @@ PART_GROUPS = 36
 # joined at run time, one Join Strings node per weight (each node some µs per update: on the armadillo's
 # Green dense tree, 37 vertex and 72 face groups, blocks of 16 cost 0.2 to 0.3 ms more than the per-prefix
 # tree's fixed names), and each nested group costs too, so fewer, larger blocks win that back (blocks of
-# 24: +0.13 ms, 40: +0.12 ms, within this machine's noise, 80: +0.8 ms; medians of 30 rounds, one process).
+# 24: +0.13 ms, 40: -0.05 to +0.12 ms, within this machine's noise, 80: +0.8 ms; medians of 30 to 40
+# rounds, one process). Larger blocks build more slowly (Blender's node API grows with the tree): the
+# whole Green tree of that cage took 1.0 s at 16, 1.35 s at 24, 2.4 s at 40 (the per-prefix one 0.8 s),
+# once per file and cage size, at its first bind.
 NAMESPACE_INPUT = "Namespace"
 NAMESPACED_LANE_BLOCK = 40
 
