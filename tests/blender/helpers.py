@@ -8,7 +8,7 @@ from harness.scene_data import evaluated_positions, mesh_object, select_for_bind
 __all__ = ["picture", "blob_scene", "box_cage", "clean_scene", "draw_panel", "evaluated_positions", "key_cage_poses", "mesh_object",
            "procedural_poses", "reopened_and_appended", "select_for_bind", "set_cage", "undo_context", "bind_recording",
            "assert_reopens_and_appends_as_here", "key_cage_scale", "assert_bake_plays_back_live", "mesh_record",
-           "assert_unbinds_to"]
+           "assert_unbinds_to", "assert_follows_every_pose"]
 
 
 def clean_scene():
@@ -156,6 +156,26 @@ def assert_reopens_and_appends_as_here(mesh, helper_prefix: str, tmp_path) -> No
     got = reopened_and_appended(path, mesh.name, helper_prefix, tmp_path)
     np.testing.assert_array_equal(got["reopened"], here)
     np.testing.assert_array_equal(got["appended"], here)
+
+
+def assert_follows_every_pose(mesh, cage, reference, rest_points, rest_cage, folder, what: str) -> list:
+    """The mesh in place with the cage at rest, then on each of ``folder``'s cage_deformed_*.obj poses set
+    on the cage where the core deforms it (sc.deform of the Binding ``reference`` from ``rest_points`` and
+    ``rest_cage``), to 1e-5 of its diagonal (float32 in Blender's sums). Returns [(pose file, pose, expected)]
+    for checks of the caller's own; ``what`` names the deformer in a failure."""
+    import stokes_cage as sc
+    diag = np.linalg.norm(rest_points.max(0) - rest_points.min(0))
+    assert np.abs(evaluated_positions(mesh) - rest_points).max() < 1e-5 * diag, f"{what}: not in place at rest"
+    out = []
+    for p in sorted(folder.glob("cage_deformed_*.obj")):
+        pose = sc.load_obj(p)[0]
+        set_cage(cage, pose)
+        expected = sc.deform(reference, pose, rest_points=rest_points, rest_cage=rest_cage)
+        err = np.abs(evaluated_positions(mesh) - expected).max() / diag
+        assert err < 1e-5, f"{p.name}: {what} off the core's by {err:.2e} of the diagonal"
+        out.append((p, pose, expected))
+    assert out, f"no cage_deformed_*.obj in {folder}"
+    return out
 
 
 def key_cage_scale(cage, keys: dict) -> None:

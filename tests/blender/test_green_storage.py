@@ -10,8 +10,8 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import (assert_bake_plays_back_live, assert_reopens_and_appends_as_here, assert_unbinds_to,  # noqa: E402
-                     bind_recording, draw_panel, evaluated_positions, key_cage_scale, set_cage)
+from helpers import (assert_bake_plays_back_live, assert_follows_every_pose, assert_reopens_and_appends_as_here,  # noqa: E402
+                     assert_unbinds_to, bind_recording, draw_panel, evaluated_positions, key_cage_scale, set_cage)
 
 
 RESOLUTION = 40
@@ -59,13 +59,7 @@ def test_green_deforms_as_the_core_does_on_every_pose(bound, data):
     stored = storage.read_dense_weights(mesh.data, meta)
     assert np.abs(stored - reference.weights).max() < 1e-5 * np.abs(reference.weights).max()
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
-    assert np.abs(evaluated_positions(mesh) - mv).max() < 1e-5 * diag     # rest pose: in place
-    for p in sorted((data / "armadillo").glob("cage_deformed_*.obj")):
-        pose = sc.load_obj(p)[0]
-        set_cage(cage, pose)
-        expected = sc.deform(reference, pose, rest_points=mv, rest_cage=cv)
-        err = np.abs(evaluated_positions(mesh) - expected).max() / diag
-        assert err < 1e-5, f"{p.name}: Green deformer off the core's by {err:.2e} of the diagonal"
+    for _, pose, expected in assert_follows_every_pose(mesh, cage, reference, mv, cv, data / "armadillo", "Green deformer"):
         # ... and not the vertex terms alone: the face terms move the mesh too.
         assert np.abs(mv + reference.weights @ (pose - cv) - expected).max() > 1e-3 * diag
 

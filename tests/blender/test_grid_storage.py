@@ -8,8 +8,8 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import stokes_cage as sc  # noqa: E402
 
-from helpers import (assert_bake_plays_back_live, assert_reopens_and_appends_as_here, assert_unbinds_to,  # noqa: E402
-                     bind_recording, evaluated_positions, key_cage_scale, select_for_bind, set_cage)
+from helpers import (assert_bake_plays_back_live, assert_follows_every_pose, assert_reopens_and_appends_as_here,  # noqa: E402
+                     assert_unbinds_to, bind_recording, key_cage_scale, select_for_bind, set_cage)
 
 
 @pytest.fixture()
@@ -39,14 +39,8 @@ def test_grid_storage_deforms_as_the_core_grid_binding_does(bound, data):
     w = storage.read_dense_weights(mesh.data, meta)
     assert np.abs(w - reference.weights).max() < 1e-5, "the stored grid form is not the core's (float32 aside)"
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
-    assert np.abs(evaluated_positions(mesh) - mv).max() < 1e-5 * diag    # rest pose: in place
-    for p in sorted((data / "armadillo").glob("cage_deformed_*.obj")):
-        pose = sc.load_obj(p)[0]
-        set_cage(cage, pose)
-        expected = sc.deform(reference, pose, rest_points=mv, rest_cage=cv)
-        err = np.abs(evaluated_positions(mesh) - expected).max() / diag
-        assert err < 1e-5, f"{p.name}: grid deformer off rest + W (C' - C) by {err:.2e} of the diagonal"
-        assert np.abs(expected - mv).max() > 1e-3 * diag
+    for p, _, expected in assert_follows_every_pose(mesh, cage, reference, mv, cv, data / "armadillo", "grid deformer"):
+        assert np.abs(expected - mv).max() > 1e-3 * diag, f"{p.name} hardly moves the mesh"
 
 
 def test_grid_deformer_is_rest_plus_w_on_every_model_and_pose(extension, data):
@@ -65,14 +59,7 @@ def test_grid_deformer_is_rest_plus_w_on_every_model_and_pose(extension, data):
         assert bpy.ops.object.stokes_cage_bind(resolution=32, storage="GRID") == {"FINISHED"}, model
         reference = sc.bind(cv, cf, mv, resolution=32, form="grid")
         diag = np.linalg.norm(mv.max(0) - mv.min(0))
-        poses = sorted((data / model).glob("cage_deformed_*.obj"))
-        assert poses, model
-        for p in poses:
-            pose = sc.load_obj(p)[0]
-            set_cage(cage, pose)
-            expected = sc.deform(reference, pose, rest_points=mv, rest_cage=cv)
-            err = np.abs(evaluated_positions(mesh) - expected).max() / diag
-            assert err < 1e-5, f"{model}/{p.name}: grid deformer off rest + W (C' - C) by {err:.2e} of the diagonal"
+        for p, _, expected in assert_follows_every_pose(mesh, cage, reference, mv, cv, data / model, f"{model}: grid deformer"):
             assert np.abs(expected - mv).max() > 1e-3 * diag, f"{model}/{p.name} hardly moves the mesh"
 
 
