@@ -5,7 +5,7 @@
 One Blender process, the armadillo (15,002 vertices, 110 cage vertices) bound once with the default method;
 every variant deforms a copy of the mesh by the same weights and is timed alone (the others hidden, so the
 depsgraph does not evaluate them in parallel) by its modifier's `execution_time` over 20 cage edits:
-- `shipped`: the add-on's tree (nodes.py): a Repeat Zone over the cage points, per point one FLOAT weight
+- `shipped`: the add-on's dense tree (nodes/zone.py): a Repeat Zone over the cage points, per point one FLOAT weight
   attribute, SCALE of the sampled cage point and ADD (two field passes per handle);
 - `lanes`: three handles per FLOAT_VECTOR attribute, one MULTIPLY_ADD per handle into three per-axis
   accumulators (one field pass per handle), summed by three dot products at the end;
@@ -41,8 +41,10 @@ from harness.timing import cage_stretch, modifier_times
 _pkg = types.ModuleType("stokes_cage_addon")
 _pkg.__path__ = [str(ROOT / "addon" / "stokes_cage")]
 sys.modules["stokes_cage_addon"] = _pkg
+import stokes_cage_addon.attributes as attributes  # noqa: E402
 import stokes_cage_addon.nodes as nodes  # noqa: E402
-import stokes_cage_addon.storage as storage  # noqa: E402
+import stokes_cage_addon.nodes.zone as zone  # noqa: E402
+from stokes_cage_addon.names import NAMESPACE, REST, WEIGHT  # noqa: E402
 
 
 def new_tree(name):
@@ -214,7 +216,9 @@ def main():
 
     def mesh(name, scalar=False, vector=False):
         ob = mesh_object(name, mv, mf)
-        storage.write_weights(ob.data, W if scalar else W[:, :0], W @ cv)
+        if scalar:   # dense storage's layout: a FLOAT per cage vertex, and the rest term
+            attributes.write_columns(ob.data, W, NAMESPACE + WEIGHT)
+        attributes.write_vector(ob.data, NAMESPACE + REST, W @ cv)
         for g in range(G if vector else 0):
             ob.data.attributes.new(f".lv_{g}", "FLOAT_VECTOR", "POINT").data.foreach_set(
                 "vector", np.ascontiguousarray(Wp[:, 3 * g:3 * g + 3], dtype=np.float32).ravel())
@@ -227,7 +231,7 @@ def main():
         return ob
 
     variants = {
-        "shipped (repeat zone, 2 passes per handle)": gn(mesh("shipped", scalar=True), nodes.ensure_tree()),
+        "shipped (repeat zone, 2 passes per handle)": gn(mesh("shipped", scalar=True), zone.ensure_tree()),
         "lanes (MULTIPLY_ADD, 1 pass per handle)": gn(mesh("lanes", vector=True), lanes_tree(G)),
         "transform point (3 handles per node)": gn(mesh("tp", vector=True), transform_point_tree(G)),
         "unrolled (MULTIPLY_ADD per handle)": gn(mesh("unrolled", scalar=True), unrolled_tree(L)),
