@@ -44,6 +44,14 @@ def uv_sphere(rings: int, segments: int):
     return v, faces
 
 
+def squashed_sphere_in_cage(rings: int, segments: int):
+    """(cage vertices, cage faces, points): a coarse sphere cage (5 x 8, scaled 1.3) around the vertices of
+    a finer, squashed and shifted sphere (``rings`` x ``segments``): the Python tests' small binding."""
+    cv, cf = uv_sphere(5, 8)
+    mv, _ = uv_sphere(rings, segments)
+    return cv * 1.3, cf, mv * np.array([1.0, 0.8, 0.9]) + 0.05
+
+
 def tube(length: float, radius: float, rings: int, segments: int, closed: bool, bottom_only: bool = False):
     """A cylinder along y from 0 to length; open-ended, capped with fans at both ends, or (bottom_only) at
     y = 0 only, a cup."""

@@ -8,18 +8,14 @@ import numpy as np
 import pytest
 
 import stokes_cage as sc
-from standin import uv_sphere
+from standin import squashed_sphere_in_cage
 
 FORMS = [dict(), dict(form="grid"), dict(method="green"), dict(method="green", form="grid"), dict(method="mvc"),
          dict(method="stokes", boundary="free", form="grid")]
 
 
 def _setup():
-    cv, cf = uv_sphere(5, 8)
-    cv = cv * 1.3
-    mv, _ = uv_sphere(10, 14)
-    mv = mv * np.array([1.0, 0.8, 0.9]) + 0.05
-    return cv, cf, mv
+    return squashed_sphere_in_cage(10, 14)
 
 
 @pytest.mark.parametrize("kw", FORMS, ids=lambda kw: "-".join(kw.values()) or "default")

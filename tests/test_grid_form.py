@@ -5,15 +5,11 @@ import numpy as np
 import pytest
 
 import stokes_cage as sc
-from standin import uv_sphere
+from standin import squashed_sphere_in_cage
 
 
 def _setup():
-    cv, cf = uv_sphere(5, 8)
-    cv = cv * 1.3
-    mv, _ = uv_sphere(14, 20)
-    mv = mv * np.array([1.0, 0.8, 0.9]) + 0.05
-    return cv, cf, mv
+    return squashed_sphere_in_cage(14, 20)
 
 
 @pytest.mark.parametrize("method,boundary", [("projected_harmonic", "mvc"), ("harmonic", "mvc"), ("stokes", "mvc"),
