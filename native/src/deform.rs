@@ -3,16 +3,12 @@
 //! the rest pose exact whatever the weights (what the Blender deformer evaluates).
 
 use ndarray::{Array2, Array3, ArrayView2, ArrayView3, Axis, Zip};
+use crate::error::Mismatch;
 use rayon::prelude::*;
 
 fn check(w: &ArrayView2<f64>, cage_rows: usize, cols: usize) -> crate::Result<()> {
     if w.ncols() != cage_rows || cols != 3 {
-        return Err(crate::Error::BadInput(format!(
-            "weights have {} columns (cage vertices) but the cage pose has shape ({cage_rows}, {cols}); \
-             pass the cage positions as an array of shape ({}, 3)",
-            w.ncols(),
-            w.ncols()
-        )));
+        return Err(crate::Error::Mismatch(Mismatch::PoseColumns { columns: w.ncols(), pose: (cage_rows, cols) }));
     }
     Ok(())
 }
@@ -58,13 +54,12 @@ pub fn deform_offset(
 ) -> crate::Result<Array2<f64>> {
     check(&w, cage.nrows(), cage.ncols())?;
     if rest_cage.dim() != cage.dim() || rest_points.dim() != (w.nrows(), 3) {
-        return Err(crate::Error::BadInput(format!(
-            "offset deform needs rest points ({}, 3) and a rest cage of the pose's shape {:?}; got {:?} and {:?}",
-            w.nrows(),
-            cage.dim(),
-            rest_points.dim(),
-            rest_cage.dim()
-        )));
+        return Err(crate::Error::Mismatch(Mismatch::OffsetRest {
+            points: w.nrows(),
+            pose: cage.dim(),
+            rest_points: rest_points.dim(),
+            rest_cage: rest_cage.dim(),
+        }));
     }
     let delta = &cage - &rest_cage;
     let mut out = deform(w, delta.view())?;

@@ -5,8 +5,6 @@ use std::fmt;
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum Error {
-    /// An input array has the wrong shape or is empty.
-    BadInput(String),
     /// An array has the wrong shape for what it is passed with (`got` as Python writes a shape).
     Shape { what: &'static str, expected: String, got: String },
     /// The offset form was asked for with only one of the rest points and the rest cage.
@@ -43,8 +41,29 @@ pub enum Error {
     NoExtension { method: &'static str, count: usize, total: usize, first: usize },
     /// The grid would need more memory than the budget allows.
     TooBig { resolution: usize, estimated: usize, budget: usize, max_resolution: usize },
-    /// A resolution outside the supported range.
-    BadOption(String),
+    /// Arrays passed together whose sizes do not agree (the weights and the cage pose, a fit's frames and
+    /// its weights); the [`Mismatch`] says which and what each must be.
+    Mismatch(Mismatch),
+    /// A cage edge passed to a fit names a vertex index the cage does not have.
+    EdgeOutOfRange { a: u32, b: u32, cage_vertices: usize },
+    /// The mesh has no vertices: there is nothing to bind or to wrap in a cage.
+    EmptyMesh { task: Task },
+    /// The cage's vertices all lie at one point or in one plane: it encloses no volume.
+    NoVolume { flat: Flatness },
+    /// The free-boundary solve (`boundary="free"`) cannot be done, or not well, at this resolution.
+    FreeBoundary(FreeBoundaryFailure),
+    /// The iterative Stokes solve met its tolerance but its weights miss partition of unity, on a grid too
+    /// large to fall back to the exact solve; `why` is what the check measured.
+    InexactSolve { why: String },
+    /// A cage sequence fit's normal equations are singular (a cage vertex weighs on no mesh vertex).
+    SingularFit,
+    /// An option given by name (method, boundary data, solver, outside rule, form) names none the parser
+    /// knows; `allowed` lists those it does, each with what it is.
+    UnknownChoice { option: &'static str, value: String, allowed: String },
+    /// A numeric option outside the values it can take; the [`Limit`] says which and its range.
+    OutOfRange(Limit),
+    /// `form="grid"` for a method that has no grid to hold its weights.
+    NoGridForm { method: &'static str },
     /// The progress callback asked to stop.
     Cancelled,
     /// An internal invariant failed: a bug, not a user error.
@@ -82,8 +101,9 @@ impl Error {
     pub fn kind(&self) -> &'static str {
         use Error::*;
         match self {
-            BadInput(_) => "bad_input",
             Shape { .. } | OffsetNeedsBoth | Layout { .. } | NoWeights | MissingArray { .. } => "bad_input",
+            Mismatch(_) | EdgeOutOfRange { .. } | EmptyMesh { .. } | NoVolume { .. } => "bad_input",
+            FreeBoundary(_) | InexactSolve { .. } | SingularFit => "bad_input",
             NonFinite { .. } => "non_finite",
             IndexOutOfRange { .. } => "index_out_of_range",
             TooSmall { .. } => "too_small",
@@ -97,7 +117,7 @@ impl Error {
             PointsOutside { .. } => "points_outside",
             NoExtension { .. } => "no_extension",
             TooBig { .. } => "too_big",
-            BadOption(_) => "bad_option",
+            UnknownChoice { .. } | OutOfRange(_) | NoGridForm { .. } => "bad_option",
             Cancelled => "cancelled",
             Internal(_) => "internal",
             Io(_) => "io",
@@ -145,7 +165,6 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         use Error::*;
         match self {
-            BadInput(m) => write!(f, "{m}"),
             Shape { what, expected, got } => write!(f, "{what} must have shape {expected}; got {got}"),
             OffsetNeedsBoth => write!(
                 f,
@@ -242,7 +261,34 @@ impl fmt::Display for Error {
                 *estimated as f64 / 1e9,
                 *budget as f64 / 1e9
             ),
-            BadOption(m) => write!(f, "{m}"),
+            Mismatch(m) => write!(f, "{m}"),
+            EdgeOutOfRange { a, b, cage_vertices } => {
+                write!(f, "cage edge ({a}, {b}) names a vertex beyond the {cage_vertices} cage vertices")
+            }
+            EmptyMesh { task: Task::Bind } => write!(f, "no points to bind: the mesh has no vertices"),
+            EmptyMesh { task: Task::GenerateCage } => write!(f, "generate a cage: the mesh has no vertices"),
+            NoVolume { flat: Flatness::Point } => {
+                write!(f, "all cage vertices are at one position; the cage encloses no volume")
+            }
+            NoVolume { flat: Flatness::Plane } => write!(f, "all cage vertices lie in one plane; the cage encloses no volume"),
+            FreeBoundary(m) => write!(f, "{m}"),
+            InexactSolve { why } => write!(
+                f,
+                "the iterative solve met its tolerance but its weights miss partition of unity ({why}): the grid barely \
+                 resolves part of the cage; raise the resolution, or use solver=\"direct\" (exact, slower)"
+            ),
+            SingularFit => write!(
+                f,
+                "the fit is singular: some cage vertex has no weight on any mesh vertex; pass a positive \
+                 regularization (1e-4 is a good start)"
+            ),
+            UnknownChoice { option, value, allowed } => write!(f, "unknown {option} '{value}'; use {allowed}"),
+            OutOfRange(m) => write!(f, "{m}"),
+            NoGridForm { method } => write!(
+                f,
+                "method \"{method}\" has no grid to hold its weights; use form=\"dense\", a grid method, or \"green\" \
+                 (it has a grid form)"
+            ),
             Cancelled => write!(f, "the bind was cancelled; nothing was changed"),
             Internal(m) => write!(
                 f,
@@ -255,3 +301,376 @@ impl fmt::Display for Error {
 }
 
 impl std::error::Error for Error {}
+
+/// Which arrays of an [`Error::Mismatch`] disagree, with the sizes each has and must have. `values` is how
+/// many numbers a flat array holds.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Mismatch {
+    /// A deform's weights have `columns` columns (cage vertices), but the cage pose has shape `pose`.
+    PoseColumns { columns: usize, pose: (usize, usize) },
+    /// The offset deform's rest points (shape `rest_points`) or rest cage (`rest_cage`) do not match the
+    /// weights' `points` rows or the pose's shape `pose`.
+    OffsetRest { points: usize, pose: (usize, usize), rest_points: (usize, usize), rest_cage: (usize, usize) },
+    /// A fit's weights are not `vertices` x `cage_vertices`.
+    Weights { values: usize, vertices: usize, cage_vertices: usize },
+    /// A cage sequence fit's mesh frames are not (frames, `vertices`, 3).
+    Frames { values: usize, vertices: usize },
+    /// A cage sequence fit's rest cage is not (`cage_vertices`, 3).
+    RestCage { values: usize, cage_vertices: usize },
+    /// A skinning fit's rest cage is not (`cage_vertices`, 3), one row per weight column.
+    SkinningRestCage { values: usize, cage_vertices: usize },
+    /// A skinning fit's cage frames are not (frames, `cage_vertices`, 3).
+    CageFrames { values: usize, cage_vertices: usize },
+    /// A skinning fit's targets are not (`frames`, `vertices`, 3).
+    Targets { values: usize, frames: usize, vertices: usize },
+    /// A skinning fit's rest points are not (`vertices`, 3).
+    RestPoints { values: usize, vertices: usize },
+}
+
+impl fmt::Display for Mismatch {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use Mismatch::*;
+        match self {
+            PoseColumns { columns, pose: (rows, cols) } => write!(
+                f,
+                "weights have {columns} columns (cage vertices) but the cage pose has shape ({rows}, {cols}); \
+                 pass the cage positions as an array of shape ({columns}, 3)"
+            ),
+            OffsetRest { points, pose, rest_points, rest_cage } => write!(
+                f,
+                "offset deform needs rest points ({points}, 3) and a rest cage of the pose's shape {pose:?}; got \
+                 {rest_points:?} and {rest_cage:?}"
+            ),
+            Weights { values, vertices, cage_vertices } => write!(
+                f,
+                "weights must be mesh vertices x cage vertices, got {values} values for {vertices} x {cage_vertices}"
+            ),
+            Frames { values, vertices } => write!(
+                f,
+                "frames must be (frames, {vertices}, 3), matching the {vertices} mesh vertices the weights were bound \
+                 for; got {values} values"
+            ),
+            RestCage { values, cage_vertices: c } => {
+                write!(f, "the rest cage must be ({c}, 3) to match the weights; got {values} values")
+            }
+            SkinningRestCage { values, cage_vertices: c } => {
+                write!(f, "the rest cage must be ({c}, 3) to match the {c} weight columns; got {values} values")
+            }
+            CageFrames { values, cage_vertices: c } => {
+                write!(f, "cage frames must be (frames, {c}, 3) for a {c}-vertex cage; got {values} values")
+            }
+            Targets { values, frames, vertices } => write!(
+                f,
+                "targets must be ({frames}, {vertices}, 3): an offset per frame and mesh vertex; got {values} values"
+            ),
+            RestPoints { values, vertices } => write!(f, "rest points must be ({vertices}, 3); got {values} values"),
+        }
+    }
+}
+
+/// What an [`Error::EmptyMesh`] was asked to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Task {
+    /// Bind the mesh to a cage.
+    Bind,
+    /// Generate a cage around the mesh.
+    GenerateCage,
+}
+
+/// How an [`Error::NoVolume`] cage is flat.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flatness {
+    /// Every vertex at one position.
+    Point,
+    /// Every vertex in one plane.
+    Plane,
+}
+
+/// Why an [`Error::FreeBoundary`] solve failed; each is cured by a finer grid or the mean value boundary.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FreeBoundaryFailure {
+    /// The sparse Cholesky factor (`factor_bytes`) could not be allocated.
+    OutOfMemory { factor_bytes: usize },
+    /// The energy is singular: some interior nodes are cut off from every cage vertex.
+    Singular,
+    /// The cage vertices' constraints are dependent (coplanar, or several in one grid cell).
+    Unpinned,
+    /// The polished weights miss linear precision by `defect` of the cage size.
+    Imprecise { defect: f64 },
+}
+
+impl fmt::Display for FreeBoundaryFailure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use FreeBoundaryFailure::*;
+        match self {
+            OutOfMemory { factor_bytes } => write!(
+                f,
+                "the free-boundary factorisation ran out of memory ({:.2} GB for its factor); lower the resolution or \
+                 use boundary=\"mvc\"",
+                *factor_bytes as f64 / 1e9
+            ),
+            Singular => write!(
+                f,
+                "the free-boundary energy is singular: part of the cage's interior is cut off from the cage's vertices \
+                 at this resolution (a thin part the grid does not resolve); raise the resolution or use boundary=\"mvc\""
+            ),
+            Unpinned => write!(
+                f,
+                "the cage's vertices do not pin the free-boundary weights (they lie in one plane, or several share a \
+                 grid cell); raise the resolution or use boundary=\"mvc\""
+            ),
+            Imprecise { defect } => write!(
+                f,
+                "the free-boundary weights miss linear precision by {defect:.1e} of the cage size: the energy is nearly \
+                 singular at this resolution (a thin part of the cage the grid does not resolve); raise the resolution \
+                 or use boundary=\"mvc\""
+            ),
+        }
+    }
+}
+
+/// Which numeric option an [`Error::OutOfRange`] is about: the value given and, where the message names
+/// them, the bounds and the default.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Limit {
+    /// A grid's resolution (cells along the cage's longest axis) outside `min..=max`.
+    Resolution { value: usize, min: usize, max: usize, default: usize },
+    /// The solver tolerance, which must lie strictly between 0 and 1.
+    Tol { value: f64, default: f64 },
+    /// Generate Cage's target vertex count outside `min..=max`.
+    TargetVertices { value: usize, min: usize, max: usize, default: usize },
+    /// Generate Cage's offset, which must be a positive distance.
+    Offset { value: f64 },
+    /// The skinning fit's regularization, which must be positive.
+    Regularization { value: f64, default: f64 },
+    /// The cage sequence fit's regularization, which must be zero or positive.
+    SequenceRegularization { value: f64 },
+    /// A skinning fit with `max_bones = 0`.
+    NoBones,
+    /// A skinning fit with `max_influences = 0`.
+    NoInfluences,
+    /// A rigid-bone budget that leaves `moving` moving bones for `vertices` vertices (none, or more bones
+    /// than vertices); `min..=max` counts the static bone where there is one.
+    BoneBudget { bones: usize, moving: usize, vertices: usize, min: usize, max: usize },
+}
+
+impl fmt::Display for Limit {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use Limit::*;
+        match self {
+            Resolution { value, min, max, default } => write!(
+                f,
+                "resolution {value} is out of range; use {min} to {max} cells along the cage's longest axis \
+                 ({default} is a good default)"
+            ),
+            Tol { value, default } => write!(f, "tol {value} must be between 0 and 1 ({default:e} is the default)"),
+            TargetVertices { value, min, max, default } => write!(
+                f,
+                "target vertices {value} is out of range: use {} to {} ({} is a good default)",
+                grouped(*min),
+                grouped(*max),
+                grouped(*default)
+            ),
+            Offset { value } => write!(f, "cage offset {value} must be a positive distance"),
+            Regularization { value, default } => write!(
+                f,
+                "regularization {value} must be positive ({default} is the default; larger values stay nearer the \
+                 dense weights)"
+            ),
+            SequenceRegularization { value } => write!(f, "regularization {value} must be zero or positive"),
+            NoBones => write!(f, "max_bones must be at least 1 (engines budget 50 to 150 per mesh)"),
+            NoInfluences => write!(f, "max_influences must be at least 1 (engines take 4 or 8)"),
+            BoneBudget { bones, moving, vertices, min, max } => write!(
+                f,
+                "max_bones {bones} leaves {moving} moving bones for {vertices} vertices: use {min} to {max} bones"
+            ),
+        }
+    }
+}
+
+/// `n` with its thousands grouped by commas, as the messages write counts a person reads ("1,000").
+fn grouped(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
+    for (i, d) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(d);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each structured variant reads exactly as the message it replaced (Python's tests and the other
+    /// platforms' comparison match these strings) and keeps the kind Python branches on.
+    #[test]
+    fn structured_variants_read_as_before() {
+        let cases: Vec<(Error, &str, &str)> = vec![
+            (
+                Error::Mismatch(Mismatch::PoseColumns { columns: 8, pose: (7, 3) }),
+                "bad_input",
+                "weights have 8 columns (cage vertices) but the cage pose has shape (7, 3); pass the cage positions as \
+                 an array of shape (8, 3)",
+            ),
+            (
+                Error::Mismatch(Mismatch::OffsetRest { points: 5, pose: (8, 3), rest_points: (4, 3), rest_cage: (8, 3) }),
+                "bad_input",
+                "offset deform needs rest points (5, 3) and a rest cage of the pose's shape (8, 3); got (4, 3) and (8, 3)",
+            ),
+            (
+                Error::Mismatch(Mismatch::Weights { values: 10, vertices: 3, cage_vertices: 4 }),
+                "bad_input",
+                "weights must be mesh vertices x cage vertices, got 10 values for 3 x 4",
+            ),
+            (
+                Error::Mismatch(Mismatch::Frames { values: 7, vertices: 3 }),
+                "bad_input",
+                "frames must be (frames, 3, 3), matching the 3 mesh vertices the weights were bound for; got 7 values",
+            ),
+            (
+                Error::Mismatch(Mismatch::RestCage { values: 11, cage_vertices: 4 }),
+                "bad_input",
+                "the rest cage must be (4, 3) to match the weights; got 11 values",
+            ),
+            (
+                Error::Mismatch(Mismatch::SkinningRestCage { values: 11, cage_vertices: 4 }),
+                "bad_input",
+                "the rest cage must be (4, 3) to match the 4 weight columns; got 11 values",
+            ),
+            (
+                Error::Mismatch(Mismatch::CageFrames { values: 13, cage_vertices: 4 }),
+                "bad_input",
+                "cage frames must be (frames, 4, 3) for a 4-vertex cage; got 13 values",
+            ),
+            (
+                Error::Mismatch(Mismatch::Targets { values: 17, frames: 2, vertices: 3 }),
+                "bad_input",
+                "targets must be (2, 3, 3): an offset per frame and mesh vertex; got 17 values",
+            ),
+            (
+                Error::Mismatch(Mismatch::RestPoints { values: 8, vertices: 3 }),
+                "bad_input",
+                "rest points must be (3, 3); got 8 values",
+            ),
+            (
+                Error::EdgeOutOfRange { a: 2, b: 9, cage_vertices: 8 },
+                "bad_input",
+                "cage edge (2, 9) names a vertex beyond the 8 cage vertices",
+            ),
+            (Error::EmptyMesh { task: Task::Bind }, "bad_input", "no points to bind: the mesh has no vertices"),
+            (Error::EmptyMesh { task: Task::GenerateCage }, "bad_input", "generate a cage: the mesh has no vertices"),
+            (
+                Error::NoVolume { flat: Flatness::Point },
+                "bad_input",
+                "all cage vertices are at one position; the cage encloses no volume",
+            ),
+            (
+                Error::NoVolume { flat: Flatness::Plane },
+                "bad_input",
+                "all cage vertices lie in one plane; the cage encloses no volume",
+            ),
+            (
+                Error::FreeBoundary(FreeBoundaryFailure::OutOfMemory { factor_bytes: 1_234_567_890 }),
+                "bad_input",
+                "the free-boundary factorisation ran out of memory (1.23 GB for its factor); lower the resolution or \
+                 use boundary=\"mvc\"",
+            ),
+            (
+                Error::FreeBoundary(FreeBoundaryFailure::Singular),
+                "bad_input",
+                "the free-boundary energy is singular: part of the cage's interior is cut off from the cage's vertices \
+                 at this resolution (a thin part the grid does not resolve); raise the resolution or use boundary=\"mvc\"",
+            ),
+            (
+                Error::FreeBoundary(FreeBoundaryFailure::Unpinned),
+                "bad_input",
+                "the cage's vertices do not pin the free-boundary weights (they lie in one plane, or several share a \
+                 grid cell); raise the resolution or use boundary=\"mvc\"",
+            ),
+            (
+                Error::FreeBoundary(FreeBoundaryFailure::Imprecise { defect: 0.00123 }),
+                "bad_input",
+                "the free-boundary weights miss linear precision by 1.2e-3 of the cage size: the energy is nearly \
+                 singular at this resolution (a thin part of the cage the grid does not resolve); raise the resolution \
+                 or use boundary=\"mvc\"",
+            ),
+            (
+                Error::InexactSolve { why: "row 3 sums to 0.99".into() },
+                "bad_input",
+                "the iterative solve met its tolerance but its weights miss partition of unity (row 3 sums to 0.99): \
+                 the grid barely resolves part of the cage; raise the resolution, or use solver=\"direct\" (exact, \
+                 slower)",
+            ),
+            (
+                Error::SingularFit,
+                "bad_input",
+                "the fit is singular: some cage vertex has no weight on any mesh vertex; pass a positive \
+                 regularization (1e-4 is a good start)",
+            ),
+            (
+                Error::UnknownChoice { option: "solver", value: "cg".into(), allowed: "\"multigrid\" or \"direct\"".into() },
+                "bad_option",
+                "unknown solver 'cg'; use \"multigrid\" or \"direct\"",
+            ),
+            (
+                Error::NoGridForm { method: "mvc" },
+                "bad_option",
+                "method \"mvc\" has no grid to hold its weights; use form=\"dense\", a grid method, or \"green\" (it \
+                 has a grid form)",
+            ),
+            (
+                Error::OutOfRange(Limit::Resolution { value: 8, min: 16, max: 256, default: 64 }),
+                "bad_option",
+                "resolution 8 is out of range; use 16 to 256 cells along the cage's longest axis (64 is a good default)",
+            ),
+            (
+                Error::OutOfRange(Limit::Tol { value: 2.0, default: 1e-8 }),
+                "bad_option",
+                "tol 2 must be between 0 and 1 (1e-8 is the default)",
+            ),
+            (
+                Error::OutOfRange(Limit::TargetVertices { value: 5, min: 8, max: 1000, default: 100 }),
+                "bad_option",
+                "target vertices 5 is out of range: use 8 to 1,000 (100 is a good default)",
+            ),
+            (Error::OutOfRange(Limit::Offset { value: -0.5 }), "bad_option", "cage offset -0.5 must be a positive distance"),
+            (
+                Error::OutOfRange(Limit::Regularization { value: 0.0, default: 0.03 }),
+                "bad_option",
+                "regularization 0 must be positive (0.03 is the default; larger values stay nearer the dense weights)",
+            ),
+            (
+                Error::OutOfRange(Limit::SequenceRegularization { value: -1.0 }),
+                "bad_option",
+                "regularization -1 must be zero or positive",
+            ),
+            (
+                Error::OutOfRange(Limit::NoBones),
+                "bad_option",
+                "max_bones must be at least 1 (engines budget 50 to 150 per mesh)",
+            ),
+            (Error::OutOfRange(Limit::NoInfluences), "bad_option", "max_influences must be at least 1 (engines take 4 or 8)"),
+            (
+                Error::OutOfRange(Limit::BoneBudget { bones: 12, moving: 11, vertices: 10, min: 2, max: 11 }),
+                "bad_option",
+                "max_bones 12 leaves 11 moving bones for 10 vertices: use 2 to 11 bones",
+            ),
+        ];
+        for (e, kind, message) in &cases {
+            assert_eq!(e.to_string(), *message);
+            assert_eq!(e.kind(), *kind, "{message}");
+            // They name no edge, face or point: what Python sees of them is their kind and message.
+            assert_eq!(e.location(), Location::default(), "{message}");
+        }
+    }
+
+    #[test]
+    fn counts_are_grouped_by_thousands() {
+        let shown: Vec<String> = [0, 8, 999, 1000, 12_345, 1_000_000].into_iter().map(grouped).collect();
+        assert_eq!(shown, ["0", "8", "999", "1,000", "12,345", "1,000,000"]);
+    }
+}

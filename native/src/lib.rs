@@ -43,7 +43,7 @@ mod python;
 // The bind and what it is run with.
 pub use base::{bbox, winding_number, BoundaryKind, Cage, Equation, Form, Outside, SolverKind};
 pub use bind::{bind, Binding, FaceTerms, Report, Stage};
-pub use error::{Error, Location, Result};
+pub use error::{Error, Flatness, FreeBoundaryFailure, Limit, Location, Mismatch, Result, Task};
 pub use method::{Method, MethodSpec, METHODS};
 pub use options::{Options, DEFAULT_TOL, MAX_RESOLUTION, MIN_RESOLUTION, OPTIONS};
 pub use progress::Progress;

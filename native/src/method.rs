@@ -200,7 +200,7 @@ impl std::str::FromStr for Method {
             Some(spec) => Ok(spec.method),
             None => {
                 let list: Vec<String> = METHODS.iter().map(|m| format!("\"{}\" ({})", m.name, m.label)).collect();
-                Err(Error::BadOption(format!("unknown method '{s}'; use {}", list.join(", "))))
+                Err(Error::UnknownChoice { option: "method", value: s.into(), allowed: list.join(", ") })
             }
         }
     }

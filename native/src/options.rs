@@ -5,6 +5,7 @@
 
 use crate::base::{BoundaryKind, Form, Outside, SolverKind};
 use crate::method::Method;
+use crate::error::Limit;
 use crate::{Error, Result};
 use serde::Serialize;
 
@@ -168,19 +169,18 @@ pub const OPTIONS: &[OptionSpec] = &[
 pub(crate) fn check(opts: &Options) -> Result<()> {
     let gridded = opts.method.spec().needs_grid() || opts.form == Form::Grid;
     if gridded && !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&opts.resolution) {
-        return Err(Error::BadOption(format!(
-            "resolution {} is out of range; use {MIN_RESOLUTION} to {MAX_RESOLUTION} cells along the cage's longest axis ({DEFAULT_RESOLUTION} is a good default)",
-            opts.resolution
-        )));
+        return Err(Error::OutOfRange(Limit::Resolution {
+            value: opts.resolution,
+            min: MIN_RESOLUTION,
+            max: MAX_RESOLUTION,
+            default: DEFAULT_RESOLUTION,
+        }));
     }
     if !(opts.tol > 0.0 && opts.tol < 1.0) {
-        return Err(Error::BadOption(format!("tol {} must be between 0 and 1 ({DEFAULT_TOL:e} is the default)", opts.tol)));
+        return Err(Error::OutOfRange(Limit::Tol { value: opts.tol, default: DEFAULT_TOL }));
     }
     if opts.form == Form::Grid && !opts.method.spec().needs_grid() && !opts.method.spec().face_terms() {
-        return Err(Error::BadOption(format!(
-            "method \"{}\" has no grid to hold its weights; use form=\"dense\", a grid method, or \"green\" (it has a grid form)",
-            opts.method.spec().name
-        )));
+        return Err(Error::NoGridForm { method: opts.method.spec().name });
     }
     Ok(())
 }

@@ -10,7 +10,7 @@ use common::{blob_in_cage, cube, data_dir, linear_precision_error, load};
 use stokes_cage::BoundaryKind;
 use stokes_cage::Progress;
 use stokes_cage::SolverKind;
-use stokes_cage::{bind, Error, Method, Options, DEFAULT_TOL};
+use stokes_cage::{bind, Error, Limit, Method, Options, DEFAULT_TOL};
 
 // The report's peaks need the counting allocator, which the library leaves to the program (here, the test).
 #[global_allocator]
@@ -157,7 +157,7 @@ fn bad_options_and_inputs_are_clear_errors() {
     let (v, f) = cube();
     let p = [[0.5, 0.5, 0.5]];
     let e = bind(&v, &f, &p, &opts(8), &Progress::none()).unwrap_err();
-    assert!(matches!(e, Error::BadOption(_)) && e.to_string().contains("16 to 256"), "{e}");
+    assert!(matches!(e, Error::OutOfRange(Limit::Resolution { value: 8, .. })) && e.to_string().contains("16 to 256"), "{e}");
     let e = bind(&v, &f, &[], &opts(16), &Progress::none()).unwrap_err();
     assert!(e.to_string().contains("no points"), "{e}");
     let e = bind(&v, &f, &[[f64::NAN, 0.0, 0.0]], &opts(16), &Progress::none()).unwrap_err();

@@ -95,5 +95,5 @@ fn the_closed_form_has_no_grid_form() {
     let (cv, cf, mv) = blob_in_cage(2);
     let o = Options { method: Method::Mvc, form: Form::Grid, ..Options::default() };
     let e = bind(&cv, &cf, &mv, &o, &Progress::none()).unwrap_err();
-    assert!(matches!(e, Error::BadOption(_)) && e.to_string().contains("form=\"dense\""), "{e}");
+    assert!(matches!(e, Error::NoGridForm { method: "mvc" }) && e.to_string().contains("form=\"dense\""), "{e}");
 }

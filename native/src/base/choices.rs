@@ -29,9 +29,11 @@ impl std::str::FromStr for BoundaryKind {
     fn from_str(s: &str) -> Result<Self> {
         match Self::NAMES.iter().find(|(name, _)| *name == s) {
             Some(&(_, kind)) => Ok(kind),
-            None => Err(Error::BadOption(format!(
-                "unknown boundary data '{s}'; use \"mvc\" (mean value slopes, exactly linearly precise), \"clamped\" (zero slope) or \"free\" (only the cage vertices constrained)"
-            ))),
+            None => Err(Error::UnknownChoice {
+                option: "boundary data",
+                value: s.into(),
+                allowed: "\"mvc\" (mean value slopes, exactly linearly precise), \"clamped\" (zero slope) or \"free\" (only the cage vertices constrained)".into(),
+            }),
         }
     }
 }
@@ -71,9 +73,11 @@ impl std::str::FromStr for SolverKind {
     fn from_str(s: &str) -> Result<Self> {
         match Self::NAMES.iter().find(|(name, _)| *name == s) {
             Some(&(_, kind)) => Ok(kind),
-            None => Err(Error::BadOption(format!(
-                "unknown solver '{s}'; use \"multigrid\" (fast, default), \"direct\" (sparse Cholesky, small grids) or \"jacobi\" (damped, reference on tiny grids)"
-            ))),
+            None => Err(Error::UnknownChoice {
+                option: "solver",
+                value: s.into(),
+                allowed: "\"multigrid\" (fast, default), \"direct\" (sparse Cholesky, small grids) or \"jacobi\" (damped, reference on tiny grids)".into(),
+            }),
         }
     }
 }
@@ -103,9 +107,11 @@ impl std::str::FromStr for Outside {
     fn from_str(s: &str) -> Result<Self> {
         match Self::NAMES.iter().find(|(name, _)| *name == s) {
             Some(&(_, rule)) => Ok(rule),
-            None => Err(Error::BadOption(format!(
-                "unknown outside rule '{s}'; use \"deform\" (extend the weights), \"fixed\" (leave those points in place) or \"refuse\""
-            ))),
+            None => Err(Error::UnknownChoice {
+                option: "outside rule",
+                value: s.into(),
+                allowed: "\"deform\" (extend the weights), \"fixed\" (leave those points in place) or \"refuse\"".into(),
+            }),
         }
     }
 }
@@ -131,9 +137,11 @@ impl std::str::FromStr for Form {
     fn from_str(s: &str) -> Result<Self> {
         match Self::NAMES.iter().find(|(name, _)| *name == s) {
             Some(&(_, form)) => Ok(form),
-            None => Err(Error::BadOption(format!(
-                "unknown form '{s}'; use \"dense\" (the weight matrix) or \"grid\" (weights at the grid nodes, interpolated)"
-            ))),
+            None => Err(Error::UnknownChoice {
+                option: "form",
+                value: s.into(),
+                allowed: "\"dense\" (the weight matrix) or \"grid\" (weights at the grid nodes, interpolated)".into(),
+            }),
         }
     }
 }

@@ -18,6 +18,7 @@ use crate::solve::{solve_blocks, Equation, SolveOptions, Solved, SolverKind};
 use crate::stencil::Domain;
 use crate::weights::SamplePlan;
 use crate::stencil::LANES;
+use crate::error::FreeBoundaryFailure;
 use crate::{Error, Result};
 use glam::DVec3;
 use ndarray::Array2;
@@ -72,10 +73,7 @@ pub(super) fn solved_weights(
         // at tol 1e-12, where the direct solve is exact to 3e-10). Small grids then take the exact solve.
         Err(Error::Internal(why)) if equation == Equation::Biharmonic && opts.solver == SolverKind::Multigrid => {
             if dom.n() > DIRECT_FALLBACK_NODES {
-                return Err(Error::BadInput(format!(
-                    "the iterative solve met its tolerance but its weights miss partition of unity ({why}): the grid barely \
-                     resolves part of the cage; raise the resolution, or use solver=\"direct\" (exact, slower)"
-                )));
+                return Err(Error::InexactSolve { why });
             }
             let exact = Options { solver: SolverKind::Direct, ..opts.clone() };
             let solved = stages.time("solve", || solve(equation, &exact, &dom, &bd, progress))?;
@@ -216,11 +214,7 @@ pub(super) fn free_weights(input: &Validated, vox: Voxelized, opts: &Options, st
             None => polish::polish(cage, pts, &mut weights, opts.tol)?,
         };
         if polished.defect > FREE_DEFECT_TOLERANCE {
-            return Err(Error::BadInput(format!(
-                "the free-boundary weights miss linear precision by {:.1e} of the cage size: the energy is nearly singular at this \
-                 resolution (a thin part of the cage the grid does not resolve); raise the resolution or use boundary=\"mvc\"",
-                polished.defect
-            )));
+            return Err(Error::FreeBoundary(FreeBoundaryFailure::Imprecise { defect: polished.defect }));
         }
         match &mut form {
             Some(g) => share_welded(cage, &mut g.node_weights),

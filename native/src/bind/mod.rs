@@ -25,6 +25,7 @@ use crate::progress::Progress;
 use crate::stencil::Domain;
 use crate::voxel::{inside_mask, outside_flags, Grid};
 use crate::weights::SamplePlan;
+use crate::error::Task;
 use crate::{Error, Result};
 use glam::DVec3;
 use ndarray::Array2;
@@ -145,7 +146,7 @@ pub fn bind(
 
 fn check_points(points: &[[f64; 3]]) -> Result<Vec<DVec3>> {
     if points.is_empty() {
-        return Err(Error::BadInput("no points to bind: the mesh has no vertices".into()));
+        return Err(Error::EmptyMesh { task: Task::Bind });
     }
     if let Some(i) = points.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
         return Err(Error::NonFinite { what: "mesh vertex", index: i });

@@ -18,6 +18,7 @@
 //! Shapes: weights N x C, frames F x N x 3 (flat, frame-major), rest cage C x 3. Outputs: cages F x C x 3,
 //! residuals F x N x 3, per-frame error over the diagonal (RMS and max of |R_f|).
 
+use crate::error::{Limit, Mismatch};
 use crate::{Error, Result};
 use faer::linalg::solvers::Solve;
 use faer::Mat;
@@ -64,25 +65,22 @@ pub fn fit_cage_sequence(
 ) -> Result<SequenceFit> {
     let t0 = std::time::Instant::now();
     if n == 0 || c == 0 || weights.len() != n * c {
-        return Err(Error::BadInput(format!("weights must be mesh vertices x cage vertices, got {} values for {n} x {c}", weights.len())));
+        return Err(Error::Mismatch(Mismatch::Weights { values: weights.len(), vertices: n, cage_vertices: c }));
     }
     if frames.is_empty() || frames.len() % (n * 3) != 0 {
-        return Err(Error::BadInput(format!(
-            "frames must be (frames, {n}, 3), matching the {n} mesh vertices the weights were bound for; got {} values",
-            frames.len()
-        )));
+        return Err(Error::Mismatch(Mismatch::Frames { values: frames.len(), vertices: n }));
     }
     if rest_cage.len() != c * 3 {
-        return Err(Error::BadInput(format!("the rest cage must be ({c}, 3) to match the weights; got {} values", rest_cage.len())));
+        return Err(Error::Mismatch(Mismatch::RestCage { values: rest_cage.len(), cage_vertices: c }));
     }
     if !(regularization.is_finite() && regularization >= 0.0) {
-        return Err(Error::BadOption(format!("regularization {regularization} must be zero or positive")));
+        return Err(Error::OutOfRange(Limit::SequenceRegularization { value: regularization }));
     }
     if let Some(i) = frames.iter().position(|x| !x.is_finite()) {
         return Err(Error::NonFinite { what: "frame coordinate", index: i });
     }
     if let Some(&[a, b]) = cage_edges.iter().find(|e| e[0] as usize >= c || e[1] as usize >= c) {
-        return Err(Error::BadInput(format!("cage edge ({a}, {b}) names a vertex beyond the {c} cage vertices")));
+        return Err(Error::EdgeOutOfRange { a, b, cage_vertices: c });
     }
     let nf = frames.len() / (n * 3);
     let w = Mat::<f64>::from_fn(n, c, |i, j| weights[i * c + j]);
@@ -108,13 +106,7 @@ pub fn fit_cage_sequence(
             rhs[(i, k)] += pull[(i, k % 3)];
         }
     }
-    let chol = a.llt(faer::Side::Lower).map_err(|_| {
-        Error::BadInput(
-            "the fit is singular: some cage vertex has no weight on any mesh vertex; pass a positive \
-             regularization (1e-4 is a good start)"
-                .into(),
-        )
-    })?;
+    let chol = a.llt(faer::Side::Lower).map_err(|_| Error::SingularFit)?;
     let x = chol.solve(&rhs); // C x 3F
     let fitted = &w * &x; // N x 3F
     let mut cages = vec![0.0; nf * c * 3];

@@ -6,6 +6,7 @@
 
 pub use crate::base::{bbox, Cage};
 use crate::base::winding_number;
+use crate::error::Flatness;
 use crate::{Error, Result};
 use glam::DVec3;
 use std::collections::HashMap;
@@ -30,7 +31,7 @@ pub fn validate_cage(vertices: &[[f64; 3]], faces: &[Vec<i64>]) -> Result<Cage> 
     let (lo, hi) = bbox(&verts);
     let diag = (hi - lo).length();
     if diag <= 0.0 {
-        return Err(Error::BadInput("all cage vertices are at one position; the cage encloses no volume".into()));
+        return Err(Error::NoVolume { flat: Flatness::Point });
     }
 
     let mut warnings = Vec::new();
@@ -125,7 +126,7 @@ pub fn validate_cage(vertices: &[[f64; 3]], faces: &[Vec<i64>]) -> Result<Cage> 
         gram += glam::DMat4::from_cols(a * a.x, a * a.y, a * a.z, a * a.w);
     }
     if gram.determinant().abs() <= 1e-300 {
-        return Err(Error::BadInput("all cage vertices lie in one plane; the cage encloses no volume".into()));
+        return Err(Error::NoVolume { flat: Flatness::Plane });
     }
     let gi = gram.inverse();
     let gram_inverse = std::array::from_fn(|r| std::array::from_fn(|c| gi.col(c)[r]));
@@ -503,6 +504,6 @@ pub(crate) mod tests {
         assert!(matches!(validate_cage(&v, &g).unwrap_err(), Error::DegenerateFace { .. }));
         // all vertices at one spot
         let w = vec![[1.0, 1.0, 1.0]; 8];
-        assert!(matches!(validate_cage(&w, &f).unwrap_err(), Error::BadInput(_)));
+        assert!(matches!(validate_cage(&w, &f).unwrap_err(), Error::NoVolume { flat: Flatness::Point }));
     }
 }

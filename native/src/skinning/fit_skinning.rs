@@ -30,6 +30,7 @@
 //! report with the error of every frame.
 
 use super::simplex_lsq::sparse_fit;
+use crate::error::{Limit, Mismatch};
 use crate::{Error, Result};
 use crate::progress::Progress;
 use rayon::prelude::*;
@@ -303,35 +304,23 @@ fn report(input: &SkinningInput, opts: &SkinningOptions, bones: usize, k: usize,
 fn check(input: &SkinningInput, opts: &SkinningOptions) -> Result<usize> {
     let (n, c) = (input.vertices, input.cage_vertices);
     if n == 0 || c == 0 || input.weights.len() != n * c {
-        return Err(Error::BadInput(format!(
-            "weights must be mesh vertices x cage vertices, got {} values for {n} x {c}",
-            input.weights.len()
-        )));
+        return Err(Error::Mismatch(Mismatch::Weights { values: input.weights.len(), vertices: n, cage_vertices: c }));
     }
     if input.rest_cage.len() != c * 3 {
-        return Err(Error::BadInput(format!(
-            "the rest cage must be ({c}, 3) to match the {c} weight columns; got {} values",
-            input.rest_cage.len()
-        )));
+        return Err(Error::Mismatch(Mismatch::SkinningRestCage { values: input.rest_cage.len(), cage_vertices: c }));
     }
     if input.cage_frames.is_empty() || input.cage_frames.len() % (c * 3) != 0 {
-        return Err(Error::BadInput(format!(
-            "cage frames must be (frames, {c}, 3) for a {c}-vertex cage; got {} values",
-            input.cage_frames.len()
-        )));
+        return Err(Error::Mismatch(Mismatch::CageFrames { values: input.cage_frames.len(), cage_vertices: c }));
     }
     let nf = input.cage_frames.len() / (c * 3);
     if let Some(tg) = input.targets {
         if tg.len() != nf * n * 3 {
-            return Err(Error::BadInput(format!(
-                "targets must be ({nf}, {n}, 3): an offset per frame and mesh vertex; got {} values",
-                tg.len()
-            )));
+            return Err(Error::Mismatch(Mismatch::Targets { values: tg.len(), frames: nf, vertices: n }));
         }
     }
     if let Some(p) = input.rest_points {
         if p.len() != n * 3 {
-            return Err(Error::BadInput(format!("rest points must be ({n}, 3); got {} values", p.len())));
+            return Err(Error::Mismatch(Mismatch::RestPoints { values: p.len(), vertices: n }));
         }
     }
     for (what, values) in [("weight", input.weights), ("cage frame coordinate", input.cage_frames), ("rest cage coordinate", input.rest_cage)]
@@ -341,16 +330,13 @@ fn check(input: &SkinningInput, opts: &SkinningOptions) -> Result<usize> {
         }
     }
     if opts.max_bones == Some(0) {
-        return Err(Error::BadOption("max_bones must be at least 1 (engines budget 50 to 150 per mesh)".into()));
+        return Err(Error::OutOfRange(Limit::NoBones));
     }
     if opts.max_influences == 0 {
-        return Err(Error::BadOption("max_influences must be at least 1 (engines take 4 or 8)".into()));
+        return Err(Error::OutOfRange(Limit::NoInfluences));
     }
     if !(opts.regularization.is_finite() && opts.regularization > 0.0) {
-        return Err(Error::BadOption(format!(
-            "regularization {} must be positive (0.03 is the default; larger values stay nearer the dense weights)",
-            opts.regularization
-        )));
+        return Err(Error::OutOfRange(Limit::Regularization { value: opts.regularization, default: DEFAULT_REGULARIZATION }));
     }
     Ok(nf)
 }

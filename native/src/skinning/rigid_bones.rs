@@ -24,6 +24,7 @@
 //! weight sits at rest: the weighted mean of its vertices).
 
 use super::simplex_lsq::sparse_fit;
+use crate::error::Limit;
 use crate::{Error, Result};
 use crate::progress::Progress;
 use faer::Mat;
@@ -66,11 +67,13 @@ pub fn fit_rigid_bones(
     let n = rest.len() / 3;
     let moving = bones - static_bone as usize;
     if moving == 0 || moving > n {
-        return Err(Error::BadOption(format!(
-            "max_bones {bones} leaves {moving} moving bones for {n} vertices: use {} to {} bones",
-            1 + static_bone as usize,
-            n + static_bone as usize
-        )));
+        return Err(Error::OutOfRange(Limit::BoneBudget {
+            bones,
+            moving,
+            vertices: n,
+            min: 1 + static_bone as usize,
+            max: n + static_bone as usize,
+        }));
     }
     let p: Vec<[f64; 3]> = rest.chunks(3).map(|x| [x[0], x[1], x[2]]).collect();
     let cluster = trajectory_kmeans(targets, frames, n, moving);

@@ -14,6 +14,7 @@
 //! that would exhaust the machine is refused with a resolution that fits instead of being killed.
 
 use crate::progress::Progress;
+use crate::error::FreeBoundaryFailure;
 use crate::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::DenseSolveCore;
@@ -68,12 +69,7 @@ pub fn solve_point_constrained(
     // Live while the factor is: A's triplets (the caller's), B, the factor's values, then Z and U.
     let held = std::mem::size_of_val(lower) + b.compute_nnz() * (f64_bytes + std::mem::size_of::<usize>());
     fits(symbolic.len_val() * f64_bytes, held + 2 * n * k * f64_bytes)?;
-    let out_of_memory = || {
-        Error::BadInput(format!(
-            "the free-boundary factorisation ran out of memory ({:.2} GB for its factor); lower the resolution or use boundary=\"mvc\"",
-            (symbolic.len_val() * f64_bytes) as f64 / 1e9
-        ))
-    };
+    let out_of_memory = || Error::FreeBoundary(FreeBoundaryFailure::OutOfMemory { factor_bytes: symbolic.len_val() * f64_bytes });
     let mut values: Vec<f64> = Vec::new();
     values.try_reserve_exact(symbolic.len_val()).map_err(|_| out_of_memory())?;
     values.resize(symbolic.len_val(), 0.0);
@@ -81,10 +77,7 @@ pub fn solve_point_constrained(
         .map_err(|_| out_of_memory())?;
     let llt = symbolic
         .factorize_numeric_llt::<f64>(&mut values, b.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut scratch), Default::default())
-        .map_err(|_| Error::BadInput(
-            "the free-boundary energy is singular: part of the cage's interior is cut off from the cage's vertices at this resolution \
-             (a thin part the grid does not resolve); raise the resolution or use boundary=\"mvc\"".into(),
-        ))?;
+        .map_err(|_| Error::FreeBoundary(FreeBoundaryFailure::Singular))?;
     drop(scratch);
     drop(b);
     let (p0, p1) = progress_span;
@@ -115,10 +108,7 @@ pub fn solve_point_constrained(
     let lu = s.as_ref().partial_piv_lu();
     let s_inv = lu.inverse();
     if s_inv.col_iter().any(|c| c.iter().any(|v| !v.is_finite())) {
-        return Err(Error::BadInput(
-            "the cage's vertices do not pin the free-boundary weights (they lie in one plane, or several share a grid cell); \
-             raise the resolution or use boundary=\"mvc\"".into(),
-        ));
+        return Err(Error::FreeBoundary(FreeBoundaryFailure::Unpinned));
     }
     Ok(PointConstrained { z, s_inv })
 }

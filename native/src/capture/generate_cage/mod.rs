@@ -25,6 +25,7 @@ mod decimate;
 mod level_set;
 mod quadric;
 
+use crate::error::{Limit, Task};
 use crate::{Error, Result};
 use crate::base::geometry::point_triangle_distance;
 use crate::progress::Progress;
@@ -37,6 +38,10 @@ pub use crate::base::geometry::triangles_intersect;
 
 /// Default offset from the mesh, as a fraction of its bounding-box diagonal.
 const DEFAULT_OFFSET: f64 = 0.03;
+/// The range of `CageOptions::target_vertices`, and its default.
+const MIN_TARGET_VERTICES: usize = 8;
+const MAX_TARGET_VERTICES: usize = 1000;
+const DEFAULT_TARGET_VERTICES: usize = 100;
 /// Grid step over the offset: h·√3 < offset puts every mesh vertex strictly inside (see step 2).
 const STEP: f64 = 0.56;
 /// The decimation keeps the surface at least this fraction of the offset away from every mesh vertex.
@@ -54,7 +59,7 @@ pub struct CageOptions {
 
 impl Default for CageOptions {
     fn default() -> Self {
-        CageOptions { target_vertices: 100, offset: None, max_cells: 160 }
+        CageOptions { target_vertices: DEFAULT_TARGET_VERTICES, offset: None, max_cells: 160 }
     }
 }
 
@@ -97,23 +102,25 @@ pub struct GeneratedCage {
 pub fn generate_cage(points: &[[f64; 3]], faces: &[Vec<u32>], opt: &CageOptions, progress: &Progress) -> Result<GeneratedCage> {
     let t0 = Instant::now();
     if points.is_empty() {
-        return Err(Error::BadInput("generate a cage: the mesh has no vertices".into()));
+        return Err(Error::EmptyMesh { task: Task::GenerateCage });
     }
     if let Some(i) = points.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
         return Err(Error::NonFinite { what: "mesh vertex", index: i });
     }
-    if !(8..=1000).contains(&opt.target_vertices) {
-        return Err(Error::BadOption(format!(
-            "target vertices {} is out of range: use 8 to 1,000 (100 is a good default)",
-            opt.target_vertices
-        )));
+    if !(MIN_TARGET_VERTICES..=MAX_TARGET_VERTICES).contains(&opt.target_vertices) {
+        return Err(Error::OutOfRange(Limit::TargetVertices {
+            value: opt.target_vertices,
+            min: MIN_TARGET_VERTICES,
+            max: MAX_TARGET_VERTICES,
+            default: DEFAULT_TARGET_VERTICES,
+        }));
     }
     let pts: Vec<DVec3> = points.iter().map(|p| DVec3::from_array(*p)).collect();
     let (lo, hi) = crate::mesh::cage::bbox(&pts);
     let diag = (hi - lo).length().max(1e-12);
     let mut offset = opt.offset.unwrap_or(DEFAULT_OFFSET * diag);
     if !(offset.is_finite() && offset > 0.0) {
-        return Err(Error::BadOption(format!("cage offset {offset} must be a positive distance")));
+        return Err(Error::OutOfRange(Limit::Offset { value: offset }));
     }
     let mut warnings = Vec::new();
     // Cap the cell count.
