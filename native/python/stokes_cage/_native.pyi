@@ -1,4 +1,4 @@
-"""Types of the Rust extension module (native/src/python.rs). The public API is the package's own
+"""Types of the Rust extension module (native/src/python/). The public API is the package's own
 functions (``stokes_cage.bind`` and so on), which normalise their inputs and call these."""
 from typing import Callable, Literal, Mapping, Optional, TypedDict, Union
 
