@@ -69,6 +69,7 @@ pub fn deform_offset(
 
 /// A binding's rows as views, for [`deform_binding`]: the dense weights W (N x C), or the grid's cells
 /// (corners and coefficients, N x 8) and node rows U (M x C).
+#[cfg_attr(not(feature = "python"), allow(dead_code))] // the Python module's: Binding.deform
 pub enum Rows<'a> {
     Dense(ArrayView2<'a, f64>),
     Grid { corners: ArrayView2<'a, u32>, coefficients: ArrayView2<'a, f64>, nodes: ArrayView2<'a, f64> },
@@ -76,12 +77,14 @@ pub enum Rows<'a> {
 
 /// Green coordinates' face terms as views: ψ (rows as the binding's: its points, or through the grid its
 /// nodes; x T), the triangles (T x 3) and the rest cage (C x 3) each triangle's stretch is measured against.
+#[cfg_attr(not(feature = "python"), allow(dead_code))] // the Python module's: Binding.deform
 pub struct Faces<'a> {
     pub weights: ArrayView2<'a, f64>,
     pub triangles: ArrayView2<'a, u32>,
     pub rest_cage: ArrayView2<'a, f64>,
 }
 
+#[cfg_attr(not(feature = "python"), allow(dead_code))] // the Python module's: Binding.deform
 impl Rows<'_> {
     fn handles(&self) -> usize {
         match self {
@@ -99,6 +102,7 @@ impl Rows<'_> {
 }
 
 /// s_j n'_j (T x 3) of one pose (C x 3): [`face_vectors`](crate::kernels::green::face_vectors) on views.
+#[cfg_attr(not(feature = "python"), allow(dead_code))] // the Python module's: Binding.deform
 pub fn pose_face_vectors(faces: &Faces, pose: ArrayView2<f64>) -> Array2<f64> {
     let to = |a: ArrayView2<f64>| a.rows().into_iter().map(|r| glam::DVec3::new(r[0], r[1], r[2])).collect::<Vec<_>>();
     let tris: Vec<[u32; 3]> = faces.triangles.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
@@ -110,6 +114,7 @@ pub fn pose_face_vectors(faces: &Faces, pose: ArrayView2<f64>) -> Array2<f64> {
 /// weights (P' = W C'), or the grid (Y = U C' per node, then 8 per point; W is never formed), plus Green's
 /// face terms Ψ F(C') (F the triangles' stretched normals). With `rest` (the rest points, the rest cage),
 /// the offset form p + W (C' − C) (+ Ψ (F(C') − F(C))), exact at rest.
+#[cfg_attr(not(feature = "python"), allow(dead_code))] // the Python module's: Binding.deform
 pub fn deform_binding(
     rows: &Rows,
     faces: Option<&Faces>,
@@ -179,6 +184,7 @@ pub fn deform_binding(
 }
 
 /// A shape as Python writes it: `(3,)`, `(5, 2)`.
+#[cfg_attr(not(feature = "python"), allow(dead_code))] // the Python module's: Binding.deform
 pub fn shape_text(shape: &[usize]) -> String {
     match shape {
         [one] => format!("({one},)"),
