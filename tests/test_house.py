@@ -16,10 +16,13 @@ LIMIT = 600
 
 
 def _tracked():
-    out = subprocess.run(["git", "ls-files", *SOURCES], cwd=ROOT, capture_output=True, text=True)
-    if out.returncode == 0 and out.stdout.strip():
-        return [ROOT / f for f in out.stdout.split()]
-    return [p for d in SOURCES for p in (ROOT / d).rglob("*")]   # an export without .git
+    try:
+        out = subprocess.run(["git", "ls-files", *SOURCES], cwd=ROOT, capture_output=True, text=True)
+        if out.returncode == 0 and out.stdout.strip():
+            return [ROOT / f for f in out.stdout.split()]
+    except OSError:   # no git on this machine (the Windows Python under Wine)
+        pass
+    return [p for d in SOURCES for p in (ROOT / d).rglob("*")]   # or an export without .git
 
 
 def test_no_source_file_reaches_600_lines():
