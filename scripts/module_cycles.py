@@ -21,7 +21,7 @@ def modules(src: Path) -> dict:
         if parts[-1] == "mod" or parts == ["lib"]:
             parts = parts[:-1]
         parent = "::".join(["crate"] + parts[:-1])
-        text = f.read_text().replace("super::*", "")
+        text = f.read_text(encoding="utf-8").replace("super::*", "")
         out["::".join(parts)] = re.sub(r"\bsuper::", parent + "::", text)
     return out
 

@@ -28,7 +28,7 @@ def _tracked():
 def test_no_source_file_reaches_600_lines():
     files = [p for p in _tracked() if p.suffix in SUFFIXES and p.is_file()]
     assert len(files) > 100, f"found only {len(files)} source files under {SOURCES}"
-    long = {str(p.relative_to(ROOT)): n for p in files if (n := len(p.read_text().splitlines())) >= LIMIT}
+    long = {str(p.relative_to(ROOT)): n for p in files if (n := len(p.read_text(encoding="utf-8").splitlines())) >= LIMIT}
     assert not long, f"split these by concept (each under {LIMIT} lines): {long}"
 
 
