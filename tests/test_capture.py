@@ -117,3 +117,17 @@ def test_generate_cage_encloses_the_mesh_and_binds(data):
     assert b.report["points_outside_cage"] == 0
     with pytest.raises(sc.StokesCageError, match="8 to 1,000"):
         sc.generate_cage(mv, mf, target_vertices=2)
+
+
+def test_fit_refuses_a_green_binding_rather_than_fit_its_vertex_terms_alone():
+    from standin import squashed_sphere_in_cage
+    cv, cf, mv = squashed_sphere_in_cage(6, 8)
+    green = sc.bind(cv, cf, mv, method="green")
+    frames = np.stack([mv, mv * 1.1])
+    with pytest.raises(sc.StokesCageError, match="Green coordinates binding cannot fit cage poses"):
+        sc.fit_cage_sequence(green, frames, rest_cage=cv, cage_faces=cf)
+    with pytest.raises(sc.StokesCageError, match="Green coordinates binding cannot fit cage poses"):
+        sc.rebuild_frames(green, np.stack([cv, cv]), np.zeros((2, len(mv), 3)))
+    exact = sc.bind(cv, cf, mv, resolution=16)   # the same call with an exact binding fits
+    cages, residuals = sc.fit_cage_sequence(exact, frames, rest_cage=cv, cage_faces=cf)
+    assert cages.shape == (2, len(cv), 3) and residuals.shape == (2, len(mv), 3)

@@ -57,13 +57,20 @@ def read_influence(mesh, meta: dict, vertices) -> np.ndarray:
 
 
 def describe(meta: dict) -> str:
-    """Where a binding's weights live, for its box in the panel: "grid 64 (9,037 nodes)"."""
-    return storages.of(meta).describe(meta)
+    """Where a binding's weights live, for its box in the panel: "grid 64 (9,037 nodes)"; a storage this
+    add-on does not know (a newer one's) is named, not raised: the panel draws on every redraw."""
+    try:
+        return storages.of(meta).describe(meta)
+    except ValueError:
+        return f"storage '{meta.get('storage')}' of a newer Stokes Cage"
 
 
 def sequence_problem(meta: dict):
     """Why Fit Cage to Sequence cannot use this binding, or None."""
-    return storages.of(meta).sequence_problem(meta)
+    try:
+        return storages.of(meta).sequence_problem(meta)
+    except ValueError as e:
+        return str(e)
 
 
 def read_weights(mesh, cage_vertices: int, prefix: str = NAMESPACE) -> np.ndarray:

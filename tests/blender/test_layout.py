@@ -79,3 +79,14 @@ def test_the_registry_finds_every_storage_module(extension):
     assert storages.has_face_terms(legacy) and not storages.has_face_terms(dict(storage="GRID"))
     with pytest.raises(ValueError, match="unknown"):
         storages.of(dict(storage="FUTURE"))
+
+
+def test_a_newer_storage_is_named_not_raised_where_the_panel_and_the_fit_ask(extension):
+    # The panel describes a binding on every redraw and Fit Cage to Sequence asks first: a file bound by a
+    # newer add-on, with a storage this one does not know, must read as such, not fail each redraw.
+    import importlib
+    storage = importlib.import_module(f"{extension}.storage")
+    future = dict(storage="FUTURE", cage_vertices=8)
+    assert storage.describe(future) == "storage 'FUTURE' of a newer Stokes Cage"
+    assert "unknown to this version of Stokes Cage: update it" in storage.sequence_problem(future)
+    assert storage.describe(dict(storage="TOPK", cage_vertices=8, top_k=4)).startswith("top 4")

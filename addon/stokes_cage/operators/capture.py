@@ -85,12 +85,12 @@ class OBJECT_OT_stokes_cage_fit_sequence(BoundMeshFrameRange, worker.Worker, bpy
         cage = bpy.data.objects.get(meta.get("cage", ""))
         if cage is None:
             return f"the cage '{meta.get('cage')}' of {obj.name} no longer exists: bind again"
+        problem = storage.binding_problem(obj, meta)   # first: a newer add-on's binding says so
+        if problem:
+            return f"{obj.name}: {problem}"
         problem = storage.sequence_problem(meta)   # the fit solves a linear system in the cage
         if problem:
             return f"{obj.name} {problem}"
-        problem = storage.binding_problem(obj, meta)
-        if problem:
-            return f"{obj.name}: {problem}"
         c = len(cage.data.vertices)
         self._obj, self._cage = obj, cage
         self._weights = storage.read_dense_weights(obj.data, meta)

@@ -63,8 +63,15 @@ def cage_edges(cage_faces) -> list:
 
 
 def _weights(weights):
-    """The (N, C) weights of a :class:`Binding`, or the matrix itself."""
-    return weights.weights if isinstance(weights, Binding) else weights
+    """The (N, C) weights of a :class:`Binding`, or the matrix itself. A Green coordinates binding is
+    refused: its face terms are not linear in the cage, so a least-squares fit of cage poses through its
+    vertex terms alone would fit the wrong deformer without a word."""
+    if isinstance(weights, Binding):
+        if weights.faces is not None:
+            raise StokesCageError("a Green coordinates binding cannot fit cage poses (its face terms are not "
+                                  "linear in the cage); bind with method=\"projected_harmonic\" for the fit")
+        return weights.weights
+    return weights
 
 
 def fit_cage_sequence(weights, frames, *, rest_cage, cage_faces=None, regularization: float = 1e-4) -> SequenceFit:
