@@ -100,3 +100,15 @@ def test_the_fits_take_the_binding():
     frames = sc.deform(b, poses)
     fit = sc.fit_cage_sequence(b, frames, rest_cage=cv, cage_faces=cf)
     np.testing.assert_allclose(sc.rebuild_frames(b, fit[0], fit[1]), frames, atol=1e-9)
+
+
+@pytest.mark.parametrize("kw", [dict(method="green"), dict(method="green", form="grid")], ids=["dense", "grid"])
+def test_face_terms_pickle_on_their_own(kw):
+    cv, cf, mv = _setup()
+    faces = sc.bind(cv, cf, mv, resolution=20, **kw).faces
+    again = pickle.loads(pickle.dumps(faces))
+    assert isinstance(again, sc.FaceTerms)
+    for name in ("weights", "triangles", "rest_cage"):
+        assert np.array_equal(getattr(again, name), getattr(faces, name)), name
+    pose = cv * [1.0, 1.2, 0.9]
+    assert np.array_equal(again.vectors(pose), faces.vectors(pose))

@@ -291,6 +291,14 @@ impl FaceTerms {
         Ok(PyArray3::from_owned_array(py, out).into_any())
     }
 
+    /// Pickled as its three arrays (through the grid, ψ interpolated first): a FaceTerms on its own carries
+    /// no grid to interpolate from once unpickled.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let (py, f) = (slf.py(), slf.get());
+        let args = (f.weights(py)?, f.triangles(py), f.rest_cage(py));
+        Ok((slf.get_type().into_any(), args.into_pyobject(py)?))
+    }
+
     fn __repr__(&self, py: Python<'_>) -> String {
         let through = if self.grid.is_some() { ", through the grid" } else { "" };
         format!("FaceTerms({} triangles{through})", self.triangles.bind(py).shape()[0])
