@@ -27,7 +27,7 @@ topk, pc2, frames, problem = (_load(n) for n in ("topk", "pc2", "frames", "probl
 def test_utils_never_import_bpy():
     import ast
     for p in UTILS.glob("*.py"):
-        for node in ast.walk(ast.parse(p.read_text())):
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Import):
                 assert all(a.name.split(".")[0] in {"numpy", "struct"} for a in node.names), p.name
             elif isinstance(node, ast.ImportFrom):

@@ -46,7 +46,7 @@ def test_fields_of_other_errors():
 
 
 def _stub_functions():
-    tree = ast.parse(STUB.read_text())
+    tree = ast.parse(STUB.read_text(encoding="utf-8"))
     return {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}, tree
 
 
@@ -65,7 +65,7 @@ def test_the_stub_lists_every_function_with_its_parameters():
         params = [a.arg for a in node.args.args]
         assert params == list(inspect.signature(getattr(sc._native, name)).parameters), name
     for name in ("StokesCageError", "Cancelled", "MIN_RESOLUTION", "MAX_RESOLUTION", "OPTION_NAMES"):
-        assert name in STUB.read_text() and hasattr(sc._native, name)
+        assert name in STUB.read_text(encoding="utf-8") and hasattr(sc._native, name)
 
 
 def test_the_stub_literals_are_what_the_core_accepts():

@@ -32,7 +32,7 @@ def imports(path: Path) -> set:
     name = module_name(path)
     package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.ImportFrom) and node.level:
             base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
             base = f"{base}.{node.module}" if node.module else base
@@ -53,7 +53,7 @@ def test_no_storage_name_outside_the_registry():
     for path in SOURCES:
         if "storages" in path.relative_to(ADDON).parts:
             continue
-        for node in ast.walk(ast.parse(path.read_text())):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Constant) and node.value in TAGS:
                 found.append(f"{path.relative_to(ADDON)}:{node.lineno}: {node.value!r}")
             if isinstance(node, (ast.Compare, ast.Match)) and "Constant(value='storage')" in ast.dump(node):
@@ -62,7 +62,7 @@ def test_no_storage_name_outside_the_registry():
 
 
 def test_every_source_file_is_under_600_lines():
-    long = {str(p.relative_to(ADDON)): n for p in SOURCES if (n := len(p.read_text().splitlines())) >= 600}
+    long = {str(p.relative_to(ADDON)): n for p in SOURCES if (n := len(p.read_text(encoding="utf-8").splitlines())) >= 600}
     assert not long, long
 
 
