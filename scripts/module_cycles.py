@@ -94,12 +94,19 @@ def cycles(g: dict) -> list:
     return out
 
 
+def folders(g: dict) -> dict:
+    """The same graph between top-level modules (a folder and everything in it as one): mesh <-> voxel is a
+    circle there even where no two files import each other."""
+    top = {}
+    for a, bs in g.items():
+        top.setdefault(a.split("::")[0], set()).update(b.split("::")[0] for b in bs if b.split("::")[0] != a.split("::")[0])
+    return top
+
+
 if __name__ == "__main__":
     src = Path(sys.argv[1] if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "native" / "src")
     g = graph(src)
-    top = {}   # the same graph between top-level modules (folders): mesh <-> voxel is a circle too
-    for a, bs in g.items():
-        top.setdefault(a.split("::")[0], set()).update(b.split("::")[0] for b in bs if b.split("::")[0] != a.split("::")[0])
+    top = folders(g)
     found = cycles(g) + [c for c in cycles(top) if c not in cycles(g)]
     g = {**g, **{k: v for k, v in top.items() if k not in g}} | {k: g.get(k, set()) | v for k, v in top.items()}
     for c in found:

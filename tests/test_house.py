@@ -8,7 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
-from module_cycles import cycles, graph  # noqa: E402
+from module_cycles import cycles, folders, graph  # noqa: E402
 
 SOURCES = ("native", "addon", "scripts", "tests")
 SUFFIXES = {".rs", ".py", ".sh"}
@@ -35,9 +35,7 @@ def test_no_source_file_reaches_600_lines():
 def test_the_native_crate_has_no_import_circle():
     g = graph(ROOT / "native" / "src")
     assert len(g) > 40 and sum(map(len, g.values())) > 100, "the module graph came out nearly empty"
-    top = {}
-    for a, bs in g.items():
-        top.setdefault(a.split("::")[0], set()).update(b.split("::")[0] for b in bs if b.split("::")[0] != a.split("::")[0])
+    top = folders(g)
     assert cycles(g) == [], f"modules that import each other: {cycles(g)}"
     assert cycles(top) == [], f"folders that import each other: {cycles(top)}"
 
