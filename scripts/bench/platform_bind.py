@@ -61,15 +61,16 @@ def booted_wine(env):
         # Its services outlive it: they must not hold a pipe of ours open (a run's output would never end).
         subprocess.run(["wineboot"], env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                        stderr=subprocess.DEVNULL)
-        settle(env)
+        settle()
         yield
     finally:
         subprocess.run(["wineserver", "-k"], env=env)
 
 
-def settle(env, quiet_for: float = 2.0, at_most: float = 60.0) -> None:
-    """Waits until Wine's own processes have used no CPU for `quiet_for` seconds (at most `at_most`)."""
-    def busy() -> int:
+def settle(quiet_for: float = 2.0, at_most: float = 60.0, idle_share: float = 0.02) -> None:
+    """Waits until Wine's own processes use at most `idle_share` of one core over `quiet_for` seconds (at
+    most `at_most`). Not zero: a booted winedevice.exe keeps ticking at about 1% for good."""
+    def busy() -> int:   # their CPU time so far, in clock ticks (100 a second)
         ticks = 0
         for stat in Path("/proc").glob("[0-9]*/stat"):
             try:
@@ -81,12 +82,12 @@ def settle(env, quiet_for: float = 2.0, at_most: float = 60.0) -> None:
                 fields = parts[1].split()
                 ticks += int(fields[11]) + int(fields[12])   # utime + stime
         return ticks
-    start, last, quiet_since = time.monotonic(), busy(), time.monotonic()
-    while time.monotonic() - start < at_most and time.monotonic() - quiet_since < quiet_for:
-        time.sleep(0.5)
-        now = busy()
-        if now != last:
-            last, quiet_since = now, time.monotonic()
+    start = time.monotonic()
+    while time.monotonic() - start < at_most:
+        before = busy()
+        time.sleep(quiet_for)
+        if busy() - before <= idle_share * 100 * quiet_for:
+            return
 
 
 def winpath(p: Path) -> str:
