@@ -37,29 +37,29 @@ def write_vector(mesh, name: str, values: np.ndarray, domain: str = "POINT") -> 
 
 
 def read_vector(mesh, name: str) -> np.ndarray:
-    """A point FLOAT_VECTOR attribute, (N, 3) float64."""
-    out = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    """A FLOAT_VECTOR attribute, (N, 3) float64."""
+    out = np.empty(len(mesh.attributes[name].data) * 3, dtype=np.float32)
     mesh.attributes[name].data.foreach_get("vector", out)
     return out.reshape(-1, 3).astype(np.float64)
 
 
-def write_lanes(mesh, weights: np.ndarray, name: str) -> None:
-    """Weights (M, H) as ceil(H / 3) vector attributes "<name><m>" = columns 3m, 3m + 1, 3m + 2 (zero past H):
-    the tree multiplies three handles at a time."""
+def write_lanes(mesh, weights: np.ndarray, name: str, domain: str = "POINT") -> None:
+    """Weights (M, H) as ceil(H / 3) vector attributes "<name><m>" = columns 3m, 3m + 1, 3m + 2 (zero past H)
+    on ``domain``: the tree multiplies three handles at a time."""
     m, c = weights.shape
     for g in range((c + 2) // 3):
         lanes = np.zeros((m, 3), dtype=np.float32)
         block = weights[:, 3 * g:3 * g + 3]
         lanes[:, :block.shape[1]] = block
-        mesh.attributes.new(f"{name}{g}", "FLOAT_VECTOR", "POINT").data.foreach_set("vector", lanes.ravel())
+        mesh.attributes.new(f"{name}{g}", "FLOAT_VECTOR", domain).data.foreach_set("vector", lanes.ravel())
 
 
-def read_lanes(mesh, handles: int, name: str, unpacked: str) -> np.ndarray:
+def read_lanes(mesh, handles: int, name: str, unpacked: str = "", domain: str = "POINT") -> np.ndarray:
     """The weights write_lanes wrote, (M, H) float32; data from before the packing holds one float per
     handle, "<unpacked><l>", and reads as well."""
     if f"{name}0" not in mesh.attributes:
         return read_columns(mesh, handles, unpacked)
-    m = len(mesh.vertices)
+    m = len(mesh.edges if domain == "EDGE" else mesh.vertices)
     w = np.empty((m, 3 * ((handles + 2) // 3)), dtype=np.float32)
     buf = np.empty(3 * m, dtype=np.float32)
     for g in range(w.shape[1] // 3):

@@ -16,49 +16,79 @@ class BindJob:
         self.obj, self.cage, self.points, self.cage_local, self.faces = obj, cage, points, cage_local, faces
         self.kwargs, self.result = kwargs, None
 
+    @property
+    def done(self) -> bool:
+        return self.result is not None
+
+    @property
+    def seconds(self) -> float:
+        return self.result.report["seconds"]
+
+    @property
+    def warnings(self) -> list:
+        return self.result.report["warnings"]
+
+    def compute(self, progress=None):
+        self.result = core.bind(self.cage_local, self.faces, self.points, progress=progress, **self.kwargs)
+
+    def apply(self, options):
+        apply_binding(self.obj, self.cage, self.result, self.cage_local, options)
+
 
 def compute(jobs, progress=None):
     """Runs every job's bind in the calling thread, the progress spread over the jobs. Raises the first
-    error; writes nothing."""
+    error; writes nothing. A job is a mesh's bind (BindJob) or a cage's field for its objects
+    (storages/field.py's FieldJob)."""
     for k, j in enumerate(jobs):
         part = None if progress is None else (lambda f, k=k: progress((k + f) / len(jobs)))
-        j.result = core.bind(j.cage_local, j.faces, j.points, progress=part, **j.kwargs)
+        j.compute(part)
 
 
 def apply_all(jobs, options: dict) -> None:
     """Writes the bindings, only once every job has a result: a cancelled or failed bind changes nothing."""
-    if any(j.result is None for j in jobs):
+    if not all(j.done for j in jobs):
         raise RuntimeError("not every mesh has bound; nothing was written")
     for j in jobs:
-        apply_binding(j.obj, j.cage, j.result, j.cage_local, options)
+        j.apply(options)
 
 
-def apply_binding(obj, cage, result, cage_local, options: dict) -> None:
+def apply_binding(obj, cage, result, cage_local, options: dict, kind=None, written=None, keep_field=False) -> None:
     """Writes a bind result (the core's Binding) to this cage: in place of an earlier binding to the same
     cage, else beside the mesh's other bindings (their offsets add), in the lowest free slot, with the
-    storage ``options["storage"]`` names where it can hold the result (storages.for_result)."""
-    kind = storages.for_result(options.get("storage"), result)
+    storage ``options["storage"]`` names where it can hold the result (storages.for_result). A per-cage
+    storage passes its ``kind`` and what it ``written`` instead (its field was written for all its objects;
+    ``keep_field``: an earlier binding to it keeps it)."""
+    kind = kind or storages.for_result(options.get("storage"), result)
     slot = storage.free_slot(obj, cage.name)
     old = storage.metadata(obj, cage.name)
     if old is not None:
-        remove_binding(obj, old)
+        remove_binding(obj, dict(old, keep_field=keep_field))
     prefix = storage.namespace(slot)
     cage_local = np.asarray(cage_local, dtype=np.float64)
-    written = kind.write(obj, cage, result, cage_local, prefix, options)
-    mod, position = _add_modifier(obj, cage, written.tree, prefix)
+    if written is None:
+        written = kind.write(obj, cage, result, cage_local, prefix, options)
+    mod, position = _add_modifier(obj, cage, written.tree, prefix, kind.per_cage)
     for name, value in written.inputs.items():
         mod[nodes.input_identifier(written.tree, name)] = value
     scene_io.move_modifier(obj, mod, position)
-    obj[storage.meta_key(slot)] = dict(format=FORMAT, cage=cage.name, modifier=mod.name, prefix=prefix,
-                                       mesh_vertices=len(obj.data.vertices), cage_vertices=len(cage_local),
-                                       rest_cage=cage_local.ravel().tolist(),
-                                       **dict(options, storage=kind.tag), **written.meta)
+    meta = dict(format=FORMAT, cage=cage.name, modifier=mod.name, prefix=prefix, cage_vertices=len(cage_local),
+                rest_cage=cage_local.ravel().tolist(), **dict(options, storage=kind.tag), **written.meta)
+    meta.setdefault("mesh_vertices", len(obj.data.vertices) if obj.type == "MESH" else 0)
+    obj[storage.meta_key(slot)] = meta
 
 
-def _add_modifier(obj, cage, tree, prefix):
+def _add_modifier(obj, cage, tree, prefix, field: bool):
     """The deformer modifier of this binding, after the mesh's other cage deformers and before anything
-    else: it deforms the original vertices the weights were computed for (the others only add offsets)."""
-    position = max((list(obj.modifiers).index(m) + 1 for m in scene_io.our_modifiers(obj)), default=0)
+    else: it deforms the original vertices the weights were computed for (the others only add offsets).
+    A field deformer goes before the per-vertex ones (which add offsets whatever the positions) and after
+    the other field deformers (each hands the next its lookup position)."""
+    ours = scene_io.our_modifiers(obj)
+    at = {m.name: list(obj.modifiers).index(m) for m in ours}
+    fields = [at[m.name] for m in ours if m.node_group.name.startswith(names.FIELD_DEFORMER_NAME)]
+    if field:
+        position = max(fields) + 1 if fields else min(at.values(), default=0)
+    else:
+        position = max(at.values(), default=-1) + 1
     mod = obj.modifiers.new(names.modifier_name(cage.name), "NODES")
     mod.node_group = tree
     mod[nodes.input_identifier(tree, "Cage")] = cage
@@ -79,9 +109,7 @@ def remove_binding(obj, meta=None) -> bool:
         if m["key"] in obj:
             del obj[m["key"]]
         found = True
-        if meta is not None and obj.type == "MESH":
-            storage.remove_weights(obj.data, m["prefix"])
-        storages.remove_helper(m)
+        storages.remove(obj, m)
     if meta is None:
         for mod in scene_io.our_modifiers(obj):
             obj.modifiers.remove(mod)

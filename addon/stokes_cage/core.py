@@ -14,6 +14,7 @@ METHODS = _wheel.METHODS
 OPTIONS = {o["name"]: o for o in _wheel.OPTIONS}
 
 bind = _wheel.bind
+grid_frame = _wheel.grid_frame
 GridWeights = _wheel.GridWeights
 FaceTerms = _wheel.FaceTerms
 fit_skinning = _wheel.fit_skinning

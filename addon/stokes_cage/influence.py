@@ -29,7 +29,7 @@ _shading = []     # (space, previous color_type) for the 3D views switched to At
 def weights_of(obj, meta, vertices) -> np.ndarray:
     """The sum of the stored weights of these cage vertices at every mesh vertex (with face terms: the
     vertex terms), as its storage reads them."""
-    return storage.read_influence(obj.data, meta, vertices)
+    return storage.read_influence(obj, meta, vertices)
 
 
 def ramp(values: np.ndarray) -> np.ndarray:

@@ -26,6 +26,22 @@ GRID_CORNERS = 8
 GREEN_FACE_LANES = "y_"
 FACE_REST = ".sc_ruv"
 FACE_SCALE = ".sc_ria"
+# Field storage (a cage's deformation field, shared by every object bound to it): one hidden helper mesh
+# per cage (field_name), whose vertices are the field's box of grid nodes (positions: box coordinates, the
+# object's transform maps them onto the grid) with FIELD_TABLE (the node's edge, or -1) and FIELD_COVERED
+# (the cell starting there has its 8 corners in the field), and whose edges are the field's nodes, each
+# with the node weights packed as GRID_LANES and REST (in the helper's space). The helper's own modifier
+# stores D per box node as FIELD_DISPLACEMENT; each bound object's modifier samples it at its points.
+# FIELD_REST_POSITION carries the lookup position from one field deformer to the next (layered cages add).
+FIELD_TABLE = ".sc_f"
+FIELD_COVERED = ".sc_ok"
+FIELD_DISPLACEMENT = ".sc_fd"
+FIELD_REST_POSITION = ".sc_p0"
+FIELD_META = "stokes_cage_field"
+FIELD_MODIFIER = "StokesCage Field"
+# Edit Rest Cage: a point attribute each bound object shows (1 where a point is outside the cage or field).
+OUTSIDE_ATTRIBUTE = "Stokes Outside"
+
 # Binding metadata on the object: META (slot 0) or "<META>.<k>"; FORMAT versions its layout (2: face terms
 # are the binding's "cage_triangles" in dense or grid storage; format 1 stored them as the storage "GREEN").
 META = "stokes_cage"
@@ -37,6 +53,8 @@ TOPK_TREE_NAME = "Stokes Cage Deformer (Top K)"
 GRID_TREE_NAME = "Stokes Cage Deformer (Grid)"
 GREEN_TREE_NAME = "Stokes Cage Deformer (Green)"
 LANES_TREE_NAME = "Stokes Cage Lanes"
+FIELD_TREE_NAME = "Stokes Cage Field"
+FIELD_DEFORMER_NAME = "Stokes Cage Deformer (Field)"
 MODIFIER_PREFIX = "StokesCage "
 
 # Bakes: shape keys "<prefix> <frame>", a Mesh Cache modifier, the armature (rig.py).
@@ -68,6 +86,11 @@ def modifier_name(cage_name: str) -> str:
 def grid_nodes_name(mesh_name: str, cage_name: str) -> str:
     """The hidden object holding the grid nodes' weights of the binding of this mesh to this cage."""
     return f"{mesh_name} Stokes Nodes {cage_name}"
+
+
+def field_name(cage_name: str) -> str:
+    """The hidden object holding a cage's deformation field (one per cage, for all its bound objects)."""
+    return f"{cage_name} Stokes Field"
 
 
 def green_faces_name(mesh_name: str, cage_name: str) -> str:

@@ -55,6 +55,15 @@ def mesh_points(mesh_obj) -> np.ndarray:
     return co.reshape(-1, 3)
 
 
+def object_points(obj) -> np.ndarray:
+    """The object's own points (N, 3) float64 in its local space: a mesh's vertices, a Curves object's
+    control points, a point cloud's points (the "position" attribute every one of them has)."""
+    position = obj.data.attributes["position"]
+    co = np.empty(len(position.data) * 3, dtype=np.float32)
+    position.data.foreach_get("vector", co)
+    return co.reshape(-1, 3).astype(np.float64)
+
+
 def evaluated_cage_points(context, mesh_obj, cage_obj) -> np.ndarray:
     """Evaluated cage vertices (C, 3) in the mesh's local space, as the deformer's Object Info (relative)
     sees them."""

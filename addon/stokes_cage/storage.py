@@ -32,28 +32,41 @@ def meta_key(slot: int) -> str:
     return META if slot == 0 else f"{META}.{slot}"
 
 
-def read_dense_weights(mesh, meta: dict) -> np.ndarray:
+def _owner(obj_or_mesh, meta):
+    """The bound object: given, or found by its mesh (scripts written for per-vertex storages pass the
+    mesh; a field binding needs the object's transform)."""
+    if hasattr(obj_or_mesh, "matrix_world"):
+        return obj_or_mesh
+    import bpy
+    for o in bpy.data.objects:
+        if o.data == obj_or_mesh and o.get(meta.get("key", META)) is not None:
+            return o
+    raise ValueError("no object uses this mesh with this binding: pass the object")
+
+
+def read_dense_weights(obj, meta: dict) -> np.ndarray:
     """The stored weights as a dense (N, C) float64 matrix, whichever storage the bind used (grid storage:
     each vertex's row interpolated from its cell's nodes, as the deformer does; with face terms, the vertex
     coordinates)."""
-    return storages.of(meta).dense_weights(mesh, meta)
+    return storages.of(meta).dense_weights(_owner(obj, meta), meta)
 
 
-def read_face_terms(mesh, meta: dict):
+def read_face_terms(obj, meta: dict):
     """The core's FaceTerms of a binding with face terms (Green coordinates'), else None."""
-    return storages.of(meta).face_terms(mesh, meta)
+    return storages.of(meta).face_terms(_owner(obj, meta), meta)
 
 
-def read_rest(mesh, meta: dict) -> np.ndarray:
+def read_rest(obj, meta: dict) -> np.ndarray:
     """Every vertex's rest term Σ_l w_l c_l (+ Σ ψ n with face terms), (N, 3) float64, whichever storage."""
-    return storages.of(meta).rest(mesh, meta)
+    return storages.of(meta).rest(_owner(obj, meta), meta)
 
 
-def read_influence(mesh, meta: dict, vertices) -> np.ndarray:
+def read_influence(obj, meta: dict, vertices) -> np.ndarray:
     """The sum of the stored weights of these cage vertices at every mesh vertex, (N,)."""
+    obj = _owner(obj, meta)
     if not len(vertices):
-        return np.zeros(len(mesh.vertices))
-    return storages.of(meta).influence(mesh, meta, vertices)
+        return np.zeros(len(obj.data.vertices))
+    return storages.of(meta).influence(obj, meta, vertices)
 
 
 def describe(meta: dict) -> str:
@@ -135,10 +148,13 @@ def binding_problem(obj, meta=None):
     if m.get("format", 0) > FORMAT:
         return (f"bound by a newer Stokes Cage (format {m.get('format')}); it still evaluates, but update the "
                 "add-on to rebind or bake")
-    if "nodes_object" in m and storages.helper(m) is None:
-        return f"the binding's hidden object '{m.get('nodes_object')}' was deleted: rebind"
-    if obj.type != "MESH" or len(obj.data.vertices) != m.get("mesh_vertices"):
-        return f"the mesh has {len(obj.data.vertices)} vertices, it had {m.get('mesh_vertices')} at bind: rebind"
+    try:
+        kind = storages.of(m)
+    except ValueError as e:
+        return str(e)
+    problem = kind.problem(obj, m)
+    if problem:
+        return problem
     import bpy
     cage = bpy.data.objects.get(m.get("cage", ""))
     if cage is None:

@@ -11,7 +11,8 @@ from a few shared blocks, each written once here or in ``lanes.py``:
   three handles per multiply-add) and each vertex's gather of its cell's 8 nodes.
 
 A tree family per file: ``zone.py`` (weights per vertex read in a Repeat Zone: dense and Top K),
-``grid.py`` (through the grid nodes), ``faces.py`` (the cage triangles' stretched normals, for a binding
+``grid.py`` (through the grid nodes), ``field.py`` (a cage's deformation field, looked up at any
+geometry's points), ``faces.py`` (the cage triangles' stretched normals, for a binding
 with face terms: Green coordinates). Each storage (storages/) asks its family for its tree.
 
 Built so that a tree evaluates identically in Blender 4.2 LTS and 5.x: a counter is an INT repeat item and
@@ -76,10 +77,11 @@ def input_identifier(tree, name: str) -> str:
     raise KeyError(name)
 
 
-def forwarding(tree, core, helper):
-    """The modifier's own tree: ``interface`` with ``helper``, every input forwarded to ``core`` (a nested
-    group with the same inputs), where Blender does not log socket values unless an editor shows it."""
-    interface(tree, helper)
+def forwarding(tree, core, helper, extra=()):
+    """The modifier's own tree: ``interface`` with ``helper`` and ``extra``, every input forwarded to
+    ``core`` (a nested group with the same inputs), where Blender does not log socket values unless an
+    editor shows it."""
+    interface(tree, helper, extra)
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     group = n.new("GeometryNodeGroup")

@@ -65,8 +65,8 @@ class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.O
         self._cage = bpy.data.objects[meta["cage"]]
         # Face terms (Green coordinates) are not linear in the cage: the fit gets the binding's own offsets
         # per frame (work), and its vertex terms only for its pull.
-        self._faces = storage.read_face_terms(obj.data, meta)
-        weights = self._weights = storage.read_dense_weights(obj.data, meta)
+        self._faces = storage.read_face_terms(obj, meta)
+        weights = self._weights = storage.read_dense_weights(obj, meta)
         self._rest = rig.bind_rest_cage(obj, meta, weights)
         # The deformer's Strength and Mask scale its offsets: scaled rows put the rest on the static bone.
         self._gain = rig.deformer_gain(obj, mod)

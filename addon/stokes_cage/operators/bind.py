@@ -28,7 +28,7 @@ class OBJECT_OT_stokes_cage_cancel(bpy.types.Operator):
 
 
 class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
-    """Bind the selected meshes to the active cage (projected harmonic coordinates by default, or Stokes)"""
+    """Bind the selected objects (meshes, curves, point clouds) to the active cage (projected harmonic coordinates by default, or Stokes)"""
 
     bl_idname = "object.stokes_cage_bind"
     bl_label = "Bind to Cage"
@@ -66,22 +66,34 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         cage = context.active_object
+        kinds = storages.object_types()
         return (cage is not None and cage.type == "MESH"
-                and any(o.type == "MESH" and o is not cage for o in context.selected_objects))
+                and any(o.type in kinds and o is not cage for o in context.selected_objects))
 
     def prepare(self, context):
         cage = context.active_object
         info = core.method_info(self.method)
+        kind = storages.for_bind(self.storage, info, self.outside)
         kwargs = dict(method=self.method.lower(), resolution=self.resolution, boundary=self.boundary.lower(),
                       tol=self.tolerance, outside=self.outside.lower(),   # the core's names: lower-case
-                      form=storages.get(self.storage).form(info))
+                      form=kind.form(info))
+        targets = [o for o in context.selected_objects if o is not cage and o.type in storages.object_types()]
+        cannot = [o.name for o in targets if o.type not in kind.object_types]
+        if cannot:
+            return (f"{', '.join(cannot)}: {kind.label} storage binds meshes only; bind them with Field storage "
+                    "(the default; it takes Projected Harmonic, Harmonic or Stokes coordinates with outside Deform)")
         self._jobs = []
-        for obj in context.selected_objects:
-            if obj.type != "MESH" or obj is cage:
-                continue
+        if kind.per_cage:
+            self._jobs.append(storages.field.FieldJob(context, cage, targets, kwargs, self._options()))
+            return None
+        for obj in targets:
             co, faces = scene_io.evaluated_cage_local(context, obj, cage)
             self._jobs.append(binding.BindJob(obj, cage, scene_io.mesh_points(obj), co, faces, kwargs))
         return None
+
+    def _options(self) -> dict:
+        return dict(method=self.method, resolution=self.resolution, boundary=self.boundary,
+                    tolerance=self.tolerance, storage=self.storage, top_k=self.top_k, outside=self.outside)
 
     def work(self, progress):
         binding.compute(self._jobs, progress)
@@ -100,14 +112,13 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
         self.report({"ERROR"}, f"{job.obj.name}: {error}{hint}")
 
     def apply(self, context):
-        options = dict(method=self.method, resolution=self.resolution, boundary=self.boundary,
-                       tolerance=self.tolerance, storage=self.storage, top_k=self.top_k, outside=self.outside)
-        binding.apply_all(self._jobs, options)
+        binding.apply_all(self._jobs, self._options())
         for j in self._jobs:
-            for w in j.result.report["warnings"]:
+            for w in j.warnings:
                 self.report({"WARNING"}, f"{j.obj.name}: {w}")
-        secs = sum(j.result.report["seconds"] for j in self._jobs)
-        self.report({"INFO"}, f"Bound {len(self._jobs)} mesh(es) to {context.active_object.name} in {secs:.1f} s")
+        secs = sum(j.seconds for j in self._jobs)
+        count = sum(len(getattr(j, "objects", [j.obj])) for j in self._jobs)
+        self.report({"INFO"}, f"Bound {count} object(s) to {context.active_object.name} in {secs:.1f} s")
         return {"FINISHED"}
 
 

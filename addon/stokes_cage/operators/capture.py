@@ -93,13 +93,13 @@ class OBJECT_OT_stokes_cage_fit_sequence(BoundMeshFrameRange, worker.Worker, bpy
             return f"{obj.name} {problem}"
         c = len(cage.data.vertices)
         self._obj, self._cage = obj, cage
-        self._weights = storage.read_dense_weights(obj.data, meta)
+        self._weights = storage.read_dense_weights(obj, meta)
         self._m = scene_io.cage_to_mesh_matrix(obj, cage)
         basis = np.empty(c * 3)
         cage.data.vertices.foreach_get("co", basis)
         self._rest_cage = basis.reshape(-1, 3) @ self._m[:3, :3].T + self._m[:3, 3]
         self._cage_faces = [list(p.vertices) for p in cage.data.polygons]
-        self._rest_term = storage.read_rest(obj.data, meta)
+        self._rest_term = storage.read_rest(obj, meta)
         try:
             if self.source == "OBJ_FOLDER":
                 self._frames = scene_io.read_obj_folder(self.directory, len(obj.data.vertices))

@@ -23,6 +23,8 @@ for _module in sorted(m.name for m in pkgutil.iter_modules(__path__)):
 ALL = sorted(base.REGISTRY.values(), key=lambda s: s.order)
 FALLBACK = next(s for s in ALL if s.fallback)
 DEFAULT = next(s for s in ALL if s.default)
+# What a bind the chosen storage does not accept falls back to: the per-vertex storage through the grid.
+PER_VERTEX = next(s for s in ALL if s.per_vertex_default)
 
 # Tags saved by earlier releases, mapped onto today's storages: Green coordinates were a storage of their
 # own ("GREEN", format 1), through the grid when the metadata has "grid_nodes"; they are the grid or the
@@ -49,6 +51,28 @@ def for_result(tag, result):
     needs the grid form, which mean value coordinates lack; Top K holds no face terms), else the fallback."""
     chosen = get(tag)
     return chosen if chosen.holds(result) else FALLBACK
+
+
+def for_bind(tag, method: dict, outside: str):
+    """The storage a bind with this method and outside rule uses: the chosen one where it accepts them (a
+    field holds the grid methods with the Deform rule), else the per-vertex default (PER_VERTEX)."""
+    chosen = get(tag)
+    return chosen if chosen.accepts(method, outside) else PER_VERTEX
+
+
+def remove(obj, meta) -> None:
+    """Removes what a binding stored beyond its modifier and metadata (a newer add-on's: as a per-vertex
+    storage would)."""
+    try:
+        kind = of(meta)
+    except ValueError:
+        kind = base.Storage()
+    kind.remove(obj, meta)
+
+
+def object_types() -> set:
+    """Every object type some storage binds."""
+    return {t for s in ALL for t in s.object_types}
 
 
 def menu() -> list:

@@ -36,6 +36,14 @@ class Storage:
     fallback = False       # what a bind result no chosen storage holds is written with
     options = ()           # the Bind operator's properties that apply to it (drawn under the menu)
     kinds = ()             # what follows the namespace in the names of the mesh attributes it writes
+    per_vertex_default = False   # what a bind the chosen storage does not accept uses instead
+    per_cage = False       # one bind per cage for every object (a field), not one per object
+    object_types = ("MESH",)   # what it binds
+
+    def accepts(self, method: dict, outside: str) -> bool:
+        """Whether it can hold a bind with this method (its row of core.METHODS) and outside rule (the
+        Bind operator's), decided before binding; the bind then uses the fallback."""
+        return True
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -55,25 +63,43 @@ class Storage:
         ``prefix`` and on any helper object it makes; returns what the modifier needs."""
         raise NotImplementedError
 
-    def dense_weights(self, mesh, meta) -> np.ndarray:
+    def dense_weights(self, obj, meta) -> np.ndarray:
         """The stored vertex weights as a dense (N, C) float64 matrix, as the deformer applies them."""
         raise NotImplementedError
 
-    def face_terms(self, mesh, meta):
+    def face_terms(self, obj, meta):
         """The core's FaceTerms of a binding with face terms (else None)."""
         return None
 
-    def rest(self, mesh, meta) -> np.ndarray:
+    def rest(self, obj, meta) -> np.ndarray:
         """Every vertex's rest term Σ w c (+ Σ ψ n with face terms), (N, 3) float64."""
+        mesh = obj.data
         return attributes.read_vector(mesh, meta["prefix"] + REST)
 
-    def influence(self, mesh, meta, vertices) -> np.ndarray:
+    def influence(self, obj, meta, vertices) -> np.ndarray:
         """The sum of the stored weights of these cage vertices at every mesh vertex, (N,)."""
-        return self.dense_weights(mesh, meta)[:, list(vertices)].sum(1)
+        return self.dense_weights(obj, meta)[:, list(vertices)].sum(1)
 
     def describe(self, meta) -> str:
         """Where the weights live, for the panel's box: "grid 64 (9,037 nodes)"."""
         raise NotImplementedError
+
+    def problem(self, obj, meta):
+        """What changed since the bind that this storage cannot follow (a rebind is needed), or None: a
+        per-vertex storage needs the vertex count it was bound with and its helper object."""
+        if "nodes_object" in meta and helper(meta) is None:
+            return f"the binding's hidden object '{meta.get('nodes_object')}' was deleted: rebind"
+        if obj.type != "MESH" or len(obj.data.vertices) != meta.get("mesh_vertices"):
+            return f"the mesh has {len(obj.data.vertices)} vertices, it had {meta.get('mesh_vertices')} at bind: rebind"
+        return None
+
+    def remove(self, obj, meta) -> None:
+        """Removes what the binding stored beyond its modifier and metadata: its mesh attributes (its
+        namespace) and its helper object."""
+        if obj.type == "MESH":
+            from .. import storage   # storage.py reads the registry this module fills
+            storage.remove_weights(obj.data, meta["prefix"])
+        remove_helper(meta)
 
     def sequence_problem(self, meta):
         """Why Fit Cage to Sequence cannot use this binding (it solves a linear system in the cage), or None."""

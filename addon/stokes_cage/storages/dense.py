@@ -34,13 +34,15 @@ class Dense(Storage):
                        {faces_tree.FACES_HELPER[0]: holder},
                        dict(nodes_object=holder.name, cage_triangles=len(triangles)))
 
-    def dense_weights(self, mesh, meta):
+    def dense_weights(self, obj, meta):
+        mesh = obj.data
         c, prefix = int(meta["cage_vertices"]), meta["prefix"]
         if has_face_terms(meta):   # the vertex coordinates φ (the face terms are not weights)
             return attributes.read_lanes(mesh, c, prefix + GRID_LANES, prefix + WEIGHT).astype(np.float64)
         return attributes.read_weights(mesh, c, prefix).astype(np.float64)
 
-    def face_terms(self, mesh, meta):
+    def face_terms(self, obj, meta):
+        mesh = obj.data
         if not has_face_terms(meta):
             return None
         faces_mesh = helper_mesh(meta)
@@ -48,9 +50,10 @@ class Dense(Storage):
                                     meta["prefix"] + WEIGHT)
         return face_terms(psi.astype(np.float64), faces_mesh, meta)
 
-    def influence(self, mesh, meta, vertices):
+    def influence(self, obj, meta, vertices):
+        mesh = obj.data
         if has_face_terms(meta):
-            return super().influence(mesh, meta, vertices)
+            return super().influence(obj, meta, vertices)
         out, buf = np.zeros(len(mesh.vertices)), np.empty(len(mesh.vertices), dtype=np.float32)
         for v in vertices:   # only the attributes of the chosen cage vertices
             mesh.attributes[f"{meta['prefix']}{WEIGHT}{v}"].data.foreach_get("value", buf)

@@ -22,7 +22,7 @@ class Grid(Storage):
     description = ("Weights at the grid nodes the mesh's cells use, 8 per vertex interpolated (exact, far smaller "
                    "and faster on dense meshes; Green coordinates: their closed form at the nodes, within about "
                    "2e-3 of the mesh's size of it at resolution 48; mean value coordinates: dense)")
-    order, default = 1, True
+    order, per_vertex_default = 1, True
     kinds = (GRID_INDEX, GRID_COEFF)
 
     def form(self, method):
@@ -80,21 +80,21 @@ class Grid(Storage):
                                 positions.reshape(-1, 3)[first:].astype(np.float64), **extra)
         return grid, attributes.read_vector(nodes_mesh, NAMESPACE + REST)[first:]
 
-    def dense_weights(self, mesh, meta):
-        return self.grid(mesh, meta)[0].dense()   # each row interpolated from its cell's nodes
+    def dense_weights(self, obj, meta):
+        return self.grid(obj.data, meta)[0].dense()   # each row interpolated from its cell's nodes
 
-    def face_terms(self, mesh, meta):
+    def face_terms(self, obj, meta):
         if not has_face_terms(meta):
             return None
-        grid = self.grid(mesh, meta)[0]
+        grid = self.grid(obj.data, meta)[0]
         return face_terms(grid.dense(grid.node_face_weights), helper_mesh(meta), meta)
 
-    def rest(self, mesh, meta):
-        grid, node_rest = self.grid(mesh, meta)
+    def rest(self, obj, meta):
+        grid, node_rest = self.grid(obj.data, meta)
         return grid.gather(node_rest)   # interpolated as the weights are
 
-    def influence(self, mesh, meta, vertices):
-        grid, _ = self.grid(mesh, meta)   # the chosen columns summed at the nodes, then interpolated
+    def influence(self, obj, meta, vertices):
+        grid, _ = self.grid(obj.data, meta)   # the chosen columns summed at the nodes, then interpolated
         return grid.dense(grid.node_weights[:, list(vertices)].sum(1, keepdims=True))[:, 0]
 
     def describe(self, meta):

@@ -27,7 +27,8 @@ class TopK(Storage):
         attributes.write_vector(obj.data, prefix + REST, np.einsum("nk,nkd->nd", w, cage_local[idx]))
         return Written(zone.ensure_tree(topk=True), {zone.K_INPUT[0]: int(min(k, result.weights.shape[1]))})
 
-    def dense_weights(self, mesh, meta):
+    def dense_weights(self, obj, meta):
+        mesh = obj.data
         n, prefix = len(mesh.vertices), meta["prefix"]
         w = np.zeros((n, int(meta["cage_vertices"])))
         idx, val = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.float32)

@@ -28,7 +28,7 @@ from .capture import (SequenceFit, exaggerate, fit_cage_sequence, generate_cage,
                       rebuild_frames, smooth_trajectory, squash_stretch)
 from .skinning import SkinningFit, fit_skinning, skin, skin_bones  # noqa: E402
 
-__all__ = ["bind", "deform", "load_obj", "Binding", "GridWeights", "FaceTerms", "StokesCageError", "Cancelled",
+__all__ = ["bind", "grid_frame", "deform", "load_obj", "Binding", "GridWeights", "FaceTerms", "StokesCageError", "Cancelled",
            "MIN_RESOLUTION", "MAX_RESOLUTION", "DEFAULT_TOL", "METHODS", "OPTIONS", "system_memory", "generate_cage", "fit_cage_sequence", "SequenceFit",
            "rebuild_frames", "squash_stretch", "exaggerate", "smooth_trajectory", "mesh_volume",
            "fit_skinning", "skin", "skin_bones", "SkinningFit"]
@@ -68,6 +68,17 @@ def bind(cage_vertices, cage_faces, points, *, method: "Method" = "projected_har
     return _native.bind(_points(cage_vertices, "cage_vertices"), _faces(cage_faces), _points(points, "points"),
                         method, int(resolution), boundary, solver, float(tol), max_iterations, progress, outside,
                         memory_budget, form)
+
+
+def grid_frame(cage_vertices, resolution: int = 64) -> dict:
+    """The grid the grid methods bind this cage on at ``resolution``: ``{"origin": [x, y, z], "h": cell size,
+    "dims": [nx, ny, nz]}`` (node (i, j, k) at origin + h (i, j, k); a point x lies in the cell whose first
+    corner is floor((x - origin) / h)). The same as a bind's ``report["grid"]``, before binding.
+
+    >>> f = sc.grid_frame(cage_v, 64)
+    >>> cell = np.floor((mesh_v - f["origin"]) / f["h"]).astype(int)
+    """
+    return _native.grid_frame(_points(cage_vertices, "cage_vertices"), int(resolution))
 
 
 def deform(weights, cage_positions, *, rest_points=None, rest_cage=None) -> np.ndarray:

@@ -244,6 +244,15 @@ class Binding:
     def from_arrays(arrays: Mapping[str, np.ndarray]) -> "Binding": ...
 
 
+class GridFrame(TypedDict):
+    origin: list[float]
+    h: float
+    dims: list[int]
+
+
+def grid_frame(cage_vertices: F64, resolution: int) -> GridFrame: ...
+
+
 def bind(cage_vertices: F64, cage_faces: list[list[int]], points: F64, method: Method, resolution: int,
          boundary: Boundary, solver: Solver, tol: float, max_iterations: Optional[int] = None,
          progress: Progress = None, outside: Outside = "deform",

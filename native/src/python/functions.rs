@@ -15,6 +15,7 @@ use std::sync::Mutex;
 pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add_function(wrap_pyfunction!(bind, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_frame, m)?)?;
     m.add_function(wrap_pyfunction!(deform, m)?)?;
     m.add_function(wrap_pyfunction!(deform_stack, m)?)?;
     m.add_function(wrap_pyfunction!(deform_offset, m)?)?;
@@ -96,6 +97,19 @@ fn face_vectors<'py>(
     }
     let faces = crate::deform::Faces { weights: ndarray::ArrayView2::from_shape((0, t.nrows()), &[]).expect("empty"), triangles: t, rest_cage: rest_cage.as_array() };
     Ok(PyArray2::from_owned_array(py, crate::deform::pose_face_vectors(&faces, cage.as_array())))
+}
+
+/// The grid a grid-method bind of this cage at this resolution uses: {"origin": [x, y, z], "h": cell size,
+/// "dims": [nx, ny, nz] nodes}; node (i, j, k) sits at origin + h (i, j, k).
+#[pyfunction]
+fn grid_frame<'py>(py: Python<'py>, cage_vertices: PyReadonlyArray2<'py, f64>, resolution: usize) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    let cage: Vec<glam::DVec3> = points3(&cage_vertices, "cage_vertices")?.iter().map(|p| glam::DVec3::from_array(*p)).collect();
+    let grid = crate::Grid::for_cage(&cage, resolution).map_err(to_py)?;
+    let out = pyo3::types::PyDict::new(py);
+    out.set_item("origin", grid.origin.to_vec())?;
+    out.set_item("h", grid.h)?;
+    out.set_item("dims", grid.dims.to_vec())?;
+    Ok(out)
 }
 
 #[pyfunction]

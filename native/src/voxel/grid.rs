@@ -35,6 +35,26 @@ impl Grid {
         Grid { origin, h, dims }
     }
 
+    /// The grid every grid method binds `cage_vertices` on at `resolution` (the cage's bounding box, as
+    /// [`Grid::around`]): what a caller needs to know which cells its points fall in before binding them
+    /// (a deformation field keeps the rows of the cells its geometry touches).
+    pub fn for_cage(cage_vertices: &[DVec3], resolution: usize) -> crate::Result<Grid> {
+        use crate::options::{DEFAULT_RESOLUTION, MAX_RESOLUTION, MIN_RESOLUTION};
+        if !(MIN_RESOLUTION..=MAX_RESOLUTION).contains(&resolution) {
+            return Err(crate::Error::OutOfRange(crate::Limit::Resolution {
+                value: resolution,
+                min: MIN_RESOLUTION,
+                max: MAX_RESOLUTION,
+                default: DEFAULT_RESOLUTION,
+            }));
+        }
+        let (lo, hi) = crate::base::bbox(cage_vertices);
+        if !(hi - lo).is_finite() || (hi - lo).max_element() <= 0.0 {
+            return Err(crate::Error::NoVolume { flat: crate::Flatness::Point });
+        }
+        Ok(Grid::around(lo, hi, resolution))
+    }
+
     #[inline]
     pub fn len(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dims[2]

@@ -1,0 +1,186 @@
+"""The field deformers: a cage's deformation field, evaluated once per cage, and the lookup each bound
+object does at its points.
+
+The field tree runs on the cage's hidden helper (storages/field.py): D_j = Σ_l u_l(j) c'_l − Σ_l u_l(j) c_l
+at every field node j (the helper's edges; the grid deformers' node pass, three cage vertices per
+multiply-add, in parts that Blender evaluates in parallel), then copied onto the box of nodes (the helper's
+vertices) through each one's table entry. Its Hold input zeroes D (Edit Rest Cage: the cage's mesh is
+being edited, the objects stay at rest).
+
+The deformer tree runs on each bound object, any geometry with points: x = T⁻¹ p in grid coordinates
+(T: the helper's transform relative to the object, so the object may move through the field), cell
+floor(x) and the fractions, the 8 corners' D gathered from the box and mixed trilinearly (7 mixes), mapped
+back by T's linear part: p' = p + T (Σ_k t_k D_k) where the cell is covered, else p. No attribute of the
+binding is stored on the object. The lookup reads ``FIELD_REST_POSITION`` where an earlier field deformer
+left it, so layered cages add their offsets instead of composing.
+"""
+from . import (arrange, constant, forwarding, interface, math, named, object_geometry, sample_index, socket, store_vector,
+               tree, vector_math)
+from .lanes import CAGE_LANES, cage_lanes, node_pass
+from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_DISPLACEMENT, FIELD_REST_POSITION, FIELD_TABLE,
+                     FIELD_TREE_NAME, GRID_LANES, NAMESPACE, REST)
+from .lanes import DISPLACEMENT
+
+FIELD_TREE_VERSION = 1
+DEFORMER_VERSION = 1
+# The deformer's input naming the cage's field helper, and the field tree's hold switch.
+FIELD_HELPER = ("Field", "The hidden object holding the cage's deformation field (set by Bind)")
+HOLD = "Hold"
+LAYERED = ("Layered", "NodeSocketBool", False, None, None)
+
+
+def ensure_field_tree(cage_vertices: int):
+    """The field tree for cages of this size (the helper's modifier): Geometry (the helper), Cage, Hold."""
+    name = f"{FIELD_TREE_NAME} {cage_vertices}"
+    made, current = tree(name, FIELD_TREE_VERSION)
+    if current:
+        return made
+    core, core_current = tree(f"{FIELD_TREE_NAME} Core {cage_vertices}", FIELD_TREE_VERSION)
+    if not core_current:
+        _field_core(core, cage_vertices)
+    _field_interface(made)
+    gi, go = made.nodes.new("NodeGroupInput"), made.nodes.new("NodeGroupOutput")
+    group = made.nodes.new("GeometryNodeGroup")
+    group.node_tree = core
+    for name in ("Geometry", "Cage", HOLD):
+        made.links.new(gi.outputs[name], group.inputs[name])
+    made.links.new(group.outputs["Geometry"], go.inputs["Geometry"])
+    arrange(made, 3, 260, 0)
+    return made
+
+
+def _field_interface(made) -> None:
+    socket(made, "Geometry", "INPUT", "NodeSocketGeometry")
+    socket(made, "Cage", "INPUT", "NodeSocketObject")
+    socket(made, HOLD, "INPUT", "NodeSocketBool", False).description = (
+        "Keep every bound object at rest (Edit Rest Cage: the cage's mesh is the new rest shape)")
+    socket(made, "Geometry", "OUTPUT", "NodeSocketGeometry")
+
+
+def _field_core(made, cage_vertices: int) -> None:
+    _field_interface(made)
+    gi, go = made.nodes.new("NodeGroupInput"), made.nodes.new("NodeGroupOutput")
+    vmath = vector_math(made)
+    cage = object_geometry(made, gi.outputs["Cage"], "RELATIVE")   # in the helper's (grid) space
+    terms = [(cage_lanes(made, cage), cage_vertices, NAMESPACE + GRID_LANES, CAGE_LANES, "POINT")]
+    displaced = node_pass(made, gi.outputs["Geometry"], terms, NAMESPACE + REST, domain="EDGE")
+    on_box = sample_index(made, displaced, named(made, "FLOAT_VECTOR", DISPLACEMENT),
+                          named(made, "INT", FIELD_TABLE), domain="EDGE")   # -1: out of range, zero
+    held = math(made)("SUBTRACT", constant(made, 1.0), gi.outputs[HOLD])
+    made.links.new(store_vector(made, displaced, FIELD_DISPLACEMENT, vmath("SCALE", on_box, scale=held)),
+                   go.inputs["Geometry"])
+    arrange(made, 10, 220, 240)
+
+
+def ensure_deformer():
+    """The one deformer tree every field binding uses, whatever the cage."""
+    made, current = tree(FIELD_DEFORMER_NAME, DEFORMER_VERSION)
+    if current:
+        return made
+    core, core_current = tree(f"{FIELD_DEFORMER_NAME} Core", DEFORMER_VERSION)
+    if not core_current:
+        _deformer_core(core)
+    forwarding(made, core, FIELD_HELPER, extra=[LAYERED])
+    return made
+
+
+def _deformer_core(made) -> None:
+    interface(made, FIELD_HELPER, extra=[LAYERED])
+    n, link = made.nodes, made.links.new
+    gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
+    fmath, vmath = math(made), vector_math(made)
+
+    relative = n.new("GeometryNodeObjectInfo")   # its Transform: the helper's space in the object's
+    relative.transform_space = "RELATIVE"
+    link(gi.outputs[FIELD_HELPER[0]], relative.inputs["Object"])
+    field = object_geometry(made, gi.outputs[FIELD_HELPER[0]], "ORIGINAL")   # untransformed: box coordinates
+    transform = relative.outputs["Transform"]
+    invert = n.new("FunctionNodeInvertMatrix")
+    link(transform, invert.inputs["Matrix"])
+
+    # The lookup position: what an earlier field deformer saw, else where the point arrives.
+    earlier = n.new("GeometryNodeInputNamedAttribute")
+    earlier.data_type = "FLOAT_VECTOR"
+    earlier.inputs["Name"].default_value = FIELD_REST_POSITION
+    choose = n.new("GeometryNodeSwitch")
+    choose.input_type = "VECTOR"
+    link(earlier.outputs["Exists"], choose.inputs["Switch"])
+    link(n.new("GeometryNodeInputPosition").outputs["Position"], choose.inputs["False"])
+    link(earlier.outputs["Attribute"], choose.inputs["True"])
+    p0 = choose.outputs["Output"]
+    to_grid = n.new("FunctionNodeTransformPoint")
+    link(p0, to_grid.inputs["Vector"])
+    link(invert.outputs["Matrix"], to_grid.inputs["Transform"])
+    x = to_grid.outputs["Vector"]
+
+    # The box: its last node's coordinates are its dimensions minus one.
+    size = n.new("GeometryNodeAttributeDomainSize")
+    size.component = "MESH"
+    link(field, size.inputs["Geometry"])
+    last_index = fmath("SUBTRACT", size.outputs["Point Count"], None)
+    last_index.node.inputs[1].default_value = 1.0
+    last = n.new("ShaderNodeSeparateXYZ")
+    link(sample_index(made, field, n.new("GeometryNodeInputPosition").outputs["Position"], last_index), last.inputs[0])
+    nx = fmath("ADD", last.outputs[0], None)
+    nx.node.inputs[1].default_value = 1.0
+    ny = fmath("ADD", last.outputs[1], None)
+    ny.node.inputs[1].default_value = 1.0
+    nxy = fmath("MULTIPLY", nx, ny)
+
+    cell = vmath("FLOOR", x)
+    frac = vmath("SUBTRACT", x, cell)
+    c = n.new("ShaderNodeSeparateXYZ")
+    link(cell, c.inputs[0])
+    f = n.new("ShaderNodeSeparateXYZ")
+    link(frac, f.inputs[0])
+    # Inside the box's cells: 0 <= cell < last on every axis.
+    inside = None
+    for axis in range(3):
+        low = fmath("GREATER_THAN", c.outputs[axis], None)
+        low.node.inputs[1].default_value = -0.5
+        high = fmath("LESS_THAN", c.outputs[axis], last.outputs[axis])
+        both = fmath("MULTIPLY", low, high)
+        inside = both if inside is None else fmath("MULTIPLY", inside, both)
+    key = fmath("ADD", c.outputs[0], fmath("MULTIPLY", nx, fmath("ADD", c.outputs[1], fmath("MULTIPLY", ny, c.outputs[2]))))
+    covered = sample_index(made, field, named(made, "FLOAT", FIELD_COVERED), key, data_type="FLOAT")
+    ok = fmath("MULTIPLY", inside, covered)
+
+    d = named(made, "FLOAT_VECTOR", FIELD_DISPLACEMENT)
+    corners = []
+    for k in range(8):
+        at = key
+        if k & 1:
+            at = fmath("ADD", at, None)
+            at.node.inputs[1].default_value = 1.0
+        if k & 2:
+            at = fmath("ADD", at, nx)
+        if k & 4:
+            at = fmath("ADD", at, nxy)
+        corners.append(sample_index(made, field, d, at))
+
+    def mix(a, b, factor):
+        node = n.new("ShaderNodeMix")
+        node.data_type = "VECTOR"
+        link(factor, node.inputs[0])
+        link(a, node.inputs[4])
+        link(b, node.inputs[5])
+        return node.outputs[1]
+    along_x = [mix(corners[2 * i], corners[2 * i + 1], f.outputs[0]) for i in range(4)]
+    along_y = [mix(along_x[0], along_x[1], f.outputs[1]), mix(along_x[2], along_x[3], f.outputs[1])]
+    moved = mix(along_y[0], along_y[1], f.outputs[2])
+    back = n.new("FunctionNodeTransformDirection")
+    link(moved, back.inputs["Direction"])
+    link(transform, back.inputs["Transform"])
+
+    gain = fmath("MULTIPLY", fmath("MULTIPLY", gi.outputs["Strength"], gi.outputs["Mask"]), ok)
+    # Layered: the lookup position is kept for the next field deformer, stored before the points move.
+    keep = n.new("GeometryNodeSwitch")
+    keep.input_type = "GEOMETRY"
+    link(gi.outputs[LAYERED[0]], keep.inputs["Switch"])
+    link(gi.outputs["Geometry"], keep.inputs["False"])
+    link(store_vector(made, gi.outputs["Geometry"], FIELD_REST_POSITION, p0), keep.inputs["True"])
+    setpos = n.new("GeometryNodeSetPosition")
+    link(keep.outputs["Output"], setpos.inputs["Geometry"])
+    link(vmath("SCALE", back.outputs["Direction"], scale=gain), setpos.inputs["Offset"])
+    link(setpos.outputs["Geometry"], go.inputs["Geometry"])
+    arrange(made, 12, 220, 240)

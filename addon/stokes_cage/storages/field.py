@@ -1,0 +1,254 @@
+"""Field storage: the cage's deformation field, one per cage for every object bound to it.
+
+The bind solves the cage's grid (in the cage's own space) and keeps the node rows U of every cell the bound
+objects' points touch, dilated by a cell all round (utils/field.py), on one hidden helper mesh per cage
+(``names.field_name``): its vertices are the field's box of grid nodes, its edges the field's nodes
+holding U packed three cage vertices to a vector (``.sc_x_<m>``) and the rest term U c (names.py has the
+layout). The helper's transform maps box coordinates onto the grid (the cage's transform at bind, then
+the box's corner and the cell size), so the trees work in cell units.
+
+The helper's own modifier computes D = U (c' − c) once per evaluation; each bound object's modifier looks
+its points up in it as they arrive (nodes/field.py). Nothing is stored per point: an edited mesh, a
+modifier before the deformer, Curves and point clouds all follow wherever their points stay inside the
+field's cells. Binding another object to the cage extends the field (solving again only when some of its
+cells are missing) and keeps the one helper.
+"""
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from .. import attributes, core, scene_io
+from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIFIER, FIELD_TABLE, FORMAT, GRID_LANES, NAMESPACE, REST,
+                     field_name)
+from ..nodes import field as field_tree, input_identifier
+from ..utils import field as fieldmath
+from .base import REGISTRY, Storage, Written
+
+# The options a field is solved with: binding with other values re-solves it for every object it serves.
+SOLVE_OPTIONS = ("method", "resolution", "boundary", "tolerance")
+
+
+class Field(Storage):
+    tag, label = "FIELD", "Field"
+    description = ("The cage's deformation field: weights at the grid nodes around every object bound to the "
+                   "cage, shared by all of them and looked up at each point as it arrives, so editing the mesh "
+                   "or adding modifiers before the deformer needs no rebind; binds curves and point clouds "
+                   "too. Nothing per vertex (exact; Green and mean value coordinates, and the Fixed and "
+                   "Refuse outside rules, use Grid)")
+    order, default = -1, True
+    per_cage = True
+    object_types = ("MESH", "CURVES", "POINTCLOUD")
+
+    def form(self, method):
+        return "grid"
+
+    def accepts(self, method, outside):
+        return bool(method["grid"]) and not method["face_terms"] and outside == "DEFORM"
+
+    def holds(self, result):
+        return result.grid is not None and result.faces is None
+
+    def problem(self, obj, meta):
+        if helper_of(meta) is None:
+            return f"the cage's field '{meta.get('field')}' was deleted: rebind"
+        return None
+
+    def remove(self, obj, meta):
+        holder = helper_of(meta)
+        if holder is not None and not meta.get("keep_field") and not users(holder, but=obj):
+            data = holder.data
+            bpy.data.objects.remove(holder)
+            if data is not None and data.users == 0:
+                bpy.data.meshes.remove(data)
+        update_layered(obj)
+
+    def dense_weights(self, obj, meta):
+        rows, t, _ = lookup(obj, meta)
+        return fieldmath.interpolate(rows, t, read_rows(helper_of(meta)))
+
+    def rest(self, obj, meta):
+        return self.dense_weights(obj, meta) @ rest_cage_of(obj, meta)
+
+    def influence(self, obj, meta, vertices):
+        rows, t, _ = lookup(obj, meta)   # the chosen columns summed at the nodes, then interpolated
+        return fieldmath.interpolate(rows, t, read_rows(helper_of(meta))[:, list(vertices)].sum(1, keepdims=True))[:, 0]
+
+    def describe(self, meta):
+        holder = helper_of(meta)
+        if holder is None:
+            return "field (missing)"
+        f = holder[FIELD_META]
+        return f"field {f['resolution']} ({int(f['nodes']):,} nodes, {len(users(holder))} object(s))"
+
+
+def helper_of(meta):
+    """The field's helper object named by a binding's metadata, or None."""
+    return bpy.data.objects.get(meta.get("field", ""))
+
+
+def users(holder, but=None) -> list:
+    """The objects bound to this field (except ``but``)."""
+    from .. import storage
+    return [o for o in bpy.data.objects if o is not but
+            and any(m.get("field") == holder.name for m in storage.bindings(o))]
+
+
+def field_of(cage):
+    """The cage's field helper, or None."""
+    holder = bpy.data.objects.get(field_name(cage.name))
+    return holder if holder is not None and FIELD_META in holder and holder[FIELD_META].get("cage") == cage.name else None
+
+
+def layout_of(holder) -> fieldmath.Layout:
+    mesh, meta = holder.data, holder[FIELD_META]
+    table = np.empty(len(mesh.vertices), dtype=np.int32)
+    mesh.attributes[FIELD_TABLE].data.foreach_get("value", table)
+    covered = np.zeros(len(mesh.vertices), dtype=bool)
+    mesh.attributes[FIELD_COVERED].data.foreach_get("value", covered)
+    return fieldmath.Layout(meta["lo"], meta["dims"], table, covered)
+
+
+def read_rows(holder) -> np.ndarray:
+    """U (M, C) float64 at the field's nodes."""
+    c = int(holder[FIELD_META]["cage_vertices"])
+    return attributes.read_lanes(holder.data, c, NAMESPACE + GRID_LANES, domain="EDGE").astype(np.float64)
+
+
+def to_helper(obj, holder) -> np.ndarray:
+    """obj's own points in the helper's space (box coordinates, in cells), as the tree computes them."""
+    m = np.array(holder.matrix_world.inverted() @ obj.matrix_world)
+    return scene_io.object_points(obj) @ m[:3, :3].T + m[:3, 3]
+
+
+def lookup(obj, meta):
+    """Each of obj's points' 8 field rows, coefficients and whether its cell is covered."""
+    holder = helper_of(meta)
+    if holder is None:
+        raise ValueError(f"the cage's field '{meta.get('field')}' is missing: rebind")
+    layout = layout_of(holder)
+    return layout.lookup(to_helper(obj, holder) + layout.lo)
+
+
+def uncovered(obj, meta) -> int:
+    """How many of obj's points lie outside the field's cells (they stay where they are)."""
+    return int((~lookup(obj, meta)[2]).sum())
+
+
+def rest_cage_of(obj, meta) -> np.ndarray:
+    """The field's rest cage in obj's local space, as the objects and the cage stand now."""
+    holder = helper_of(meta)
+    f = holder[FIELD_META]
+    m = np.array(obj.matrix_world.inverted() @ holder.matrix_world)
+    local = np.array(list(f["rest_box"]), dtype=np.float64).reshape(-1, 3)
+    return local @ m[:3, :3].T + m[:3, 3]
+
+
+class FieldJob:
+    """One cage's field for the objects being bound to it: inputs read on the main thread (every point
+    in the cage's space, the field's own objects' too), the solve in the worker (skipped when the field
+    already covers them with the same options), then the helper and the objects' modifiers written."""
+
+    def __init__(self, context, cage, objects, kwargs, options):
+        self.cage, self.objects, self.obj = cage, list(objects), objects[0]
+        self.options = {k: options[k] for k in SOLVE_OPTIONS}
+        self.kwargs = dict(kwargs, form="grid", outside="deform")
+        self.cage_rest, self.faces = scene_io.evaluated_cage_local(context, cage, cage)
+        self.frame = core.grid_frame(self.cage_rest, self.kwargs["resolution"])
+        holder = field_of(cage)
+        others = [o for o in (users(holder) if holder is not None else []) if o not in self.objects]
+        inv = np.array(cage.matrix_world.inverted())
+        points = [scene_io.object_points(o) @ (inv @ np.array(o.matrix_world))[:3, :3].T
+                  + (inv @ np.array(o.matrix_world))[:3, 3] for o in self.objects + others]
+        self.cells = fieldmath.cells_of(fieldmath.to_grid(np.vstack(points), self.frame))
+        self.reuse, self.result, self.seconds, self.warnings = False, None, 0.0, []
+        if holder is not None and self._same_field(holder):
+            have = layout_of(holder).covered_cells()
+            merged = np.unique(np.vstack([have, self.cells]), axis=0)
+            self.reuse = len(merged) == len(have)
+            self.cells = merged
+
+    def _same_field(self, holder) -> bool:
+        f = holder[FIELD_META]
+        rest = np.array(list(f["rest_cage"])).reshape(-1, 3)
+        return (all(f.get(k) == v for k, v in self.options.items()) and rest.shape == self.cage_rest.shape
+                and np.allclose(rest, self.cage_rest, rtol=0, atol=1e-9 * self.frame["h"]))
+
+    @property
+    def done(self) -> bool:
+        return self.reuse or self.result is not None
+
+    def compute(self, progress=None):
+        if self.reuse:
+            return
+        centers = fieldmath.centers(self.cells, self.frame)
+        self.result = core.bind(self.cage_rest, self.faces, centers, progress=progress, **self.kwargs)
+        self.seconds = self.result.report["seconds"]
+        # The bound points are the cells' centres: the core's notes about points outside the cage are about
+        # them, not the objects' (whose weights extend outside the cage as the Deform rule says).
+        self.warnings = [w for w in self.result.report["warnings"] if "outside" not in w]
+
+    def apply(self, options):
+        from .. import binding
+        holder = field_of(self.cage) if self.reuse else write_field(self.cage, self.result, self.frame,
+                                                                    self.cage_rest, self.options)
+        kind = REGISTRY[Field.tag]
+        for obj in self.objects:
+            written = Written(field_tree.ensure_deformer(), {field_tree.FIELD_HELPER[0]: holder},
+                              dict(field=holder.name, mesh_vertices=len(scene_io.object_points(obj))))
+            binding.apply_binding(obj, self.cage, None, rest_cage_of_holder(obj, holder), options, kind=kind,
+                                  written=written, keep_field=True)
+            update_layered(obj)
+
+
+def rest_cage_of_holder(obj, holder) -> np.ndarray:
+    return rest_cage_of(obj, dict(field=holder.name))
+
+
+def write_field(cage, result, frame, cage_rest, options):
+    """The cage's helper (made, or its mesh replaced) holding this bind's field; its modifier set up."""
+    grid = result.grid
+    nodes = fieldmath.node_coords(grid.node_positions, frame)
+    layout = fieldmath.Layout.of_nodes(nodes)
+    rest_box = fieldmath.to_grid(cage_rest, frame) - layout.lo
+    u = np.asarray(grid.node_weights, dtype=np.float64)
+    mesh = bpy.data.meshes.new(field_name(cage.name))
+    boxed = layout.box_positions()
+    mesh.vertices.add(len(boxed))
+    mesh.vertices.foreach_set("co", boxed.astype(np.float32).ravel())
+    first = fieldmath.flat(nodes - layout.lo, layout.dims)
+    mesh.edges.add(len(nodes))
+    mesh.edges.foreach_set("vertices", np.stack([first, (first + 1) % len(boxed)], 1).astype(np.int32).ravel())
+    mesh.attributes.new(FIELD_TABLE, "INT", "POINT").data.foreach_set("value", layout.table)
+    mesh.attributes.new(FIELD_COVERED, "BOOLEAN", "POINT").data.foreach_set("value", layout.covered)
+    attributes.write_lanes(mesh, u, NAMESPACE + GRID_LANES, "EDGE")
+    attributes.write_vector(mesh, NAMESPACE + REST, u @ rest_box, "EDGE")
+
+    holder = field_of(cage)
+    if holder is None:
+        holder = bpy.data.objects.new(field_name(cage.name), mesh)
+        for collection in cage.users_collection:
+            collection.objects.link(holder)
+        holder.hide_viewport = holder.hide_render = holder.hide_select = True
+    else:
+        old, holder.data = holder.data, mesh
+        if old.users == 0:
+            bpy.data.meshes.remove(old)
+    corner = np.asarray(frame["origin"]) + frame["h"] * layout.lo
+    holder.matrix_world = cage.matrix_world @ Matrix.Translation(corner.tolist()) @ Matrix.Scale(frame["h"], 4)
+    mod = holder.modifiers.get(FIELD_MODIFIER) or holder.modifiers.new(FIELD_MODIFIER, "NODES")
+    mod.node_group = field_tree.ensure_field_tree(len(cage_rest))
+    mod[input_identifier(mod.node_group, "Cage")] = cage
+    holder[FIELD_META] = dict(format=FORMAT, cage=cage.name, cage_vertices=len(cage_rest), nodes=len(nodes),
+                              rest_cage=np.asarray(cage_rest).ravel().tolist(), rest_box=rest_box.ravel().tolist(),
+                              origin=list(frame["origin"]), h=frame["h"], lo=layout.lo.tolist(),
+                              dims=layout.dims.tolist(), **options)
+    return holder
+
+
+def update_layered(obj) -> None:
+    """Every field deformer on obj hands its lookup position on when there are two or more (layered
+    cages add their offsets)."""
+    mods = [m for m in obj.modifiers if m.type == "NODES" and m.node_group is not None
+            and m.node_group.name.startswith(FIELD_DEFORMER_NAME)]
+    for m in mods:
+        m[input_identifier(m.node_group, field_tree.LAYERED[0])] = len(mods) > 1
