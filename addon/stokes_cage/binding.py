@@ -12,9 +12,9 @@ from .names import FORMAT
 class BindJob:
     """One mesh's bind: inputs read on the main thread, the result computed in the worker thread."""
 
-    def __init__(self, obj, cage, points, cage_local, faces, kwargs):
+    def __init__(self, obj, cage, points, cage_local, faces, kwargs, storage=None):
         self.obj, self.cage, self.points, self.cage_local, self.faces = obj, cage, points, cage_local, faces
-        self.kwargs, self.result = kwargs, None
+        self.kwargs, self.result, self.storage = kwargs, None, storage   # storage: the tag prepare chose
 
     @property
     def done(self) -> bool:
@@ -32,7 +32,8 @@ class BindJob:
         self.result = core.bind(self.cage_local, self.faces, self.points, progress=progress, **self.kwargs)
 
     def apply(self, options):
-        apply_binding(self.obj, self.cage, self.result, self.cage_local, options)
+        apply_binding(self.obj, self.cage, self.result, self.cage_local,
+                      options if self.storage is None else dict(options, storage=self.storage))
 
 
 def compute(jobs, progress=None):

@@ -232,11 +232,11 @@ def test_a_green_cage_layers_over_the_default_and_unbinds_alone(extension, data)
     select_for_bind(mesh, body)
     assert bpy.ops.object.stokes_cage_bind(resolution=32) == {"FINISHED"}
     select_for_bind(mesh, head)
-    # Through the grid (the default storage): its gather reads the ".sc1_" cells.
+    # Through the grid (the field takes no face terms): its gather reads the ".sc1_" cells.
     assert bpy.ops.object.stokes_cage_bind(method="GREEN", outside="FIXED", resolution=32) == {"FINISHED"}
     metas = storage.bindings(mesh)
     assert [(m["cage"], m["prefix"], m["storage"], "cage_triangles" in m) for m in metas] == [
-        ("Body", ".sc_", "GRID", False), ("Head", ".sc1_", "GRID", True)]
+        ("Body", ".sc_", "FIELD", False), ("Head", ".sc1_", "GRID", True)]
     pose = sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0]
     centre = bv.mean(0)
     head_pose = centre + (bv - centre) @ np.array([[1.1, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.95]]).T

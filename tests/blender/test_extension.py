@@ -45,12 +45,12 @@ def test_live_deformer_matches_native_deform_for_every_pose(armadillo, data):
     set_cage(cage, to_cage_data(cv))
     bpy.context.view_layer.update()
     select_for_bind(mesh, cage)
-    assert bpy.ops.object.stokes_cage_bind(resolution=32) == {"FINISHED"}
+    assert bpy.ops.object.stokes_cage_bind(resolution=32, storage="GRID") == {"FINISHED"}   # per vertex
     assert mesh.modifiers[0].type == "NODES" and mesh.modifiers[0].name == "StokesCage Cage"
     meta = dict(mesh["stokes_cage"])
     assert meta["cage_vertices"] == len(cv) and meta["mesh_vertices"] == len(mv)
     from bl_ext.user_default.stokes_cage import storage
-    assert meta["storage"] == "GRID"                                   # the default storage
+    assert meta["storage"] == "GRID"
     w = storage.read_dense_weights(mesh.data, storage.metadata(mesh))  # interpolated from the grid nodes
     np.testing.assert_allclose(w.sum(1), 1.0, atol=1e-5)
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
@@ -79,7 +79,8 @@ def test_bind_in_blender_matches_the_native_bind_of_the_float64_data(armadillo, 
     set_cage(cage, cv @ Ainv[:3, :3].T + Ainv[:3, 3])
     bpy.context.view_layer.update()
     select_for_bind(mesh, cage)
-    assert bpy.ops.object.stokes_cage_bind(resolution=48, method=method) == {"FINISHED"}
+    # Per-vertex storage binds in the mesh's space (the field binds in the cage's: test_field_storage.py).
+    assert bpy.ops.object.stokes_cage_bind(resolution=48, method=method, storage="GRID") == {"FINISHED"}
     reference = sc.bind(cv, cf, mv, method=method.lower(), resolution=48).weights   # the float64 data, no transforms
     diag = np.linalg.norm(mv.max(0) - mv.min(0))
     for p in sorted((data / "armadillo").glob("cage_deformed_*.obj")):

@@ -71,8 +71,8 @@ def test_the_registry_finds_every_storage_module(extension):
     storages = importlib.import_module(f"{extension}.storages")
     modules = {p.stem for p in (ADDON / "storages").glob("*.py")} - {"__init__", "base"}
     assert {type(s).__module__.rsplit(".", 1)[1] for s in storages.ALL} == modules
-    assert [s.tag for s in storages.ALL] == ["DENSE", "GRID", "TOPK"]
-    assert storages.FALLBACK.tag == "DENSE" and storages.DEFAULT.tag == "GRID"
+    assert [s.tag for s in storages.ALL] == ["FIELD", "DENSE", "GRID", "TOPK"]
+    assert storages.FALLBACK.tag == "DENSE" and storages.DEFAULT.tag == "FIELD" and storages.PER_VERTEX.tag == "GRID"
     # Green coordinates saved as the storage "GREEN" (format 1) read as grid or dense storage with face terms.
     legacy = dict(storage="GREEN", cage_triangles=48)
     assert storages.of(dict(legacy, grid_nodes=9)).tag == "GRID" and storages.of(legacy).tag == "DENSE"

@@ -63,7 +63,7 @@ def _field_core(made, cage_vertices: int) -> None:
     vmath = vector_math(made)
     cage = object_geometry(made, gi.outputs["Cage"], "RELATIVE")   # in the helper's (grid) space
     terms = [(cage_lanes(made, cage), cage_vertices, NAMESPACE + GRID_LANES, CAGE_LANES, "POINT")]
-    displaced = node_pass(made, gi.outputs["Geometry"], terms, NAMESPACE + REST, domain="EDGE")
+    displaced = node_pass(made, gi.outputs["Geometry"], terms, NAMESPACE + REST, on="EDGE")
     on_box = sample_index(made, displaced, named(made, "FLOAT_VECTOR", DISPLACEMENT),
                           named(made, "INT", FIELD_TABLE), domain="EDGE")   # -1: out of range, zero
     held = math(made)("SUBTRACT", constant(made, 1.0), gi.outputs[HOLD])

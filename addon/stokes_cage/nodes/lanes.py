@@ -81,11 +81,11 @@ def lane_sum(made, lanes, handles: int, weights: str, lane_names, domain: str, g
     return balanced_sum(sums, vector_math(made))
 
 
-def node_pass(made, nodes_geometry, terms, rest: str, domain: str = "POINT"):
+def node_pass(made, nodes_geometry, terms, rest: str, on: str = "POINT"):
     """``nodes_geometry`` with D = Σ over ``terms`` of their lane sums − the nodes' ``rest`` attribute
     stored as DISPLACEMENT: each term's (lanes, handles, weights, lane names, domain) groups split into
     parts of about PART_GROUPS (on LANE_BLOCK boundaries), each part a Store of its partial sum on its own
-    copy of the nodes, then added up on the first by index. The nodes are the elements of ``domain`` (a
+    copy of the nodes, then added up on the first by index. The nodes are the elements of domain ``on`` (a
     field's nodes are its helper's edges)."""
     vmath = vector_math(made)
     parts = []
@@ -97,16 +97,16 @@ def node_pass(made, nodes_geometry, terms, rest: str, domain: str = "POINT"):
             if hi > lo:
                 parts.append(lane_sum(made, lanes, handles, weights, lane_names, domain, range(lo, hi)))
     first = store_vector(made, nodes_geometry, DISPLACEMENT, vmath("SUBTRACT", parts[0], named(made, "FLOAT_VECTOR", rest)),
-                         domain)
+                         on)
     if len(parts) == 1:
         return first
     index = made.nodes.new("GeometryNodeInputIndex").outputs["Index"]
     total = named(made, "FLOAT_VECTOR", DISPLACEMENT)
     for k, part in enumerate(parts[1:], 1):
         name = f"{DISPLACEMENT}{k}"
-        stored = store_vector(made, nodes_geometry, name, part, domain)
-        total = vmath("ADD", total, sample_index(made, stored, named(made, "FLOAT_VECTOR", name), index, domain))
-    return store_vector(made, first, DISPLACEMENT, total, domain)
+        stored = store_vector(made, nodes_geometry, name, part, on)
+        total = vmath("ADD", total, sample_index(made, stored, named(made, "FLOAT_VECTOR", name), index, on))
+    return store_vector(made, first, DISPLACEMENT, total, on)
 
 
 def _lane_block(first: int, count: int, weights: str, lane_names, domain: str, namespaced: bool = False):

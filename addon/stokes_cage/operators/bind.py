@@ -88,7 +88,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
             return None
         for obj in targets:
             co, faces = scene_io.evaluated_cage_local(context, obj, cage)
-            self._jobs.append(binding.BindJob(obj, cage, scene_io.mesh_points(obj), co, faces, kwargs))
+            self._jobs.append(binding.BindJob(obj, cage, scene_io.mesh_points(obj), co, faces, kwargs, kind.tag))
         return None
 
     def _options(self) -> dict:

@@ -11,7 +11,6 @@ Adding a storage: one module here with one ``base.Storage`` subclass (its tag, m
 readers), and its tree in nodes/. It is found by being in this package."""
 import importlib
 import pkgutil
-import re
 
 from . import base
 from .base import has_face_terms, helper, remove_helper  # noqa: F401  (the registry's answers about a binding)
@@ -81,7 +80,5 @@ def menu() -> list:
 
 
 def attribute_kinds() -> str:
-    """A regular expression of what follows a namespace in the name of any storage's mesh attribute (a
-    kind ending in "_" is numbered: "w_<l>")."""
-    kinds = sorted({k for s in ALL for k in s.kinds})
-    return "(" + "|".join(re.escape(k) + (r"\d+" if k.endswith("_") else "") for k in kinds) + ")"
+    """A regular expression of what follows a namespace in the name of any storage's mesh attribute."""
+    return base.attribute_kinds()

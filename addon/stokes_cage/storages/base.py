@@ -2,6 +2,7 @@
 what storages share: the hidden helper object a binding may keep beside the mesh, and face terms (a
 binding's property, Green coordinates': the cage's triangles on a hidden mesh, each with its rest edge
 data, read back as the core's FaceTerms)."""
+import re
 from typing import NamedTuple
 
 import bpy
@@ -97,8 +98,10 @@ class Storage:
         """Removes what the binding stored beyond its modifier and metadata: its mesh attributes (its
         namespace) and its helper object."""
         if obj.type == "MESH":
-            from .. import storage   # storage.py reads the registry this module fills
-            storage.remove_weights(obj.data, meta["prefix"])
+            prefix = meta["prefix"]
+            for name in [a.name for a in obj.data.attributes
+                         if a.name.startswith(prefix) and re.fullmatch(attribute_kinds(), a.name[len(prefix):])]:
+                obj.data.attributes.remove(obj.data.attributes[name])
         remove_helper(meta)
 
     def sequence_problem(self, meta):
@@ -107,6 +110,13 @@ class Storage:
             return ("is bound with Green coordinates, whose face terms are not linear in the cage: rebind with "
                     "Projected Harmonic (the default) to fit a sequence")
         return None
+
+
+def attribute_kinds() -> str:
+    """A regular expression of what follows a namespace in the name of any storage's mesh attribute (a
+    kind ending in "_" is numbered: "w_<l>")."""
+    kinds = sorted({k for s in REGISTRY.values() for k in s.kinds})
+    return "(" + "|".join(re.escape(k) + (r"\d+" if k.endswith("_") else "") for k in kinds) + ")"
 
 
 def has_face_terms(meta) -> bool:

@@ -18,7 +18,7 @@ import numpy as np
 from mathutils import Matrix
 
 from .. import attributes, core, scene_io
-from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIFIER, FIELD_TABLE, FORMAT, GRID_LANES, NAMESPACE, REST,
+from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIFIER, FIELD_TABLE, FORMAT, GRID_LANES, META, NAMESPACE, REST,
                      field_name)
 from ..nodes import field as field_tree, input_identifier
 from ..utils import field as fieldmath
@@ -87,10 +87,11 @@ def helper_of(meta):
 
 
 def users(holder, but=None) -> list:
-    """The objects bound to this field (except ``but``)."""
-    from .. import storage
+    """The objects bound to this field (except ``but``): a binding's metadata (storage.py's, under a key
+    starting with META) names it."""
     return [o for o in bpy.data.objects if o is not but
-            and any(m.get("field") == holder.name for m in storage.bindings(o))]
+            and any(k.startswith(META) and k != FIELD_META and hasattr(v, "get") and v.get("field") == holder.name
+                    for k, v in o.items())]
 
 
 def field_of(cage):

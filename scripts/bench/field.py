@@ -1,0 +1,192 @@
+"""Field storage (a cage's deformation field, looked up per point) against grid storage (per vertex) and
+Blender's Mesh Deform, same process, same mesh and cage.
+
+    .venv/bin/python scripts/bench_field.py [--data ../shared/data/armadillo] [--rounds 20]
+    .venv42/bin/python scripts/bench_field.py              # Blender 4.2 LTS: field against grid
+    .venv/bin/python scripts/bench_field.py --scaling      # the field's update on 1 and 2 cores (taskset)
+
+Cases: the armadillo split twice (every triangle into four at its edge midpoints: 240,002 vertices) in a
+generated 300-vertex cage at resolution 64, bound with Field, with Grid and with Mesh Deform (precision 5);
+then the same cage with two objects, that mesh and the armadillo split once (60,002 vertices), both on one
+field, against each bound alone with Grid. Per case: the update's cost (the sum of the modifiers'
+``execution_time`` over 20 cage edits, the field's helper included, and the wall time of the depsgraph
+update), the size of a .blend holding only the bound object(s) and what they reference, and the bind.
+``--scaling`` runs the 240k field and Mesh Deform under ``taskset -c 0`` and ``-c 0,1`` (and more cores
+where the machine has them) in fresh processes. Prints Markdown and writes bench_out/bench_field.json.
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from harness.blender import bpy
+from harness.markdown import table
+from harness.paths import ARMADILLO, BENCH_OUT
+from harness.sandbox import install_extension
+from harness.scene_data import mesh_object, set_positions
+from harness.timing import cage_stretch
+
+from bench.live import saved_mb, subdivide
+
+RESOLUTION = 64
+
+
+def update_cost(objects, cage, co, rounds):
+    """Median over ``rounds`` cage edits of (the modifiers' execution_time summed over ``objects`` and the
+    field helpers they read, the depsgraph update's wall time), in ms."""
+    edit = cage_stretch(cage, co)
+    mods, walls = [], []
+    for k in range(rounds + 2):
+        edit(k)
+        dg = bpy.context.evaluated_depsgraph_get()
+        t = time.perf_counter()
+        dg.update()
+        wall = time.perf_counter() - t
+        evaluated = [o.evaluated_get(dg) for o in objects + helpers_of(objects)]
+        if k >= 2:
+            mods.append(sum(m.execution_time for e in evaluated for m in e.modifiers))
+            walls.append(wall)
+    set_positions(cage, co)
+    return 1e3 * float(np.median(mods)), 1e3 * float(np.median(walls))
+
+
+def helpers_of(objects):
+    names = {o.get("stokes_cage", {}).get("field") for o in objects} - {None}
+    return [bpy.data.objects[n] for n in names]
+
+
+def scene(meshes, cv, cf):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    objs = [mesh_object(name, v, f) for name, v, f in meshes]
+    cage = mesh_object("Cage", cv, cf)
+    return objs, cage
+
+
+def bind(objs, cage, storage):
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o in objs or o is cage)
+    bpy.context.view_layer.objects.active = cage
+    t = time.perf_counter()
+    assert bpy.ops.object.stokes_cage_bind(resolution=RESOLUTION, storage=storage) == {"FINISHED"}
+    return time.perf_counter() - t
+
+
+def saved_all_mb(objs, path):
+    bpy.data.libraries.write(str(path), set(objs), fake_user=True)
+    size = path.stat().st_size / 2 ** 20
+    path.unlink()
+    return size
+
+
+def ours(meshes, cv, cf, storage, rounds, tmp):
+    """Bind every mesh of ``meshes`` to the cage with ``storage`` (all at once: a field shares one)."""
+    objs, cage = scene(meshes, cv, cf)
+    bind_s = bind(objs, cage, storage)
+    mod_ms, wall_ms = update_cost(objs, cage, cv, rounds)
+    return dict(storage=storage, bind_s=bind_s, update_ms=mod_ms, wall_ms=wall_ms, saved_mb=saved_all_mb(objs, tmp),
+                nodes=sum(int(o["stokes_cage"].get("grid_nodes", 0)) for o in objs)
+                or int(helpers_of(objs)[0]["stokes_cage_field"]["nodes"]))
+
+
+def mesh_deform(name, v, f, cv, cf, rounds, tmp):
+    objs, cage = scene([(name, v, f)], cv, cf)
+    twin = objs[0]
+    md = twin.modifiers.new("md", "MESH_DEFORM")
+    md.object, md.precision = cage, 5
+    bpy.context.view_layer.objects.active = twin
+    t = time.perf_counter()
+    with bpy.context.temp_override(object=twin, active_object=twin):
+        bpy.ops.object.meshdeform_bind(modifier="md")
+    bpy.context.view_layer.update()
+    bind_s = time.perf_counter() - t
+    mod_ms, wall_ms = update_cost([twin], cage, cv, rounds)
+    return dict(storage="MESH_DEFORM", bind_s=bind_s, update_ms=mod_ms, wall_ms=wall_ms, saved_mb=saved_mb(twin, tmp))
+
+
+def models(data):
+    import stokes_cage as sc
+    mv, mf = sc.load_obj(data / "mesh.obj")
+    once = subdivide(mv, mf)
+    twice = subdivide(*once)
+    cv, cf = sc.generate_cage(*twice, target_vertices=300)[:2]
+    return once, twice, cv, cf
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ARMADILLO)
+    ap.add_argument("--rounds", type=int, default=20)
+    ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_field.json")
+    ap.add_argument("--scaling", action="store_true", help="the 240k update on 1, 2, ... cores (fresh processes)")
+    ap.add_argument("--one", choices=("FIELD", "GRID", "MESH_DEFORM"), help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.scaling:
+        return scaling(a)
+    install_extension()
+    once, twice, cv, cf = models(a.data)
+    tmp = BENCH_OUT / "bench_field_size.blend"
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    big = ("armadillo x16", *twice)
+    if a.one:   # one row, for --scaling's subprocesses
+        row = mesh_deform(*big, cv, cf, a.rounds, tmp) if a.one == "MESH_DEFORM" else ours([big], cv, cf, a.one, a.rounds, tmp)
+        print("ROW " + json.dumps(row))
+        return 0
+    has_md = hasattr(bpy.types, "MeshDeformModifier")
+    rows = [dict(ours([big], cv, cf, "FIELD", a.rounds, tmp), case="240k"),
+            dict(ours([big], cv, cf, "GRID", a.rounds, tmp), case="240k")]
+    if has_md:
+        rows.append(dict(mesh_deform(*big, cv, cf, a.rounds, tmp), case="240k"))
+    small = ("armadillo x4", *once)
+    rows.append(dict(ours([big, small], cv, cf, "FIELD", a.rounds, tmp), case="240k + 60k, one cage"))
+    alone = dict(ours([small], cv, cf, "GRID", a.rounds, tmp), case="60k alone")
+    rows.append(alone)
+    report(rows, a.json, bpy.app.version_string)
+    return 0
+
+
+def report(rows, json_path, version):
+    by = {(r["case"], r["storage"]): r for r in rows}
+    grid = by[("240k", "GRID")]
+    md = by.get(("240k", "MESH_DEFORM"))
+    print(f"Blender {version}, {os.cpu_count()} cores\n")
+    print(table(["case", "storage", "update ms (modifiers)", "update ms (wall)", ".blend MB", "bind s", "field/grid nodes"],
+                [[r["case"], r["storage"], f"{r['update_ms']:.2f}", f"{r['wall_ms']:.2f}", f"{r['saved_mb']:.1f}",
+                  f"{r['bind_s']:.2f}", f"{r.get('nodes', 0):,}" if r.get("nodes") else ""] for r in rows]))
+    field = by[("240k", "FIELD")]
+    print()
+    if md:
+        print(f"240k field / Mesh Deform p5: update {field['update_ms'] / md['update_ms']:.2f}x, "
+              f"file {field['saved_mb'] / md['saved_mb']:.2f}x, bind {field['bind_s']:.2f} s against {md['bind_s']:.2f} s")
+    print(f"240k field / grid: update {field['update_ms'] / grid['update_ms']:.2f}x, file "
+          f"{field['saved_mb'] / grid['saved_mb']:.2f}x, bind {field['bind_s'] / grid['bind_s']:.2f}x")
+    both = by[("240k + 60k, one cage", "FIELD")]
+    separate = grid["update_ms"] + by[("60k alone", "GRID")]["update_ms"]
+    print(f"two objects on one field: {both['update_ms']:.2f} ms against {separate:.2f} ms bound alone with grid "
+          f"({both['update_ms'] / separate:.2f}x)")
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps(dict(blender=version, rows=rows), indent=1))
+
+
+def scaling(a):
+    """Fresh processes under taskset: each prints its row."""
+    cores = [c for c in (1, 2, 4, 8, 16) if c <= os.cpu_count()]
+    out = {}
+    for kind in ("FIELD", "MESH_DEFORM"):
+        for c in cores:
+            cmd = ["taskset", "-c", f"0-{c - 1}", sys.executable, sys.argv[0], "--one", kind, "--rounds", str(a.rounds),
+                   "--data", str(a.data)]
+            text = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+            out[(kind, c)] = json.loads(next(line[4:] for line in text.splitlines() if line.startswith("ROW ")))
+            print(kind, c, out[(kind, c)], flush=True)
+    print(table(["cores"] + [f"{k} ms (speed-up)" for k in ("FIELD", "MESH_DEFORM")],
+                [[c] + [f"{out[(k, c)]['update_ms']:.2f} ({out[(k, 1)]['update_ms'] / out[(k, c)]['update_ms']:.2f}x)"
+                        for k in ("FIELD", "MESH_DEFORM")] for c in cores]))
+    path = BENCH_OUT / "bench_field_scaling.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({f"{k} {c}": v for (k, c), v in out.items()}, indent=1))
+    return 0
