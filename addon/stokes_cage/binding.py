@@ -69,7 +69,10 @@ def apply_binding(obj, cage, result, cage_local, options: dict, kind=None, writt
     if written is None:
         written = kind.write(obj, cage, result, cage_local, prefix, options)
     mod, position = _add_modifier(obj, cage, written.tree, prefix, kind.per_cage)
-    for name, value in written.inputs.items():
+    inputs = dict(written.inputs)
+    if nodes.VERTICES in nodes.inputs(written.tree) and obj.type == "MESH":
+        inputs.setdefault(nodes.VERTICES, len(obj.data.vertices))
+    for name, value in inputs.items():
         mod[nodes.input_identifier(written.tree, name)] = value
     scene_io.move_modifier(obj, mod, position)
     meta = dict(format=FORMAT, cage=cage.name, modifier=mod.name, prefix=prefix, cage_vertices=len(cage_local),

@@ -1,7 +1,8 @@
 """Sidebar panel (View3D > Sidebar > Stokes Cage) and Object menu entries."""
 import bpy
 
-from . import influence, names, storage
+from . import influence, names, rest_edit, storage
+from .storages import field as field_storage
 from .operators.bake import OBJECT_OT_stokes_cage_bake
 from .operators.bind import OBJECT_OT_stokes_cage_bind, OBJECT_OT_stokes_cage_unbind
 
@@ -25,6 +26,8 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
             return
         self.draw_capture(layout, obj)
         metas = storage.bindings(obj)
+        if field_storage.field_of(obj) is not None:
+            self.draw_field(layout, obj)
         if not metas:
             if any(storage.metadata(o, obj.name) is not None for o in bpy.data.objects):
                 self.draw_influence(layout, obj)   # a cage: show what its selected vertices move
@@ -54,10 +57,29 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
                            f"{baked['max']:.1e} of the size", icon="ARMATURE_DATA")
         op = box.operator(OBJECT_OT_stokes_cage_bake.bl_idname, text="Bake to Armature", icon="ARMATURE_DATA")
         op.target, op.cage = "ARMATURE", meta.get("cage", "")
+        if "field" in meta and field_storage.helper_of(meta) is not None:
+            missing = field_storage.uncovered_cached(obj, meta)
+            if missing:
+                box.label(text=f"{missing:,} points outside the field stay put", icon="ERROR")
+                box.operator("object.stokes_cage_extend_field", icon="ADD")
         problem = storage.binding_problem(obj, meta)
         if problem:
             box.label(text=problem, icon="ERROR")
             box.operator(OBJECT_OT_stokes_cage_bind.bl_idname, text="Rebind", icon="FILE_REFRESH")
+
+    @staticmethod
+    def draw_field(layout, cage):
+        box = layout.box()
+        holder = field_storage.field_of(cage)
+        f = holder[names.FIELD_META]
+        box.label(text=f"Field {f['resolution']}: {int(f['nodes']):,} nodes, {len(field_storage.users(holder))} object(s)",
+                  icon="MOD_LATTICE")
+        editing = rest_edit.is_editing(cage)
+        box.operator("object.stokes_cage_edit_rest", icon="EDITMODE_HLT", depress=editing)
+        if editing:
+            count = rest_edit.outside_count(cage)
+            if count:
+                box.label(text=f"{count:,} points outside the cage (shown in '{names.OUTSIDE_ATTRIBUTE}')", icon="ERROR")
 
     @staticmethod
     def draw_influence(layout, obj):

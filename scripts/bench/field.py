@@ -9,8 +9,7 @@ Cases: the armadillo split twice (every triangle into four at its edge midpoints
 generated 300-vertex cage at resolution 64, bound with Field, with Grid and with Mesh Deform (precision 5);
 then the same cage with two objects, that mesh and the armadillo split once (60,002 vertices), both on one
 field, against each bound alone with Grid. Per case: the update's cost (the sum of the modifiers'
-``execution_time`` over 20 cage edits, the field's helper included, and the wall time of the depsgraph
-update), the size of a .blend holding only the bound object(s) and what they reference, and the bind.
+``execution_time`` over 20 cage edits, the field's helper included, and of it the field helper's node pass), the size of a .blend holding only the bound object(s) and what they reference, and the bind.
 ``--scaling`` runs the 240k field and Mesh Deform under ``taskset -c 0`` and ``-c 0,1`` (and more cores
 where the machine has them) in fresh processes. Prints Markdown and writes bench_out/bench_field.json.
 """
@@ -37,22 +36,21 @@ RESOLUTION = 64
 
 
 def update_cost(objects, cage, co, rounds):
-    """Median over ``rounds`` cage edits of (the modifiers' execution_time summed over ``objects`` and the
-    field helpers they read, the depsgraph update's wall time), in ms."""
+    """Medians over ``rounds`` cage edits of the modifiers' execution_time summed over ``objects`` and the
+    field helpers they read, and of the helpers' alone (the node pass), in ms."""
     edit = cage_stretch(cage, co)
-    mods, walls = [], []
+    total, passes = [], []
     for k in range(rounds + 2):
         edit(k)
         dg = bpy.context.evaluated_depsgraph_get()
-        t = time.perf_counter()
         dg.update()
-        wall = time.perf_counter() - t
-        evaluated = [o.evaluated_get(dg) for o in objects + helpers_of(objects)]
+        ours = sum(m.execution_time for o in objects for m in o.evaluated_get(dg).modifiers)
+        helper = sum(m.execution_time for o in helpers_of(objects) for m in o.evaluated_get(dg).modifiers)
         if k >= 2:
-            mods.append(sum(m.execution_time for e in evaluated for m in e.modifiers))
-            walls.append(wall)
+            total.append(ours + helper)
+            passes.append(helper)
     set_positions(cage, co)
-    return 1e3 * float(np.median(mods)), 1e3 * float(np.median(walls))
+    return 1e3 * float(np.median(total)), 1e3 * float(np.median(passes))
 
 
 def helpers_of(objects):
@@ -68,8 +66,9 @@ def scene(meshes, cv, cf):
 
 
 def bind(objs, cage, storage):
-    for o in bpy.context.view_layer.objects:
-        o.select_set(o in objs or o is cage)
+    bpy.ops.object.select_all(action="DESELECT")
+    for o in list(objs) + [cage]:
+        o.select_set(True)
     bpy.context.view_layer.objects.active = cage
     t = time.perf_counter()
     assert bpy.ops.object.stokes_cage_bind(resolution=RESOLUTION, storage=storage) == {"FINISHED"}
@@ -87,8 +86,8 @@ def ours(meshes, cv, cf, storage, rounds, tmp):
     """Bind every mesh of ``meshes`` to the cage with ``storage`` (all at once: a field shares one)."""
     objs, cage = scene(meshes, cv, cf)
     bind_s = bind(objs, cage, storage)
-    mod_ms, wall_ms = update_cost(objs, cage, cv, rounds)
-    return dict(storage=storage, bind_s=bind_s, update_ms=mod_ms, wall_ms=wall_ms, saved_mb=saved_all_mb(objs, tmp),
+    mod_ms, pass_ms = update_cost(objs, cage, cv, rounds)
+    return dict(storage=storage, bind_s=bind_s, update_ms=mod_ms, field_pass_ms=pass_ms, saved_mb=saved_all_mb(objs, tmp),
                 nodes=sum(int(o["stokes_cage"].get("grid_nodes", 0)) for o in objs)
                 or int(helpers_of(objs)[0]["stokes_cage_field"]["nodes"]))
 
@@ -104,8 +103,8 @@ def mesh_deform(name, v, f, cv, cf, rounds, tmp):
         bpy.ops.object.meshdeform_bind(modifier="md")
     bpy.context.view_layer.update()
     bind_s = time.perf_counter() - t
-    mod_ms, wall_ms = update_cost([twin], cage, cv, rounds)
-    return dict(storage="MESH_DEFORM", bind_s=bind_s, update_ms=mod_ms, wall_ms=wall_ms, saved_mb=saved_mb(twin, tmp))
+    mod_ms, _ = update_cost([twin], cage, cv, rounds)
+    return dict(storage="MESH_DEFORM", bind_s=bind_s, update_ms=mod_ms, saved_mb=saved_mb(twin, tmp))
 
 
 def models(data):
@@ -154,8 +153,8 @@ def report(rows, json_path, version):
     grid = by[("240k", "GRID")]
     md = by.get(("240k", "MESH_DEFORM"))
     print(f"Blender {version}, {os.cpu_count()} cores\n")
-    print(table(["case", "storage", "update ms (modifiers)", "update ms (wall)", ".blend MB", "bind s", "field/grid nodes"],
-                [[r["case"], r["storage"], f"{r['update_ms']:.2f}", f"{r['wall_ms']:.2f}", f"{r['saved_mb']:.1f}",
+    print(table(["case", "storage", "update ms", "of it the field's pass", ".blend MB", "bind s", "field/grid nodes"],
+                [[r["case"], r["storage"], f"{r['update_ms']:.2f}", f"{r.get('field_pass_ms', 0):.2f}", f"{r['saved_mb']:.1f}",
                   f"{r['bind_s']:.2f}", f"{r.get('nodes', 0):,}" if r.get("nodes") else ""] for r in rows]))
     field = by[("240k", "FIELD")]
     print()

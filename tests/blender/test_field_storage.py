@@ -9,25 +9,25 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 import stokes_cage as sc  # noqa: E402
-from helpers import blob_scene, evaluated_positions  # noqa: E402
+from helpers import assert_reopens_and_appends_as_here, blob_scene, draw_panel, evaluated_positions  # noqa: E402
 
 RES = 20
 TOL = 1e-5
 
 
 def bind(*objects, cage, **options):
-    for o in bpy.context.view_layer.objects:
-        o.select_set(o in objects or o is cage)
+    bpy.ops.object.select_all(action="DESELECT")
+    for o in list(objects) + [cage]:
+        o.select_set(True)
     bpy.context.view_layer.objects.active = cage
     assert bpy.ops.object.stokes_cage_bind("EXEC_DEFAULT", resolution=RES, **options) == {"FINISHED"}
 
 
-def cage_state(cage, obj):
-    """The cage's rest (its mesh) and evaluated (posed) vertices in obj's local space, and its faces."""
-    m = np.array(obj.matrix_world.inverted() @ cage.matrix_world)
-    rest = np.array([v.co for v in cage.data.vertices]) @ m[:3, :3].T + m[:3, 3]
+def cage_state(cage, rest=None):
+    """The cage's rest (its mesh, or ``rest``) and evaluated (posed) vertices in its own space, and its faces."""
+    rest = np.array([v.co for v in cage.data.vertices]) if rest is None else rest
     ev = cage.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    posed = np.array([v.co for v in ev.data.vertices]) @ m[:3, :3].T + m[:3, 3]
+    posed = np.array([v.co for v in ev.data.vertices])
     return rest, posed, [list(p.vertices) for p in cage.data.polygons]
 
 
@@ -37,16 +37,21 @@ def points_of(obj):
     return co.reshape(-1, 3).astype(np.float64)
 
 
-def expected(obj, cage, rest_points):
-    """rest + W (c' - c) with W from the core's bind of these points in obj's space (the default method)."""
-    rest, posed, faces = cage_state(cage, obj)
-    b = sc.bind(rest, faces, rest_points, resolution=RES)
-    return rest_points + b.weights @ (posed - rest), np.linalg.norm(np.ptp(rest, 0))
+def expected(obj, cage, rest_points, rest_cage=None):
+    """rest + W (c' - c) with W from the core's bind of these points in the cage's space (a field binds
+    there, shared by all its objects; the default method), back in obj's space; and the diagonal there."""
+    rest, posed, faces = cage_state(cage, rest_cage)
+    to_cage = np.array(cage.matrix_world.inverted() @ obj.matrix_world)
+    seen = rest_points @ to_cage[:3, :3].T + to_cage[:3, 3]
+    b = sc.bind(rest, faces, seen, resolution=RES)
+    moved = b.weights @ (posed - rest)
+    back = np.linalg.inv(to_cage)[:3, :3]
+    return rest_points + moved @ back.T, np.linalg.norm(np.ptp(rest_points, 0))
 
 
-def assert_follows(obj, cage, rest_points, frame=3):
+def assert_follows(obj, cage, rest_points, frame=3, rest_cage=None):
     bpy.context.scene.frame_set(frame)
-    want, diagonal = expected(obj, cage, rest_points)
+    want, diagonal = expected(obj, cage, rest_points, rest_cage)
     got = evaluated_positions(obj) if obj.type == "MESH" else points_of(obj.evaluated_get(bpy.context.evaluated_depsgraph_get()))
     err = np.abs(got - want).max() / diagonal
     assert np.abs(want - rest_points).max() / diagonal > 1e-2, "the pose must move the points"
@@ -155,13 +160,121 @@ def test_curves_bind_to_the_same_field_and_follow_exactly(extension):
     assert_follows(strands, cage, points_of(strands))
     assert_follows(mesh, cage, points_of(mesh))
     # Unbinding one leaves the other, and the field with it; the last one takes the field away.
-    for o in bpy.context.view_layer.objects:
-        o.select_set(o is strands)
+    bpy.ops.object.select_all(action="DESELECT")
+    strands.select_set(True)
     bpy.context.view_layer.objects.active = strands
     assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
     assert not storage.is_bound(strands) and len(field_helpers()) == 1
     assert_follows(mesh, cage, points_of(mesh))
-    for o in bpy.context.view_layer.objects:
-        o.select_set(o is mesh)
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
     assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"}
     assert field_helpers() == []
+
+
+def plain_scene(transform=None):
+    """A squashed sphere in a box cage of 26 vertices, no animation; the cage with its own object
+    ``transform`` (a Matrix) on top of the sphere's, its data pre-multiplied by the inverse."""
+    mesh, cage = blob_scene()
+    cage.shape_key_clear()
+    cage.animation_data_clear()
+    if transform is not None:
+        inv = np.array(transform.inverted())
+        co = np.array([v.co for v in cage.data.vertices])
+        cage.data.vertices.foreach_set("co", (co @ inv[:3, :3].T + inv[:3, 3]).astype(np.float32).ravel())
+        cage.matrix_world = cage.matrix_world @ transform
+    bpy.context.view_layer.update()
+    return mesh, cage
+
+
+def pose(cage, amount=0.3):
+    """A bend and a stretch of the cage's data (its own space); returns the rest."""
+    rest = np.array([v.co for v in cage.data.vertices])
+    z = rest[:, 2] / np.abs(rest[:, 2]).max()
+    posed = rest * [1.0, 1.0 + amount, 1.0] + np.outer(amount * z ** 2, [1.0, 0.0, 0.0])
+    cage.data.vertices.foreach_set("co", posed.astype(np.float32).ravel())
+    cage.data.update()
+    return rest
+
+
+def test_the_field_lives_in_the_cage_space_whatever_the_objects_transforms(extension):
+    from mathutils import Matrix
+    mesh, cage = plain_scene(Matrix.Translation((0.3, -0.2, 0.1)) @ Matrix.Rotation(0.7, 4, "Z") @ Matrix.Scale(1.4, 4))
+    bind(mesh, cage=cage)
+    rest = pose(cage)
+    assert_follows(mesh, cage, points_of(mesh), frame=1, rest_cage=rest)
+
+
+def test_saved_files_evaluate_without_the_add_on_and_appending_brings_the_field(extension, tmp_path):
+    from bl_ext.user_default.stokes_cage import names
+    mesh, cage = blob_scene()
+    bind(mesh, cage=cage)
+    bpy.context.scene.frame_set(3)
+    assert_reopens_and_appends_as_here(mesh, names.field_name(cage.name), tmp_path)
+
+
+def test_points_outside_the_field_stay_put_and_are_counted(extension):
+    from bl_ext.user_default.stokes_cage.storages import field
+    storage, _ = addon()
+    mesh, cage = plain_scene()
+    bind(mesh, cage=cage)
+    co = points_of(mesh)
+    far = co.copy()
+    far[:5] += [0.0, 0.0, 40.0]   # five vertices pulled far out of every cell of the field
+    mesh.data.vertices.foreach_set("co", far.astype(np.float32).ravel())
+    mesh.data.update()
+    assert field.uncovered(mesh, storage.metadata(mesh)) == 5
+    pose(cage)
+    got = evaluated_positions(mesh)
+    np.testing.assert_allclose(got[:5], far[:5], atol=1e-6)   # left where they are
+    assert np.abs(got[5:] - far[5:]).max() > 1e-2             # the rest follow
+    assert "5 points outside the field stay put" in " ".join(map(str, draw_panel(mesh)))
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_extend_field() == {"FINISHED"}
+    assert field.uncovered(mesh, storage.metadata(mesh)) == 0
+
+
+def test_a_per_vertex_binding_edited_is_left_undeformed_and_says_rebind(extension):
+    storage, _ = addon()
+    mesh, cage = blob_scene()
+    bind(mesh, cage=cage, storage="GRID")
+    _edit(mesh, lambda bm: bmesh.ops.subdivide_edges(bm, edges=bm.edges[:], cuts=1, use_grid_fill=True))
+    bpy.context.scene.frame_set(3)
+    np.testing.assert_allclose(evaluated_positions(mesh), points_of(mesh), atol=1e-6)
+    assert "rebind" in storage.binding_problem(mesh)
+    assert "Rebind" in " ".join(map(str, draw_panel(mesh)))
+    bpy.context.scene.frame_set(1)
+
+
+def test_edit_rest_cage_keeps_the_objects_at_rest_then_deforms_from_the_new_rest(extension):
+    from bl_ext.user_default.stokes_cage import rest_edit
+    mesh, cage = plain_scene()
+    strands = hair("Hair")
+    strands.matrix_world = mesh.matrix_world.copy()
+    bind(mesh, strands, cage=cage)
+    before = {o.name: evaluated_positions(o) if o.type == "MESH" else points_of(o) for o in (mesh, strands)}
+    bpy.ops.object.select_all(action="DESELECT")
+    cage.select_set(True)
+    bpy.context.view_layer.objects.active = cage
+    assert bpy.ops.object.stokes_cage_edit_rest() == {"FINISHED"} and rest_edit.is_editing(cage)
+    # Edit the cage's own mesh: shrink it towards the mesh, the top row pulled in below the sphere's top.
+    co = np.array([v.co for v in cage.data.vertices])
+    edited = co * [0.9, 0.95, 0.85]
+    cage.data.vertices.foreach_set("co", edited.astype(np.float32).ravel())
+    cage.data.update()
+    got = rest_edit.update(bpy.context, cage)    # what the timer calls after the last edit
+    assert got["outside"][mesh.name] > 0          # the squashed top leaves some of the sphere outside
+    for o in (mesh, strands):
+        now = evaluated_positions(o) if o.type == "MESH" else points_of(o.evaluated_get(bpy.context.evaluated_depsgraph_get()))
+        assert np.abs(now - before[o.name]).max() < 1e-6, f"{o.name} moved while the rest cage was edited"
+    assert "Stokes Outside" in mesh.data.attributes
+    assert bpy.ops.object.stokes_cage_edit_rest() == {"FINISHED"} and not rest_edit.is_editing(cage)
+    assert "Stokes Outside" not in mesh.data.attributes
+    new_rest = pose(cage)
+    np.testing.assert_allclose(new_rest, edited, atol=1e-6)
+    assert_follows(mesh, cage, points_of(mesh), frame=1, rest_cage=new_rest)
+    assert_follows(strands, cage, points_of(strands), frame=1, rest_cage=new_rest)
+    # Undo of the toggle exists as a step (REGISTER, UNDO); the op's bl_options say so.
+    assert {"REGISTER", "UNDO"} <= set(bpy.types.OBJECT_OT_stokes_cage_edit_rest.bl_options)

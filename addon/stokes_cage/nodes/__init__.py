@@ -48,10 +48,15 @@ def tree(name: str, version: int):
     return made, False
 
 
-def interface(tree, helper=None, extra=()) -> None:
+# A per-vertex deformer's guard: the vertex count it was bound with (0: none). A mesh whose count changed
+# (Subdivide, a loop cut, a remesh) reads interpolated attributes that mean nothing; it is left as it is.
+VERTICES = "Vertices"
+
+
+def interface(tree, helper=None, extra=(), guard=True) -> None:
     """A deformer's interface: Geometry, Cage, ``helper`` ((name, description) of the hidden object it
-    reads, or None), Strength, Mask, the ``extra`` sockets ((name, type, default, min, max) each), Namespace;
-    Geometry out."""
+    reads, or None), Strength, Mask, the ``extra`` sockets ((name, type, default, min, max) each), Namespace,
+    with ``guard`` Vertices; Geometry out."""
     socket(tree, "Geometry", "INPUT", "NodeSocketGeometry")
     socket(tree, "Cage", "INPUT", "NodeSocketObject")
     if helper is not None:
@@ -63,6 +68,9 @@ def interface(tree, helper=None, extra=()) -> None:
         socket(tree, name, "INPUT", socket_type, default, low, high)
     ns = socket(tree, "Namespace", "INPUT", "NodeSocketString", NAMESPACE)
     ns.description = "Prefix of this binding's attributes (set by Bind; several cages on one mesh differ here)"
+    if guard:
+        socket(tree, VERTICES, "INPUT", "NodeSocketInt", 0, 0).description = (
+            "The mesh's vertex count at bind (set by Bind): with another count it is left undeformed (rebind)")
     socket(tree, "Geometry", "OUTPUT", "NodeSocketGeometry")
 
 
@@ -77,11 +85,11 @@ def input_identifier(tree, name: str) -> str:
     raise KeyError(name)
 
 
-def forwarding(tree, core, helper, extra=()):
+def forwarding(tree, core, helper, extra=(), guard=True):
     """The modifier's own tree: ``interface`` with ``helper`` and ``extra``, every input forwarded to
     ``core`` (a nested group with the same inputs), where Blender does not log socket values unless an
     editor shows it."""
-    interface(tree, helper, extra)
+    interface(tree, helper, extra, guard)
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     group = n.new("GeometryNodeGroup")
@@ -94,16 +102,55 @@ def forwarding(tree, core, helper, extra=()):
 
 
 def offset_by(tree, gi, go, offset) -> None:
-    """The mesh moved by ``offset`` times Strength and Mask: every deformer's last step."""
+    """The mesh moved by ``offset`` times Strength and Mask (and, with a Vertices input, only while the
+    mesh has that many vertices): every deformer's last step."""
     gain = tree.nodes.new("ShaderNodeMath")
     gain.operation = "MULTIPLY"
     tree.links.new(gi.outputs["Strength"], gain.inputs[0])
     tree.links.new(gi.outputs["Mask"], gain.inputs[1])
+    if VERTICES in gi.outputs:
+        gain = _guarded(tree, gi, gain)
     setpos = tree.nodes.new("GeometryNodeSetPosition")
     tree.links.new(gi.outputs["Geometry"], setpos.inputs["Geometry"])
     tree.links.new(vector_math(tree)("SCALE", offset, scale=gain.outputs["Value"]), setpos.inputs["Offset"])
     tree.links.new(setpos.outputs["Geometry"], go.inputs["Geometry"])
     arrange(tree, 12, 220, 240)
+
+
+def _guarded(tree, gi, gain):
+    """``gain`` times (the mesh has Vertices points, or Vertices is 0); in Blender 4.3+ a mismatch also shows
+    a warning on the modifier."""
+    n, link = tree.nodes, tree.links.new
+    size = n.new("GeometryNodeAttributeDomainSize")
+    size.component = "MESH"
+    link(gi.outputs["Geometry"], size.inputs["Geometry"])
+    differs = n.new("FunctionNodeCompare")
+    differs.data_type, differs.operation = "INT", "NOT_EQUAL"
+    link(size.outputs["Point Count"], differs.inputs[2])
+    link(gi.outputs[VERTICES], differs.inputs[3])
+    unset = n.new("FunctionNodeCompare")
+    unset.data_type, unset.operation = "INT", "EQUAL"
+    link(gi.outputs[VERTICES], unset.inputs[2])
+    broken = n.new("FunctionNodeBooleanMath")
+    broken.operation = "NIMPLY"   # differs and not unset
+    link(differs.outputs["Result"], broken.inputs[0])
+    link(unset.outputs["Result"], broken.inputs[1])
+    flag = broken.outputs["Boolean"]
+    if hasattr(bpy.types, "GeometryNodeWarning"):
+        warning = n.new("GeometryNodeWarning")
+        warning.warning_type = "ERROR"
+        warning.inputs["Message"].default_value = "The mesh's vertex count changed since the bind: rebind (left undeformed)"
+        link(flag, warning.inputs["Show"])
+        flag = warning.outputs["Show"]
+    keep = n.new("ShaderNodeMath")
+    keep.operation = "SUBTRACT"
+    keep.inputs[0].default_value = 1.0
+    link(flag, keep.inputs[1])
+    both = n.new("ShaderNodeMath")
+    both.operation = "MULTIPLY"
+    link(gain.outputs["Value"], both.inputs[0])
+    link(keep.outputs["Value"], both.inputs[1])
+    return both
 
 
 def arrange(tree, columns: int, dx: int, dy: int) -> None:

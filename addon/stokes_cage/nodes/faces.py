@@ -10,7 +10,7 @@ from . import (attribute_name, constant, forwarding, interface, math, named, obj
 from .lanes import CAGE_LANES, cage_lanes, lane_sum, packed
 from ..names import FACE_REST, FACE_SCALE, GREEN_FACE_LANES, GREEN_TREE_NAME, GRID_LANES, REST
 
-GREEN_TREE_VERSION = 1
+GREEN_TREE_VERSION = 2
 # The hidden triangles mesh: the modifier input's name and description.
 FACES_HELPER = ("Faces", "The hidden mesh of the cage's triangles of this binding (set by Bind)")
 # Inside the tree (never saved): each triangle's stretched normal, and the same packed three to a vector.

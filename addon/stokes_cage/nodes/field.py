@@ -80,12 +80,12 @@ def ensure_deformer():
     core, core_current = tree(f"{FIELD_DEFORMER_NAME} Core", DEFORMER_VERSION)
     if not core_current:
         _deformer_core(core)
-    forwarding(made, core, FIELD_HELPER, extra=[LAYERED])
+    forwarding(made, core, FIELD_HELPER, extra=[LAYERED], guard=False)
     return made
 
 
 def _deformer_core(made) -> None:
-    interface(made, FIELD_HELPER, extra=[LAYERED])
+    interface(made, FIELD_HELPER, extra=[LAYERED], guard=False)
     n, link = made.nodes, made.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     fmath, vmath = math(made), vector_math(made)
@@ -113,37 +113,50 @@ def _deformer_core(made) -> None:
     link(invert.outputs["Matrix"], to_grid.inputs["Transform"])
     x = to_grid.outputs["Vector"]
 
-    # The box: its last node's coordinates are its dimensions minus one.
+    # The box: its last node's coordinates are its dimensions minus one (single values, computed once).
     size = n.new("GeometryNodeAttributeDomainSize")
     size.component = "MESH"
     link(field, size.inputs["Geometry"])
     last_index = fmath("SUBTRACT", size.outputs["Point Count"], None)
     last_index.node.inputs[1].default_value = 1.0
+    last_vector = sample_index(made, field, n.new("GeometryNodeInputPosition").outputs["Position"], last_index)
     last = n.new("ShaderNodeSeparateXYZ")
-    link(sample_index(made, field, n.new("GeometryNodeInputPosition").outputs["Position"], last_index), last.inputs[0])
+    link(last_vector, last.inputs[0])
     nx = fmath("ADD", last.outputs[0], None)
     nx.node.inputs[1].default_value = 1.0
     ny = fmath("ADD", last.outputs[1], None)
     ny.node.inputs[1].default_value = 1.0
     nxy = fmath("MULTIPLY", nx, ny)
+    strides = n.new("ShaderNodeCombineXYZ")
+    strides.inputs[0].default_value = 1.0
+    link(nx, strides.inputs[1])
+    link(nxy, strides.inputs[2])
 
+    # Per point, as few nodes as the lookup allows (each costs a pass over the points).
     cell = vmath("FLOOR", x)
-    frac = vmath("SUBTRACT", x, cell)
-    c = n.new("ShaderNodeSeparateXYZ")
-    link(cell, c.inputs[0])
     f = n.new("ShaderNodeSeparateXYZ")
-    link(frac, f.inputs[0])
-    # Inside the box's cells: 0 <= cell < last on every axis.
-    inside = None
-    for axis in range(3):
-        low = fmath("GREATER_THAN", c.outputs[axis], None)
-        low.node.inputs[1].default_value = -0.5
-        high = fmath("LESS_THAN", c.outputs[axis], last.outputs[axis])
-        both = fmath("MULTIPLY", low, high)
-        inside = both if inside is None else fmath("MULTIPLY", inside, both)
-    key = fmath("ADD", c.outputs[0], fmath("MULTIPLY", nx, fmath("ADD", c.outputs[1], fmath("MULTIPLY", ny, c.outputs[2]))))
-    covered = sample_index(made, field, named(made, "FLOAT", FIELD_COVERED), key, data_type="FLOAT")
-    ok = fmath("MULTIPLY", inside, covered)
+    link(vmath("SUBTRACT", x, cell), f.inputs[0])
+    above = n.new("FunctionNodeCompare")   # 0 <= cell < last on every axis
+    above.data_type, above.mode, above.operation = "VECTOR", "ELEMENT", "GREATER_EQUAL"
+    link(cell, above.inputs[4])
+    below = n.new("FunctionNodeCompare")
+    below.data_type, below.mode, below.operation = "VECTOR", "ELEMENT", "LESS_THAN"
+    link(cell, below.inputs[4])
+    link(last_vector, below.inputs[5])
+    key = vmath("DOT_PRODUCT", cell, strides.outputs["Vector"])
+    covered = n.new("GeometryNodeSampleIndex")
+    covered.data_type, covered.domain = "BOOLEAN", "POINT"
+    link(field, covered.inputs["Geometry"])
+    link(named(made, "BOOLEAN", FIELD_COVERED), covered.inputs["Value"])
+    link(key, covered.inputs["Index"])
+    ok = n.new("FunctionNodeBooleanMath")
+    ok.operation = "AND"
+    link(above.outputs["Result"], ok.inputs[0])
+    link(below.outputs["Result"], ok.inputs[1])
+    ok_all = n.new("FunctionNodeBooleanMath")
+    ok_all.operation = "AND"
+    link(ok.outputs["Boolean"], ok_all.inputs[0])
+    link(covered.outputs["Value"], ok_all.inputs[1])
 
     d = named(made, "FLOAT_VECTOR", FIELD_DISPLACEMENT)
     corners = []
@@ -172,7 +185,7 @@ def _deformer_core(made) -> None:
     link(moved, back.inputs["Direction"])
     link(transform, back.inputs["Transform"])
 
-    gain = fmath("MULTIPLY", fmath("MULTIPLY", gi.outputs["Strength"], gi.outputs["Mask"]), ok)
+    gain = fmath("MULTIPLY", fmath("MULTIPLY", gi.outputs["Strength"], gi.outputs["Mask"]), ok_all.outputs["Boolean"])
     # Layered: the lookup position is kept for the next field deformer, stored before the points move.
     keep = n.new("GeometryNodeSwitch")
     keep.input_type = "GEOMETRY"

@@ -8,7 +8,7 @@ from . import faces, forwarding, interface, object_geometry, offset_by, tree
 from .lanes import CAGE_LANES, cage_lanes, gather, node_pass
 from ..names import GREEN_FACE_LANES, GREEN_TREE_NAME, GRID_LANES, GRID_TREE_NAME, NAMESPACE, REST
 
-GRID_TREE_VERSION = 2
+GRID_TREE_VERSION = 3
 # The hidden vertices-only object of the grid nodes: the modifier input's name and description.
 NODES_HELPER = ("Nodes", "The hidden object holding this binding's grid nodes (set by Bind)")
 

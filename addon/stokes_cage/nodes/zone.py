@@ -7,7 +7,7 @@ p' = p + (Σ w c' − Σ w c_rest) keeps the rest pose exact."""
 from . import attribute_name, interface, named, object_geometry, offset_by, sample_index, tree, vector_math
 from ..names import REST, TOPK_INDEX, TOPK_TREE_NAME, TOPK_WEIGHT, TREE_NAME, WEIGHT
 
-TREE_VERSION = 2
+TREE_VERSION = 3
 # Top K's extra input: how many (index, weight) pairs each vertex holds.
 K_INPUT = ("K", "NodeSocketInt", 16, 1, 64)
 

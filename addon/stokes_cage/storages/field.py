@@ -18,8 +18,8 @@ import numpy as np
 from mathutils import Matrix
 
 from .. import attributes, core, scene_io
-from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIFIER, FIELD_TABLE, FORMAT, GRID_LANES, META, NAMESPACE, REST,
-                     field_name)
+from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIFIER, FIELD_TABLE, FORMAT,
+                     GRID_LANES, META, NAMESPACE, REST, field_name)
 from ..nodes import field as field_tree, input_identifier
 from ..utils import field as fieldmath
 from .base import REGISTRY, Storage, Written
@@ -133,6 +133,20 @@ def lookup(obj, meta):
 def uncovered(obj, meta) -> int:
     """How many of obj's points lie outside the field's cells (they stay where they are)."""
     return int((~lookup(obj, meta)[2]).sum())
+
+
+_UNCOVERED = {}
+
+
+def uncovered_cached(obj, meta) -> int:
+    """``uncovered`` for the panel, which draws on every redraw: kept while the point count, the field and
+    the object's transform stay as they were (a sculpt that keeps the count is seen at the next bind)."""
+    holder = helper_of(meta)
+    key = (len(obj.data.attributes["position"].data), holder.name, int(holder[FIELD_META]["nodes"]),
+           tuple(tuple(r) for r in obj.matrix_world), tuple(tuple(r) for r in holder.matrix_world))
+    if _UNCOVERED.get(obj.name, (None,))[0] != key:
+        _UNCOVERED[obj.name] = (key, uncovered(obj, meta))
+    return _UNCOVERED[obj.name][1]
 
 
 def rest_cage_of(obj, meta) -> np.ndarray:
