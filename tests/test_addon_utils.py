@@ -90,3 +90,27 @@ def test_problem_selection_reads_the_error_fields():
     assert problem.selection(SimpleNamespace(kind="too_big", edge=None, face=None), 8, edges, faces) is None
     assert problem.selection(SimpleNamespace(kind="open_edge", edge=(1, 30), face=0, vertices=()), 8, edges, faces) is None
     assert problem.selection(SimpleNamespace(kind="degenerate_face", edge=None, face=9), 8, edges, faces) is None
+
+
+def test_field_lookup_interpolates_the_node_rows_and_knows_its_cells():
+    """utils/field.py against an independent computation: the field of a few cells, with an affine
+    function stored at its nodes, returns that function at any point of a covered cell (trilinear
+    interpolation reproduces affine functions), and no rows for points in cells it lacks."""
+    field = _load("field")
+    frame = dict(origin=[0.5, -1.0, 2.0], h=0.25)
+    rng = np.random.default_rng(7)
+    inside = frame["origin"] + frame["h"] * rng.uniform([2, 3, 1], [4.99, 5.99, 3.99], (200, 3))
+    cells = field.cells_of(field.to_grid(inside, frame), dilation=0)
+    assert len(cells) == 3 * 3 * 3 and field.cells_of(field.to_grid(inside, frame)).shape[0] == 5 * 5 * 5
+    corners = np.unique((cells[:, None, :] + field.CORNERS[None]).reshape(-1, 3), axis=0)
+    rows = np.column_stack([corners @ [1.0, -2.0, 0.5] + 3.0, corners[:, 0] * 0 + 1.0])   # affine in the node
+    layout = field.Layout.of_nodes(corners)
+    assert layout.covered.sum() == len(cells)
+    got_rows, t, ok = layout.lookup(field.to_grid(inside, frame))
+    assert ok.all()
+    np.testing.assert_allclose(t.sum(1), 1.0, atol=1e-12)
+    g = field.to_grid(inside, frame)
+    np.testing.assert_allclose(field.interpolate(got_rows, t, rows)[:, 0], g @ [1.0, -2.0, 0.5] + 3.0, atol=1e-9)
+    outside = frame["origin"] + frame["h"] * np.array([[0.5, 0.5, 0.5], [5.5, 3.5, 2.5], [2.5, 3.5, 9.5]])
+    assert not layout.lookup(field.to_grid(outside, frame))[2].any()
+    np.testing.assert_allclose(field.centers(cells, frame), frame["origin"] + frame["h"] * (cells + 0.5))
