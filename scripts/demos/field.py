@@ -60,7 +60,7 @@ def draw(out, cv, cf, centres, h, mesh_points, strands, cage_vertices):
     fig = plt.figure(figsize=(7, 6), dpi=110)
     ax = fig.add_subplot(projection="3d")
     front = centres[:, 1] < 0.0   # the front half of the field, so the mesh and hair show through
-    ax.scatter(*centres[front].T, s=9, marker="s", color="#6aa7d8", alpha=0.25, linewidths=0,
+    ax.scatter(*centres[front].T, s=16, marker="s", color="#2f7fc8", alpha=0.35, linewidths=0,
                label=f"field cells (front half; cell {h:.2f})")
     ax.scatter(*mesh_points.T, s=2, color="#444444", label="mesh vertices")
     for i, s in enumerate(strands):
