@@ -78,3 +78,12 @@ def read_cells(mesh, prefix: str):
     """What write_cells wrote: (corners (N, 8) int32, coefficients (N, 8) float64)."""
     return (read_columns(mesh, GRID_CORNERS, prefix + GRID_INDEX, "INT"),
             read_columns(mesh, GRID_CORNERS, prefix + GRID_COEFF).astype(np.float64))
+
+
+def remove_matching(mesh, pattern: str) -> int:
+    """Removes every attribute whose whole name matches the regular expression ``pattern``; their count."""
+    import re
+    names = [a.name for a in mesh.attributes if re.fullmatch(pattern, a.name)]
+    for name in names:
+        mesh.attributes.remove(mesh.attributes[name])
+    return len(names)

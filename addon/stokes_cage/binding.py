@@ -17,6 +17,10 @@ class BindJob:
         self.kwargs, self.result, self.storage = kwargs, None, storage   # storage: the tag prepare chose
 
     @property
+    def objects(self) -> list:
+        return [self.obj]
+
+    @property
     def done(self) -> bool:
         return self.result is not None
 

@@ -66,28 +66,21 @@ def update(context, cage) -> dict:
     {"seconds", "outside": {object name: count}}."""
     _last_change.pop(cage.name, None)
     holder = field_storage.field_of(cage)
-    f = holder[FIELD_META]
     objects = field_storage.users(holder)
-    options = {k: f[k] for k in field_storage.SOLVE_OPTIONS}
-    kwargs = dict(method=f["method"].lower(), resolution=f["resolution"], boundary=f["boundary"].lower(),
-                  tol=f["tolerance"])
-    job = field_storage.FieldJob(context, cage, objects, kwargs, dict(options, storage="FIELD"))
+    job = field_storage.FieldJob.again(context, cage, objects)
     t = time.perf_counter()
     job.compute()
-    if job.result is not None:
-        holder = field_storage.write_field(cage, job.result, job.frame, job.cage_rest, options)
-        _hold(holder, True)
-    frame, outside_cells = job.frame, None
-    if job.result is not None:
-        outside_cells = {tuple(c) for c in job.cells[np.asarray(job.result.outside)]}
     counts = {}
-    for obj in objects:
-        for meta in _field_bindings(obj, holder):
-            stored = obj[meta]
-            stored["rest_cage"] = field_storage.rest_cage_of(obj, dict(field=holder.name)).ravel().tolist()
-            stored["cage_vertices"] = len(job.cage_rest)
-        if outside_cells is not None:
-            counts[obj.name] = _mark(obj, cage, frame, outside_cells)
+    if job.result is not None:
+        holder = field_storage.write_field(cage, job.result, job.frame, job.cage_rest, job.options)
+        _hold(holder, True)
+        outside_cells = job.cells[np.asarray(job.result.outside)]
+        for obj in objects:
+            for meta in _field_bindings(obj, holder):
+                stored = obj[meta]
+                stored["rest_cage"] = field_storage.rest_cage_in(obj, holder).ravel().tolist()
+                stored["cage_vertices"] = len(job.cage_rest)
+            counts[obj.name] = _mark(obj, cage, job.frame, outside_cells)
     holder[FIELD_META]["outside"] = counts
     return dict(seconds=time.perf_counter() - t, outside=counts)
 
@@ -97,10 +90,9 @@ def _field_bindings(obj, holder) -> list:
 
 
 def _mark(obj, cage, frame, outside_cells) -> int:
-    """Paints obj's points whose cell centre is outside the cage; returns their count."""
-    m = np.array(cage.matrix_world.inverted() @ obj.matrix_world)
-    cells = np.floor(fieldmath.to_grid(scene_io.object_points(obj) @ m[:3, :3].T + m[:3, 3], frame)).astype(np.int64)
-    out = np.array([tuple(c) in outside_cells for c in map(tuple, cells)], dtype=bool)
+    """Paints obj's points whose cell centre is outside the cage (``outside_cells``, (K, 3)); their count."""
+    cells = np.floor(fieldmath.to_grid(scene_io.object_points(obj, cage), frame)).astype(np.int64)
+    out = fieldmath.among(cells, outside_cells)
     attribute = obj.data.attributes.get(OUTSIDE_ATTRIBUTE) or obj.data.attributes.new(OUTSIDE_ATTRIBUTE, "FLOAT_COLOR", "POINT")
     colors = np.where(out[:, None], OUTSIDE_COLOR, INSIDE_COLOR).astype(np.float32)
     attribute.data.foreach_set("color", colors.ravel())

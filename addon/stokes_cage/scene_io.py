@@ -55,13 +55,23 @@ def mesh_points(mesh_obj) -> np.ndarray:
     return co.reshape(-1, 3)
 
 
-def object_points(obj) -> np.ndarray:
-    """The object's own points (N, 3) float64 in its local space: a mesh's vertices, a Curves object's
-    control points, a point cloud's points (the "position" attribute every one of them has)."""
+def object_points(obj, space=None) -> np.ndarray:
+    """The object's own points (N, 3) float64 in its local space, or in the object ``space``'s: a mesh's
+    vertices, a Curves object's control points, a point cloud's points (the "position" attribute every
+    one of them has)."""
     position = obj.data.attributes["position"]
     co = np.empty(len(position.data) * 3, dtype=np.float32)
     position.data.foreach_get("vector", co)
-    return co.reshape(-1, 3).astype(np.float64)
+    co = co.reshape(-1, 3).astype(np.float64)
+    if space is None:
+        return co
+    m = np.array(space.matrix_world.inverted() @ obj.matrix_world)
+    return co @ m[:3, :3].T + m[:3, 3]
+
+
+def point_count(obj) -> int:
+    """How many points ``object_points`` gives, without reading them."""
+    return len(obj.data.attributes["position"].data)
 
 
 def evaluated_cage_points(context, mesh_obj, cage_obj) -> np.ndarray:

@@ -21,7 +21,7 @@ from .names import FORMAT, META, NAMESPACE
 _META_KEY = re.compile(rf"^{re.escape(META)}(\.(\d+))?$")
 # What follows a binding's namespace in the names of the attributes any storage writes.
 _KIND = storages.attribute_kinds()
-_OURS = re.compile(r"^\.sc\d*_" + _KIND + "$")
+_OURS = r"\.sc\d*_" + _KIND   # any binding's namespace, then a kind
 
 
 def namespace(slot: int) -> str:
@@ -93,14 +93,7 @@ def read_weights(mesh, cage_vertices: int, prefix: str = NAMESPACE) -> np.ndarra
 
 def remove_weights(mesh, prefix=None) -> int:
     """Removes one binding's attributes (its namespace), or every binding's with prefix None."""
-    if prefix is None:
-        names = [a.name for a in mesh.attributes if _OURS.match(a.name)]
-    else:
-        names = [a.name for a in mesh.attributes
-                 if a.name.startswith(prefix) and re.fullmatch(_KIND, a.name[len(prefix):])]
-    for name in names:
-        mesh.attributes.remove(mesh.attributes[name])
-    return len(names)
+    return attributes.remove_matching(mesh, _OURS if prefix is None else re.escape(prefix) + _KIND)
 
 
 def bindings(obj) -> list:

@@ -10,7 +10,7 @@ generated 300-vertex cage at resolution 64, bound with Field, with Grid and with
 then the same cage with two objects, that mesh and the armadillo split once (60,002 vertices), both on one
 field, against each bound alone with Grid. Per case: the update's cost (the sum of the modifiers'
 ``execution_time`` over 20 cage edits, the field's helper included, and of it the field helper's node pass), the size of a .blend holding only the bound object(s) and what they reference, and the bind.
-``--scaling`` runs the 240k field and Mesh Deform under ``taskset -c 0`` and ``-c 0,1`` (and more cores
+``--loop S`` binds the 240k field and edits the cage for S seconds, for a profiler. ``--scaling`` runs the 240k field and Mesh Deform under ``taskset -c 0`` and ``-c 0,1`` (and more cores
 where the machine has them) in fresh processes. Prints Markdown and writes bench_out/bench_field.json.
 """
 import argparse
@@ -27,7 +27,7 @@ from harness.blender import bpy
 from harness.markdown import table
 from harness.paths import ARMADILLO, BENCH_OUT
 from harness.sandbox import install_extension
-from harness.scene_data import mesh_object, set_positions
+from harness.scene_data import bind_mesh_deform, mesh_object, set_positions
 from harness.timing import cage_stretch
 
 from bench.live import saved_mb, subdivide
@@ -95,14 +95,7 @@ def ours(meshes, cv, cf, storage, rounds, tmp):
 def mesh_deform(name, v, f, cv, cf, rounds, tmp):
     objs, cage = scene([(name, v, f)], cv, cf)
     twin = objs[0]
-    md = twin.modifiers.new("md", "MESH_DEFORM")
-    md.object, md.precision = cage, 5
-    bpy.context.view_layer.objects.active = twin
-    t = time.perf_counter()
-    with bpy.context.temp_override(object=twin, active_object=twin):
-        bpy.ops.object.meshdeform_bind(modifier="md")
-    bpy.context.view_layer.update()
-    bind_s = time.perf_counter() - t
+    bind_s = bind_mesh_deform(twin, cage, 5)
     mod_ms, _ = update_cost([twin], cage, cv, rounds)
     return dict(storage="MESH_DEFORM", bind_s=bind_s, update_ms=mod_ms, saved_mb=saved_mb(twin, tmp))
 
@@ -123,6 +116,9 @@ def main():
     ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_field.json")
     ap.add_argument("--scaling", action="store_true", help="the 240k update on 1, 2, ... cores (fresh processes)")
     ap.add_argument("--one", choices=("FIELD", "GRID", "MESH_DEFORM"), help=argparse.SUPPRESS)
+    ap.add_argument("--loop", type=float, metavar="SECONDS",
+                    help="bind the 240k case with Field, print its PID and READY, then edit the cage for this "
+                         "long (for perf record -p PID)")
     a = ap.parse_args()
     if a.scaling:
         return scaling(a)
@@ -131,6 +127,18 @@ def main():
     tmp = BENCH_OUT / "bench_field_size.blend"
     tmp.parent.mkdir(parents=True, exist_ok=True)
     big = ("armadillo x16", *twice)
+    if a.loop:
+        objs, cage = scene([big], cv, cf)
+        bind(objs, cage, "FIELD")
+        edit = cage_stretch(cage, cv)
+        print(f"PID {os.getpid()} READY", flush=True)
+        t, k = time.perf_counter(), 0
+        while time.perf_counter() - t < a.loop:
+            edit(k)
+            bpy.context.evaluated_depsgraph_get().update()
+            k += 1
+        print(f"{k} updates", flush=True)
+        return 0
     if a.one:   # one row, for --scaling's subprocesses
         row = mesh_deform(*big, cv, cf, a.rounds, tmp) if a.one == "MESH_DEFORM" else ours([big], cv, cf, a.one, a.rounds, tmp)
         print("ROW " + json.dumps(row))

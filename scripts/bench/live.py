@@ -23,7 +23,7 @@ from harness.blender import bpy
 from harness.markdown import table
 from harness.paths import ARMADILLO, BENCH_OUT
 from harness.sandbox import install_extension
-from harness.scene_data import mesh_object, select_for_bind, set_positions
+from harness.scene_data import bind_mesh_deform, mesh_object, select_for_bind, set_positions
 from harness.shapes import box_cage
 from harness.timing import cage_stretch, modifier_times
 
@@ -76,16 +76,8 @@ def case(name, mv, mf, cv, cf, resolution, storage="DENSE", precisions=(5,), bak
         # A fresh modifier per precision: rebinding a bound one only toggles it off until the next update.
         for old in list(twin.modifiers):
             twin.modifiers.remove(old)
-        md = twin.modifiers.new("md", "MESH_DEFORM")
-        md.object = cage
-        md.precision = precision
         twin.hide_viewport, mesh.hide_viewport = False, True   # a hidden object is not evaluated: no bind
-        bpy.context.view_layer.objects.active = twin
-        t = time.perf_counter()
-        with bpy.context.temp_override(object=twin, active_object=twin):
-            bpy.ops.object.meshdeform_bind(modifier="md")
-        bpy.context.view_layer.update()
-        md_bind_s = time.perf_counter() - t
+        md_bind_s = bind_mesh_deform(twin, cage, precision)
         # Each timed alone: with both visible the depsgraph evaluates them in parallel on the 2 cores and the
         # faster one looks slower.
         theirs = exec_time(twin, cage, cv)

@@ -36,3 +36,17 @@ def evaluated_positions(ob):
     out = np.empty(len(me.vertices) * 3, dtype=np.float32)
     me.attributes["position"].data.foreach_get("vector", out)
     return out.reshape(-1, 3).astype(np.float64)
+
+
+def bind_mesh_deform(ob, cage, precision: int) -> float:
+    """A new Mesh Deform modifier "md" on ``ob`` (visible) driven by ``cage`` at ``precision``, bound; the
+    seconds its bind took (the operator and the evaluation that binds)."""
+    import time
+    md = ob.modifiers.new("md", "MESH_DEFORM")
+    md.object, md.precision = cage, precision
+    bpy.context.view_layer.objects.active = ob
+    t = time.perf_counter()
+    with bpy.context.temp_override(object=ob, active_object=ob):
+        bpy.ops.object.meshdeform_bind(modifier=md.name)
+    bpy.context.view_layer.update()
+    return time.perf_counter() - t

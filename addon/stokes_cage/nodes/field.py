@@ -16,10 +16,9 @@ left it, so layered cages add their offsets instead of composing.
 """
 from . import (arrange, constant, forwarding, interface, math, named, object_geometry, sample_index, socket, store_vector,
                tree, vector_math)
-from .lanes import CAGE_LANES, cage_lanes, node_pass
+from .lanes import CAGE_LANES, DISPLACEMENT, cage_lanes, node_pass
 from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_DISPLACEMENT, FIELD_REST_POSITION, FIELD_TABLE,
                      FIELD_TREE_NAME, GRID_LANES, NAMESPACE, REST)
-from .lanes import DISPLACEMENT
 
 FIELD_TREE_VERSION = 1
 DEFORMER_VERSION = 1

@@ -117,7 +117,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
             for w in j.warnings:
                 self.report({"WARNING"}, f"{j.obj.name}: {w}")
         secs = sum(j.seconds for j in self._jobs)
-        count = sum(len(getattr(j, "objects", [j.obj])) for j in self._jobs)
+        count = sum(len(j.objects) for j in self._jobs)
         self.report({"INFO"}, f"Bound {count} object(s) to {context.active_object.name} in {secs:.1f} s")
         return {"FINISHED"}
 

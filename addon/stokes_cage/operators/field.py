@@ -3,7 +3,6 @@ left the field's cells)."""
 import bpy
 
 from .. import core, rest_edit, scene_io, storage
-from ..names import FIELD_META
 from ..storages import field as field_storage
 
 
@@ -57,17 +56,13 @@ class OBJECT_OT_stokes_cage_extend_field(bpy.types.Operator):
                 if holder is None or cage is None:
                     self.report({"ERROR"}, f"{obj.name}: {storage.binding_problem(obj, meta)}")
                     return {"CANCELLED"}
-                f = holder[FIELD_META]
-                options = {k: f[k] for k in field_storage.SOLVE_OPTIONS}
-                kwargs = dict(method=f["method"].lower(), resolution=f["resolution"], boundary=f["boundary"].lower(),
-                              tol=f["tolerance"])
-                job = field_storage.FieldJob(context, cage, [obj], kwargs, dict(meta, **options))
+                job = field_storage.FieldJob.again(context, cage, [obj])
                 try:
                     job.compute()
                 except (core.StokesCageError, core.Cancelled) as e:
                     self.report({"ERROR"}, f"{obj.name}: {e}")
                     return {"CANCELLED"}
-                job.apply(dict({k: meta[k] for k in ("top_k", "outside") if k in meta}, storage="FIELD", **options))
+                job.apply()
                 done += 1
         self.report({"INFO"}, f"Extended the field over {done} object(s)")
         return {"FINISHED"}

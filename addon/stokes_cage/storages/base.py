@@ -98,10 +98,7 @@ class Storage:
         """Removes what the binding stored beyond its modifier and metadata: its mesh attributes (its
         namespace) and its helper object."""
         if obj.type == "MESH":
-            prefix = meta["prefix"]
-            for name in [a.name for a in obj.data.attributes
-                         if a.name.startswith(prefix) and re.fullmatch(attribute_kinds(), a.name[len(prefix):])]:
-                obj.data.attributes.remove(obj.data.attributes[name])
+            attributes.remove_matching(obj.data, re.escape(meta["prefix"]) + attribute_kinds())
         remove_helper(meta)
 
     def sequence_problem(self, meta):

@@ -67,7 +67,7 @@ class Field(Storage):
         return fieldmath.interpolate(rows, t, read_rows(helper_of(meta)))
 
     def rest(self, obj, meta):
-        return self.dense_weights(obj, meta) @ rest_cage_of(obj, meta)
+        return self.dense_weights(obj, meta) @ rest_cage_in(obj, helper_of(meta))
 
     def influence(self, obj, meta, vertices):
         rows, t, _ = lookup(obj, meta)   # the chosen columns summed at the nodes, then interpolated
@@ -115,19 +115,13 @@ def read_rows(holder) -> np.ndarray:
     return attributes.read_lanes(holder.data, c, NAMESPACE + GRID_LANES, domain="EDGE").astype(np.float64)
 
 
-def to_helper(obj, holder) -> np.ndarray:
-    """obj's own points in the helper's space (box coordinates, in cells), as the tree computes them."""
-    m = np.array(holder.matrix_world.inverted() @ obj.matrix_world)
-    return scene_io.object_points(obj) @ m[:3, :3].T + m[:3, 3]
-
-
 def lookup(obj, meta):
     """Each of obj's points' 8 field rows, coefficients and whether its cell is covered."""
     holder = helper_of(meta)
     if holder is None:
         raise ValueError(f"the cage's field '{meta.get('field')}' is missing: rebind")
     layout = layout_of(holder)
-    return layout.lookup(to_helper(obj, holder) + layout.lo)
+    return layout.lookup(scene_io.object_points(obj, holder) + layout.lo)   # box coordinates, as the tree
 
 
 def uncovered(obj, meta) -> int:
@@ -142,16 +136,15 @@ def uncovered_cached(obj, meta) -> int:
     """``uncovered`` for the panel, which draws on every redraw: kept while the point count, the field and
     the object's transform stay as they were (a sculpt that keeps the count is seen at the next bind)."""
     holder = helper_of(meta)
-    key = (len(obj.data.attributes["position"].data), holder.name, int(holder[FIELD_META]["nodes"]),
+    key = (scene_io.point_count(obj), holder.name, int(holder[FIELD_META]["nodes"]),
            tuple(tuple(r) for r in obj.matrix_world), tuple(tuple(r) for r in holder.matrix_world))
     if _UNCOVERED.get(obj.name, (None,))[0] != key:
         _UNCOVERED[obj.name] = (key, uncovered(obj, meta))
     return _UNCOVERED[obj.name][1]
 
 
-def rest_cage_of(obj, meta) -> np.ndarray:
+def rest_cage_in(obj, holder) -> np.ndarray:
     """The field's rest cage in obj's local space, as the objects and the cage stand now."""
-    holder = helper_of(meta)
     f = holder[FIELD_META]
     m = np.array(obj.matrix_world.inverted() @ holder.matrix_world)
     local = np.array(list(f["rest_box"]), dtype=np.float64).reshape(-1, 3)
@@ -165,15 +158,14 @@ class FieldJob:
 
     def __init__(self, context, cage, objects, kwargs, options):
         self.cage, self.objects, self.obj = cage, list(objects), objects[0]
+        self.bind_options = options   # what the objects' metadata records
         self.options = {k: options[k] for k in SOLVE_OPTIONS}
         self.kwargs = dict(kwargs, form="grid", outside="deform")
         self.cage_rest, self.faces = scene_io.evaluated_cage_local(context, cage, cage)
         self.frame = core.grid_frame(self.cage_rest, self.kwargs["resolution"])
         holder = field_of(cage)
         others = [o for o in (users(holder) if holder is not None else []) if o not in self.objects]
-        inv = np.array(cage.matrix_world.inverted())
-        points = [scene_io.object_points(o) @ (inv @ np.array(o.matrix_world))[:3, :3].T
-                  + (inv @ np.array(o.matrix_world))[:3, 3] for o in self.objects + others]
+        points = [scene_io.object_points(o, cage) for o in self.objects + others]
         self.cells = fieldmath.cells_of(fieldmath.to_grid(np.vstack(points), self.frame))
         self.reuse, self.result, self.seconds, self.warnings = False, None, 0.0, []
         if holder is not None and self._same_field(holder):
@@ -181,6 +173,15 @@ class FieldJob:
             merged = np.unique(np.vstack([have, self.cells]), axis=0)
             self.reuse = len(merged) == len(have)
             self.cells = merged
+
+    @classmethod
+    def again(cls, context, cage, objects):
+        """A job solving the cage's field again with its own options, for these objects and its own."""
+        f = field_of(cage)[FIELD_META]
+        options = {k: f[k] for k in SOLVE_OPTIONS}
+        kwargs = dict(method=f["method"].lower(), resolution=f["resolution"], boundary=f["boundary"].lower(),
+                      tol=f["tolerance"])
+        return cls(context, cage, objects, kwargs, dict(options, storage=Field.tag, outside="DEFORM"))
 
     def _same_field(self, holder) -> bool:
         f = holder[FIELD_META]
@@ -202,21 +203,18 @@ class FieldJob:
         # them, not the objects' (whose weights extend outside the cage as the Deform rule says).
         self.warnings = [w for w in self.result.report["warnings"] if "outside" not in w]
 
-    def apply(self, options):
+    def apply(self, options=None):
         from .. import binding
+        options = self.bind_options if options is None else options
         holder = field_of(self.cage) if self.reuse else write_field(self.cage, self.result, self.frame,
                                                                     self.cage_rest, self.options)
         kind = REGISTRY[Field.tag]
         for obj in self.objects:
             written = Written(field_tree.ensure_deformer(), {field_tree.FIELD_HELPER[0]: holder},
-                              dict(field=holder.name, mesh_vertices=len(scene_io.object_points(obj))))
-            binding.apply_binding(obj, self.cage, None, rest_cage_of_holder(obj, holder), options, kind=kind,
+                              dict(field=holder.name, mesh_vertices=scene_io.point_count(obj)))
+            binding.apply_binding(obj, self.cage, None, rest_cage_in(obj, holder), options, kind=kind,
                                   written=written, keep_field=True)
             update_layered(obj)
-
-
-def rest_cage_of_holder(obj, holder) -> np.ndarray:
-    return rest_cage_of(obj, dict(field=holder.name))
 
 
 def write_field(cage, result, frame, cage_rest, options):

@@ -92,6 +92,15 @@ class Layout:
         return rows, np.where(ok[:, None], t, 0.0), ok
 
 
+def among(cells: np.ndarray, of: np.ndarray) -> np.ndarray:
+    """Per row of ``cells`` (N, 3) int: whether it is a row of ``of`` (K, 3) int."""
+    if not len(of) or not len(cells):
+        return np.zeros(len(cells), dtype=bool)
+    lo = np.minimum(cells.min(0), of.min(0))
+    dims = np.maximum(cells.max(0), of.max(0)) - lo + 1
+    return np.isin(flat(cells - lo, dims), flat(of - lo, dims))
+
+
 def flat(coords: np.ndarray, dims: np.ndarray) -> np.ndarray:
     """Box index i + nx (j + ny k) of box-relative coordinates (..., 3)."""
     return coords[..., 0] + dims[0] * (coords[..., 1] + dims[1] * coords[..., 2])
