@@ -68,7 +68,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
         cage = context.active_object
         kinds = storages.object_types()
         return (cage is not None and cage.type == "MESH"
-                and any(o.type in kinds and o is not cage for o in context.selected_objects))
+                and any(o.type in kinds and o != cage for o in context.selected_objects))
 
     def prepare(self, context):
         cage = context.active_object
@@ -77,7 +77,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
         kwargs = dict(method=self.method.lower(), resolution=self.resolution, boundary=self.boundary.lower(),
                       tol=self.tolerance, outside=self.outside.lower(),   # the core's names: lower-case
                       form=kind.form(info))
-        targets = [o for o in context.selected_objects if o is not cage and o.type in storages.object_types()]
+        targets = [o for o in context.selected_objects if o != cage and o.type in storages.object_types()]
         cannot = [o.name for o in targets if o.type not in kind.object_types]
         if cannot:
             return (f"{', '.join(cannot)}: {kind.label} storage binds meshes only; bind them with Field storage "

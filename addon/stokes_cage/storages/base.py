@@ -136,8 +136,13 @@ def helper_object(obj, name, points, triangles=None):
         data.vertices.foreach_set("co", np.ascontiguousarray(points, dtype=np.float32).ravel())
     else:
         data.from_pydata([tuple(p) for p in points], [], [tuple(t) for t in triangles])
+    return hidden_object(obj, name, data)
+
+
+def hidden_object(beside, name, data):
+    """A new object of ``data`` in ``beside``'s collections, hidden, unselectable and not rendered."""
     holder = bpy.data.objects.new(name, data)
-    for collection in obj.users_collection:
+    for collection in beside.users_collection:
         collection.objects.link(holder)
     holder.hide_viewport = holder.hide_render = holder.hide_select = True
     return holder

@@ -22,7 +22,7 @@ from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIF
                      GRID_LANES, META, NAMESPACE, REST, field_name)
 from ..nodes import field as field_tree, input_identifier
 from ..utils import field as fieldmath
-from .base import REGISTRY, Storage, Written
+from .base import REGISTRY, Storage, Written, hidden_object
 
 # The options a field is solved with: binding with other values re-solves it for every object it serves.
 SOLVE_OPTIONS = ("method", "resolution", "boundary", "tolerance")
@@ -146,9 +146,10 @@ def uncovered_cached(obj, meta) -> int:
 def rest_cage_in(obj, holder) -> np.ndarray:
     """The field's rest cage in obj's local space, as the objects and the cage stand now."""
     f = holder[FIELD_META]
+    local = np.array(list(f["rest_cage"]), dtype=np.float64).reshape(-1, 3)   # the cage's space
+    box = fieldmath.to_grid(local, f) - np.asarray(f["lo"])   # the helper's
     m = np.array(obj.matrix_world.inverted() @ holder.matrix_world)
-    local = np.array(list(f["rest_box"]), dtype=np.float64).reshape(-1, 3)
-    return local @ m[:3, :3].T + m[:3, 3]
+    return box @ m[:3, :3].T + m[:3, 3]
 
 
 class FieldJob:
@@ -238,10 +239,7 @@ def write_field(cage, result, frame, cage_rest, options):
 
     holder = field_of(cage)
     if holder is None:
-        holder = bpy.data.objects.new(field_name(cage.name), mesh)
-        for collection in cage.users_collection:
-            collection.objects.link(holder)
-        holder.hide_viewport = holder.hide_render = holder.hide_select = True
+        holder = hidden_object(cage, field_name(cage.name), mesh)
     else:
         old, holder.data = holder.data, mesh
         if old.users == 0:
@@ -252,7 +250,7 @@ def write_field(cage, result, frame, cage_rest, options):
     mod.node_group = field_tree.ensure_field_tree(len(cage_rest))
     mod[input_identifier(mod.node_group, "Cage")] = cage
     holder[FIELD_META] = dict(format=FORMAT, cage=cage.name, cage_vertices=len(cage_rest), nodes=len(nodes),
-                              rest_cage=np.asarray(cage_rest).ravel().tolist(), rest_box=rest_box.ravel().tolist(),
+                              rest_cage=np.asarray(cage_rest).ravel().tolist(),
                               origin=list(frame["origin"]), h=frame["h"], lo=layout.lo.tolist(),
                               dims=layout.dims.tolist(), **options)
     return holder
