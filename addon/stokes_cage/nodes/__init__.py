@@ -90,6 +90,12 @@ def forwarding(tree, core, helper, extra=(), guard=True):
     ``core`` (a nested group with the same inputs), where Blender does not log socket values unless an
     editor shows it."""
     interface(tree, helper, extra, guard)
+    return forward(tree, core)
+
+
+def forward(tree, core):
+    """``tree`` (its interface made) as a root that passes every input to the nested group ``core`` and
+    returns its Geometry."""
     n, link = tree.nodes, tree.links.new
     gi, go = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     group = n.new("GeometryNodeGroup")

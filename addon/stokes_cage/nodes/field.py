@@ -14,7 +14,7 @@ back by T's linear part: p' = p + T (Σ_k t_k D_k) where the cell is covered, el
 binding is stored on the object. The lookup reads ``FIELD_REST_POSITION`` where an earlier field deformer
 left it, so layered cages add their offsets instead of composing.
 """
-from . import (arrange, constant, forwarding, interface, math, named, object_geometry, sample_index, socket, store_vector,
+from . import (arrange, constant, forward, forwarding, interface, math, named, object_geometry, sample_index, socket, store_vector,
                tree, vector_math)
 from .lanes import CAGE_LANES, DISPLACEMENT, cage_lanes, node_pass
 from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_DISPLACEMENT, FIELD_REST_POSITION, FIELD_TABLE,
@@ -38,14 +38,7 @@ def ensure_field_tree(cage_vertices: int):
     if not core_current:
         _field_core(core, cage_vertices)
     _field_interface(made)
-    gi, go = made.nodes.new("NodeGroupInput"), made.nodes.new("NodeGroupOutput")
-    group = made.nodes.new("GeometryNodeGroup")
-    group.node_tree = core
-    for name in ("Geometry", "Cage", HOLD):
-        made.links.new(gi.outputs[name], group.inputs[name])
-    made.links.new(group.outputs["Geometry"], go.inputs["Geometry"])
-    arrange(made, 3, 260, 0)
-    return made
+    return forward(made, core)
 
 
 def _field_interface(made) -> None:
