@@ -2,11 +2,11 @@
 point as it arrives. Each check compares the live result against the core's own bind of the points the
 modifier receives (the same cage, resolution and options): p' = p + W (c' - c), to 1e-5 of the diagonal
 (the tree works in float32; the interpolation of the node rows is exact, test_grid_form.py)."""
-import bmesh
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
+import bmesh  # noqa: E402  (after bpy: a Python without Blender skips this file, it must not fail to import)
 
 import stokes_cage as sc  # noqa: E402
 from helpers import assert_reopens_and_appends_as_here, blob_scene, draw_panel, evaluated_positions  # noqa: E402
