@@ -114,3 +114,12 @@ def test_field_lookup_interpolates_the_node_rows_and_knows_its_cells():
     outside = frame["origin"] + frame["h"] * np.array([[0.5, 0.5, 0.5], [5.5, 3.5, 2.5], [2.5, 3.5, 9.5]])
     assert not layout.lookup(field.to_grid(outside, frame))[2].any()
     np.testing.assert_allclose(field.centers(cells, frame), frame["origin"] + frame["h"] * (cells + 0.5))
+
+
+def test_unique_cells_is_numpy_unique_of_the_rows():
+    """The field's row de-duplication (one int64 key per row) against numpy's own, negative cells too."""
+    field = _load("field")
+    rng = np.random.default_rng(7)
+    cells = rng.integers(-6, 9, size=(5000, 3)) * np.array([1, 3, 1])
+    np.testing.assert_array_equal(field.unique_cells(cells), np.unique(cells, axis=0))
+    assert field.unique_cells(np.zeros((0, 3), np.int64)).shape == (0, 3)

@@ -27,7 +27,7 @@ from harness.blender import bpy
 from harness.markdown import table
 from harness.paths import ARMADILLO, BENCH_OUT
 from harness.sandbox import install_extension
-from harness.scene_data import bind_mesh_deform, mesh_object, set_positions
+from harness.scene_data import bind_mesh_deform, evaluated_positions, mesh_object, set_positions
 from harness.timing import cage_stretch
 
 from bench.live import saved_mb, subdivide
@@ -115,6 +115,8 @@ def main():
     ap.add_argument("--rounds", type=int, default=20)
     ap.add_argument("--json", type=Path, default=BENCH_OUT / "bench_field.json")
     ap.add_argument("--scaling", action="store_true", help="the 240k update on 1, 2, ... cores (fresh processes)")
+    ap.add_argument("--rest-edit", action="store_true",
+                    help="only Edit Rest Cage's re-solve: the armadillo (15k) bound at 64, its cage edited")
     ap.add_argument("--one", choices=("FIELD", "GRID", "MESH_DEFORM"), help=argparse.SUPPRESS)
     ap.add_argument("--loop", type=float, metavar="SECONDS",
                     help="bind the 240k case with Field, print its PID and READY, then edit the cage for this "
@@ -122,7 +124,9 @@ def main():
     a = ap.parse_args()
     if a.scaling:
         return scaling(a)
-    install_extension()
+    module = install_extension()
+    if a.rest_edit:
+        return rest_edit_cost(module, a.data, a.rounds)
     once, twice, cv, cf = models(a.data)
     tmp = BENCH_OUT / "bench_field_size.blend"
     tmp.parent.mkdir(parents=True, exist_ok=True)
@@ -153,6 +157,45 @@ def main():
     alone = dict(ours([small], cv, cf, "GRID", a.rounds, tmp), case="60k alone")
     rows.append(alone)
     report(rows, a.json, bpy.app.version_string)
+    return 0
+
+
+def rest_edit_cost(module, data, rounds):
+    """Edit Rest Cage on the armadillo as shipped (15,002 vertices) bound at RESOLUTION: each round moves one
+    cage vertex by 1% of the diagonal and calls ``rest_edit.update`` (what the debounce timer calls), timed;
+    the mesh must stay at rest to 1e-6 of the diagonal while the field holds."""
+    import importlib
+    import stokes_cage as sc
+    rest_edit = importlib.import_module(module + ".rest_edit")
+    mv, mf = sc.load_obj(data / "mesh.obj")
+    cv, cf = sc.load_obj(data / "cage.obj")
+    (ob,), cage = scene([("armadillo", mv, mf)], cv, cf)
+    bind_s = bind([ob], cage, "FIELD")
+    bpy.context.view_layer.objects.active = cage
+    assert bpy.ops.object.stokes_cage_edit_rest() == {"FINISHED"} and rest_edit.is_editing(cage)
+    diag = float(np.linalg.norm(mv.max(0) - mv.min(0)))
+    rng = np.random.default_rng(1)
+    seconds, solves, drift = [], [], 0.0
+    for k in range(rounds):
+        co = np.array([v.co for v in cage.data.vertices])
+        co[rng.integers(len(co))] += 0.01 * diag * rng.standard_normal(3) / np.sqrt(3)
+        set_positions(cage, co)
+        t = time.perf_counter()
+        got = rest_edit.update(bpy.context, cage)
+        seconds.append(time.perf_counter() - t)
+        solves.append(got["seconds"])
+        bpy.context.evaluated_depsgraph_get().update()
+        drift = max(drift, float(np.abs(evaluated_positions(ob) - mv).max()) / diag)
+    out = dict(vertices=len(mv), cage_vertices=len(cv), resolution=RESOLUTION, bind_s=bind_s,
+               update_s_median=float(np.median(seconds)), update_s_max=float(np.max(seconds)),
+               of_it_solve_and_write_s=float(np.median(solves)), at_rest_drift=drift)
+    print(f"Blender {bpy.app.version_string}, {os.cpu_count()} cores: Edit Rest Cage on the armadillo "
+          f"({len(mv):,} vertices, {len(cv)}-vertex cage, resolution {RESOLUTION}), {rounds} edits: update "
+          f"median {out['update_s_median']:.2f} s, max {out['update_s_max']:.2f} s (bind {bind_s:.2f} s); "
+          f"the mesh at rest to {drift:.1e} of the diagonal")
+    path = BENCH_OUT / "bench_field_rest_edit.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out, indent=1))
     return 0
 
 

@@ -171,7 +171,7 @@ class FieldJob:
         self.reuse, self.result, self.seconds, self.warnings = False, None, 0.0, []
         if holder is not None and self._same_field(holder):
             have = layout_of(holder).covered_cells()
-            merged = np.unique(np.vstack([have, self.cells]), axis=0)
+            merged = fieldmath.unique_cells(np.vstack([have, self.cells]))
             self.reuse = len(merged) == len(have)
             self.cells = merged
 

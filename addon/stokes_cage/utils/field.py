@@ -28,12 +28,24 @@ def to_grid(points: np.ndarray, frame: dict) -> np.ndarray:
 def cells_of(grid_points: np.ndarray, dilation: int = DILATION) -> np.ndarray:
     """The distinct cells (K, 3) int64 (each by its first corner) the points (grid coordinates) lie in,
     with ``dilation`` cells all round."""
-    base = np.unique(np.floor(grid_points).astype(np.int64), axis=0)
+    base = unique_cells(np.floor(grid_points).astype(np.int64))
     if dilation <= 0 or not len(base):
         return base
     r = np.arange(-dilation, dilation + 1)
     offsets = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
-    return np.unique((base[:, None, :] + offsets[None]).reshape(-1, 3), axis=0)
+    return unique_cells((base[:, None, :] + offsets[None]).reshape(-1, 3))
+
+
+def unique_cells(cells: np.ndarray) -> np.ndarray:
+    """The distinct rows of ``cells`` (K, 3) int64, sorted as ``np.unique(cells, axis=0)`` sorts them: by one
+    int64 key per row (``axis=0`` sorts rows as records, some 20x slower: 0.2 s of Edit Rest Cage's every
+    re-solve on the armadillo at 64)."""
+    if not len(cells):
+        return cells.reshape(0, 3).astype(np.int64)
+    lo = cells.min(0)
+    span = cells.max(0) - lo + 1
+    keys = np.unique(flat((cells - lo)[:, ::-1], span[::-1]))   # x slowest: the rows' lexicographic order
+    return np.stack([keys // (span[1] * span[2]), (keys // span[2]) % span[1], keys % span[2]], 1) + lo
 
 
 def centers(cells: np.ndarray, frame: dict) -> np.ndarray:
