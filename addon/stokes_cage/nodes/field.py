@@ -21,7 +21,7 @@ from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_DISPLACEMENT, FIE
                      FIELD_TREE_NAME, GRID_LANES, NAMESPACE, REST)
 
 FIELD_TREE_VERSION = 1
-DEFORMER_VERSION = 1
+DEFORMER_VERSION = 2
 # The deformer's input naming the cage's field helper, and the field tree's hold switch.
 FIELD_HELPER = ("Field", "The hidden object holding the cage's deformation field (set by Bind)")
 HOLD = "Hold"
@@ -103,7 +103,15 @@ def _deformer_core(made) -> None:
     to_grid = n.new("FunctionNodeTransformPoint")
     link(p0, to_grid.inputs["Vector"])
     link(invert.outputs["Matrix"], to_grid.inputs["Transform"])
-    x = to_grid.outputs["Vector"]
+    # The common case, the object in the cage's frame up to a move and a scale along the axes: one
+    # multiply-add per point each way instead of a matrix (Blender's Transform nodes cost 3x a vector op).
+    aligned, inv_scale, inv_shift, scale = _axis_aligned(made, transform, invert.outputs["Matrix"])
+    fast = n.new("ShaderNodeVectorMath")
+    fast.operation = "MULTIPLY_ADD"
+    link(p0, fast.inputs[0])
+    link(inv_scale, fast.inputs[1])
+    link(inv_shift, fast.inputs[2])
+    x = _switch(made, aligned, to_grid.outputs["Vector"], fast.outputs["Vector"])
 
     # The box: its last node's coordinates are its dimensions minus one (single values, computed once).
     size = n.new("GeometryNodeAttributeDomainSize")
@@ -176,6 +184,7 @@ def _deformer_core(made) -> None:
     back = n.new("FunctionNodeTransformDirection")
     link(moved, back.inputs["Direction"])
     link(transform, back.inputs["Transform"])
+    back = _switch(made, aligned, back.outputs["Direction"], vmath("MULTIPLY", moved, scale))
 
     gain = fmath("MULTIPLY", fmath("MULTIPLY", gi.outputs["Strength"], gi.outputs["Mask"]), ok_all.outputs["Boolean"])
     # Layered: the lookup position is kept for the next field deformer, stored before the points move.
@@ -186,6 +195,44 @@ def _deformer_core(made) -> None:
     link(store_vector(made, gi.outputs["Geometry"], FIELD_REST_POSITION, p0), keep.inputs["True"])
     setpos = n.new("GeometryNodeSetPosition")
     link(keep.outputs["Output"], setpos.inputs["Geometry"])
-    link(vmath("SCALE", back.outputs["Direction"], scale=gain), setpos.inputs["Offset"])
+    link(vmath("SCALE", back, scale=gain), setpos.inputs["Offset"])
     link(setpos.outputs["Geometry"], go.inputs["Geometry"])
     arrange(made, 12, 220, 240)
+
+
+def _switch(made, condition, when_false, when_true):
+    """A vector Switch on a single value (Blender then evaluates only the branch it picks)."""
+    node = made.nodes.new("GeometryNodeSwitch")
+    node.input_type = "VECTOR"
+    made.links.new(condition, node.inputs["Switch"])
+    made.links.new(when_false, node.inputs["False"])
+    made.links.new(when_true, node.inputs["True"])
+    return node.outputs["Output"]
+
+
+def _axis_aligned(made, transform, inverse):
+    """Whether ``transform`` (a single matrix) only scales along the axes and moves, and then the inverse's
+    diagonal and translation and its own diagonal as vectors (single values)."""
+    n, link = made.nodes, made.links.new
+    fmath = math(made)
+    parts = n.new("FunctionNodeSeparateMatrix")
+    link(transform, parts.inputs["Matrix"])
+    off = [parts.outputs[f"Column {c + 1} Row {r + 1}"] for c in range(3) for r in range(3) if r != c]
+    total = fmath("ABSOLUTE", off[0])
+    for o in off[1:]:
+        total = fmath("ADD", total, fmath("ABSOLUTE", o))
+    aligned = n.new("FunctionNodeCompare")
+    aligned.data_type, aligned.operation = "FLOAT", "EQUAL"
+    aligned.inputs["Epsilon"].default_value = 0.0
+    link(total, aligned.inputs[0])
+    inv = n.new("FunctionNodeSeparateMatrix")
+    link(inverse, inv.inputs["Matrix"])
+
+    def vector(sep, sockets):
+        v = n.new("ShaderNodeCombineXYZ")
+        for k, name in enumerate(sockets):
+            link(sep.outputs[name], v.inputs[k])
+        return v.outputs["Vector"]
+    diagonal = [f"Column {k + 1} Row {k + 1}" for k in range(3)]
+    shift = [f"Column 4 Row {k + 1}" for k in range(3)]
+    return aligned.outputs["Result"], vector(inv, diagonal), vector(inv, shift), vector(parts, diagonal)
