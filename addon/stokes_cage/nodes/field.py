@@ -21,7 +21,7 @@ from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_DISPLACEMENT, FIE
                      FIELD_TREE_NAME, GRID_LANES, NAMESPACE, REST)
 
 FIELD_TREE_VERSION = 1
-DEFORMER_VERSION = 2
+DEFORMER_VERSION = 3
 # The deformer's input naming the cage's field helper, and the field tree's hold switch.
 FIELD_HELPER = ("Field", "The hidden object holding the cage's deformation field (set by Bind)")
 HOLD = "Hold"
@@ -171,16 +171,25 @@ def _deformer_core(made) -> None:
             at = fmath("ADD", at, nxy)
         corners.append(sample_index(made, field, d, at))
 
-    def mix(a, b, factor):
-        node = n.new("ShaderNodeMix")
-        node.data_type = "VECTOR"
-        link(factor, node.inputs[0])
-        link(a, node.inputs[4])
-        link(b, node.inputs[5])
-        return node.outputs[1]
-    along_x = [mix(corners[2 * i], corners[2 * i + 1], f.outputs[0]) for i in range(4)]
-    along_y = [mix(along_x[0], along_x[1], f.outputs[1]), mix(along_x[2], along_x[3], f.outputs[1])]
-    moved = mix(along_y[0], along_y[1], f.outputs[2])
+    # a + t (b - a) in Vector Math, which Blender runs on whole spans (its Mix node goes element by
+    # element, 3x the cost), the fraction t broadcast to a vector once per axis.
+    def spread(axis):
+        node = n.new("ShaderNodeCombineXYZ")
+        for k in range(3):
+            link(f.outputs[axis], node.inputs[k])
+        return node.outputs["Vector"]
+    tx, ty, tz = spread(0), spread(1), spread(2)
+
+    def mix(a, b, t):
+        node = n.new("ShaderNodeVectorMath")
+        node.operation = "MULTIPLY_ADD"
+        link(vmath("SUBTRACT", b, a), node.inputs[0])
+        link(t, node.inputs[1])
+        link(a, node.inputs[2])
+        return node.outputs["Vector"]
+    along_x = [mix(corners[2 * i], corners[2 * i + 1], tx) for i in range(4)]
+    along_y = [mix(along_x[0], along_x[1], ty), mix(along_x[2], along_x[3], ty)]
+    moved = mix(along_y[0], along_y[1], tz)
     back = n.new("FunctionNodeTransformDirection")
     link(moved, back.inputs["Direction"])
     link(transform, back.inputs["Transform"])
