@@ -20,7 +20,7 @@ from .lanes import CAGE_LANES, DISPLACEMENT, cage_lanes, node_pass
 from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_DISPLACEMENT, FIELD_REST_POSITION, FIELD_TABLE,
                      FIELD_TREE_NAME, GRID_LANES, NAMESPACE, REST)
 
-FIELD_TREE_VERSION = 1
+FIELD_TREE_VERSION = 2
 DEFORMER_VERSION = 3
 # The deformer's input naming the cage's field helper, and the field tree's hold switch.
 FIELD_HELPER = ("Field", "The hidden object holding the cage's deformation field (set by Bind)")
@@ -56,11 +56,10 @@ def _field_core(made, cage_vertices: int) -> None:
     cage = object_geometry(made, gi.outputs["Cage"], "RELATIVE")   # in the helper's (grid) space
     terms = [(cage_lanes(made, cage), cage_vertices, NAMESPACE + GRID_LANES, CAGE_LANES, "POINT")]
     displaced = node_pass(made, gi.outputs["Geometry"], terms, NAMESPACE + REST, on="EDGE")
-    on_box = sample_index(made, displaced, named(made, "FLOAT_VECTOR", DISPLACEMENT),
+    held = math(made)("SUBTRACT", constant(made, 1.0), gi.outputs[HOLD])   # scaled on the nodes, not the box
+    on_box = sample_index(made, displaced, vmath("SCALE", named(made, "FLOAT_VECTOR", DISPLACEMENT), scale=held),
                           named(made, "INT", FIELD_TABLE), domain="EDGE")   # -1: out of range, zero
-    held = math(made)("SUBTRACT", constant(made, 1.0), gi.outputs[HOLD])
-    made.links.new(store_vector(made, displaced, FIELD_DISPLACEMENT, vmath("SCALE", on_box, scale=held)),
-                   go.inputs["Geometry"])
+    made.links.new(store_vector(made, displaced, FIELD_DISPLACEMENT, on_box), go.inputs["Geometry"])
     arrange(made, 10, 220, 240)
 
 
