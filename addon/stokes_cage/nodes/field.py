@@ -21,7 +21,7 @@ from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_DISPLACEMENT, FIE
                      FIELD_TREE_NAME, GRID_LANES, NAMESPACE, REST)
 
 FIELD_TREE_VERSION = 2
-DEFORMER_VERSION = 3
+DEFORMER_VERSION = 4
 # The deformer's input naming the cage's field helper, and the field tree's hold switch.
 FIELD_HELPER = ("Field", "The hidden object holding the cage's deformation field (set by Bind)")
 HOLD = "Hold"
@@ -158,17 +158,17 @@ def _deformer_core(made) -> None:
     link(covered.outputs["Value"], ok_all.inputs[1])
 
     d = named(made, "FLOAT_VECTOR", FIELD_DISPLACEMENT)
-    corners = []
-    for k in range(8):
-        at = key
-        if k & 1:
-            at = fmath("ADD", at, None)
-            at.node.inputs[1].default_value = 1.0
-        if k & 2:
-            at = fmath("ADD", at, nx)
-        if k & 4:
-            at = fmath("ADD", at, nxy)
-        corners.append(sample_index(made, field, d, at))
+    # Corner k at (k & 1, k >> 1 & 1, k >> 2 & 1): each key one addition from an earlier one.
+    keys = [key]
+    for k in range(1, 8):
+        low = k & -k   # the lowest set bit: corner k is corner k - low moved along that axis
+        if low == 1:
+            step = fmath("ADD", keys[k - 1], None)
+            step.node.inputs[1].default_value = 1.0
+        else:
+            step = fmath("ADD", keys[k - low], nx if low == 2 else nxy)
+        keys.append(step)
+    corners = [sample_index(made, field, d, at) for at in keys]
 
     # a + t (b - a) in Vector Math, which Blender runs on whole spans (its Mix node goes element by
     # element, 3x the cost), the fraction t broadcast to a vector once per axis.
