@@ -8,8 +8,11 @@ Blender's Mesh Deform, same process, same mesh and cage.
 Cases: the armadillo split twice (every triangle into four at its edge midpoints: 240,002 vertices) in a
 generated 300-vertex cage at resolution 64, bound with Field, with Grid and with Mesh Deform (precision 5);
 then the same cage with two objects, that mesh and the armadillo split once (60,002 vertices), both on one
-field, against each bound alone with Grid. Per case: the update's cost (the sum of the modifiers'
-``execution_time`` over 20 cage edits, the field's helper included, and of it the field helper's node pass), the size of a .blend holding only the bound object(s) and what they reference, and the bind.
+field, against each bound alone with Grid. All of them live in one scene on one cage and are timed in turn
+within each round (the other cases' modifiers off), so this machine's drift hits every case alike. Per
+case: the update's cost (medians over 20 rounds of the modifiers' ``execution_time`` summed, the field's
+helper included, and of it the helper's node pass), the size of a .blend holding only the bound object(s)
+and what they reference, and the bind (the 60k one's extends the field the 240k one made).
 ``--loop S`` binds the 240k field and edits the cage for S seconds, for a profiler. ``--scaling`` runs the 240k field and Mesh Deform under ``taskset -c 0`` and ``-c 0,1`` (and more cores
 where the machine has them) in fresh processes. Prints Markdown and writes bench_out/bench_field.json.
 """
@@ -147,17 +150,61 @@ def main():
         row = mesh_deform(*big, cv, cf, a.rounds, tmp) if a.one == "MESH_DEFORM" else ours([big], cv, cf, a.one, a.rounds, tmp)
         print("ROW " + json.dumps(row))
         return 0
-    has_md = hasattr(bpy.types, "MeshDeformModifier")
-    rows = [dict(ours([big], cv, cf, "FIELD", a.rounds, tmp), case="240k"),
-            dict(ours([big], cv, cf, "GRID", a.rounds, tmp), case="240k")]
-    if has_md:
-        rows.append(dict(mesh_deform(*big, cv, cf, a.rounds, tmp), case="240k"))
-    small = ("armadillo x4", *once)
-    rows.append(dict(ours([big, small], cv, cf, "FIELD", a.rounds, tmp), case="240k + 60k, one cage"))
-    alone = dict(ours([small], cv, cf, "GRID", a.rounds, tmp), case="60k alone")
-    rows.append(alone)
+    rows = interleaved(big, ("armadillo x4", *once), cv, cf, a.rounds, tmp)
     report(rows, a.json, bpy.app.version_string)
     return 0
+
+
+def interleaved(big, small, cv, cf, rounds, tmp):
+    """Every case in one scene on one cage, timed in turn within each round (the others' modifiers off, the
+    same cage edit), so that the machine's drift hits all alike: the 240k mesh with Field, with Grid and with
+    Mesh Deform, the 240k and 60k meshes on one field, the 60k alone with Grid."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    cage = mesh_object("Cage", cv, cf)
+    objs = {key: mesh_object(f"{name} {key}", v, f) for key, (name, v, f) in
+            [("field", big), ("grid", big), ("md", big), ("field small", small), ("grid small", small)]}
+    binds = {"field": bind([objs["field"]], cage, "FIELD"), "grid": bind([objs["grid"]], cage, "GRID"),
+             "field small": bind([objs["field small"]], cage, "FIELD"),   # extends the same field
+             "grid small": bind([objs["grid small"]], cage, "GRID")}
+    has_md = hasattr(bpy.types, "MeshDeformModifier")
+    if has_md:
+        binds["md"] = bind_mesh_deform(objs["md"], cage, 5)
+    else:
+        bpy.data.objects.remove(objs.pop("md"))
+    helper = helpers_of([objs["field"]])[0]
+    cases = {"240k FIELD": [objs["field"]], "240k GRID": [objs["grid"]], "240k MESH_DEFORM": [objs["md"]] if has_md else None,
+             "240k + 60k, one cage FIELD": [objs["field"], objs["field small"]], "60k alone GRID": [objs["grid small"]]}
+    cases = {k: v for k, v in cases.items() if v}
+    modifiers = [m for o in list(objs.values()) + [helper] for m in o.modifiers]
+    edit = cage_stretch(cage, cv)
+    totals, passes = {k: [] for k in cases}, {k: [] for k in cases}
+    for k in range(rounds + 2):
+        for case, users in cases.items():
+            names = {o.name for o in users} | ({helper.name} if "FIELD" in case else set())
+            for o in list(objs.values()) + [helper]:
+                for m in o.modifiers:
+                    m.show_viewport = o.name in names
+            edit(k)
+            dg = bpy.context.evaluated_depsgraph_get()
+            dg.update()
+            if k >= 2:
+                own = sum(m.execution_time for o in users for m in o.evaluated_get(dg).modifiers)
+                field_pass = sum(m.execution_time for m in helper.evaluated_get(dg).modifiers) if "FIELD" in case else 0.0
+                totals[case].append(1e3 * (own + field_pass))
+                passes[case].append(1e3 * field_pass)
+    for m in modifiers:
+        m.show_viewport = True
+    set_positions(cage, cv)
+    rows = []
+    for case, users in cases.items():
+        label, storage = case.rsplit(" ", 1)
+        key = {"240k FIELD": "field", "240k GRID": "grid", "240k MESH_DEFORM": "md", "60k alone GRID": "grid small"}.get(case)
+        rows.append(dict(case=label, storage=storage, update_ms=float(np.median(totals[case])),
+                         field_pass_ms=float(np.median(passes[case])), saved_mb=saved_all_mb(users, tmp),
+                         bind_s=binds[key] if key else binds["field"] + binds["field small"],
+                         nodes=(int(helper["stokes_cage_field"]["nodes"]) if storage == "FIELD"
+                                else sum(int(o.get("stokes_cage", {}).get("grid_nodes", 0)) for o in users))))
+    return rows
 
 
 def rest_edit_cost(module, data, rounds):
