@@ -10,8 +10,10 @@ being edited, the objects stay at rest).
 The deformer tree runs on each bound object, any geometry with points: x = T⁻¹ p in grid coordinates
 (T: the helper's transform relative to the object, so the object may move through the field), cell
 floor(x) and the fractions, the 8 corners' D gathered from the box and mixed trilinearly (7 mixes), mapped
-back by T's linear part: p' = p + T (Σ_k t_k D_k) where the cell is covered, else p. No attribute of the
-binding is stored on the object. The lookup reads ``FIELD_REST_POSITION`` where an earlier field deformer
+back by T's linear part: p' = p + T (Σ_k t_k D_k) where the cell is covered, else p. Only Vector Math does
+the per-point arithmetic where it can (Blender runs it on whole spans; its Transform and Mix nodes go
+element by element, about 3x the cost): T by one multiply-add when it only scales along the axes and
+moves, the mixes as a + t (b − a). No attribute of the binding is stored on the object. The lookup reads ``FIELD_REST_POSITION`` where an earlier field deformer
 left it, so layered cages add their offsets instead of composing.
 """
 from . import (arrange, constant, forward, forwarding, interface, math, named, object_geometry, sample_index, socket, store_vector,
