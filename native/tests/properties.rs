@@ -5,7 +5,7 @@ mod common;
 
 use proptest::prelude::*;
 use stokes_cage::Progress;
-use stokes_cage::{bind, Method, Options};
+use stokes_cage::{bind, Error, Method, Options, SolverKind};
 
 /// A box surface lattice (segs per axis) as quads, radially jittered, scaled per axis.
 fn jittered_box(segs: [usize; 3], jitter: &[f64], scale: [f64; 3]) -> (Vec<[f64; 3]>, Vec<Vec<i64>>) {
@@ -96,6 +96,29 @@ proptest! {
 /// is ill-conditioned enough that the iterative Stokes solve met tol 1e-12 with weights off partition of
 /// unity by 3e-6 (2e-4 at 1e-10), which the bind refused as a bug. Small grids now take the exact solve
 /// instead, and say so; the weights must then be exact.
+/// The same failure with solver Jacobi, which a user picks by name (it is the paper's): a clear error that
+/// names the remedy, never "internal error ... this is a bug" (this icosphere cage at 16 and tol 1e-8 missed
+/// partition of unity by 4.2e-5; Jacobi takes some 20 s for it, the smallest case found).
+#[test]
+fn jacobi_off_partition_of_unity_is_a_clear_error_not_a_bug() {
+    let (v, f) = common::icosphere(1, 1.0, [0.0; 3]);
+    let pts: Vec<[f64; 3]> = (0..200)
+        .map(|i| {
+            let t = i as f64;
+            [0.45 * (1.7 * t).sin(), 0.45 * (2.3 * t + 1.0).sin(), 0.45 * (3.1 * t + 2.0).sin()]
+        })
+        .collect();
+    let o = Options { method: Method::Stokes, resolution: 16, tol: 1e-8, solver: SolverKind::Jacobi, ..Options::default() };
+    match bind(&v, &f, &pts, &o, &Progress::none()) {
+        Err(e @ Error::InexactSolve { .. }) => {
+            let text = e.to_string();
+            assert!(text.contains("partition of unity") && text.contains("solver=\"direct\""), "{text}");
+        }
+        Ok(_) => panic!("Jacobi met partition of unity here: this case no longer shows the failure"),
+        Err(other) => panic!("expected InexactSolve, got {other:?}: {other}"),
+    }
+}
+
 #[test]
 fn an_ill_conditioned_small_grid_falls_back_to_the_exact_solve() {
     let (v, f) = jittered_box([3, 3, 3], &[-0.09064590144233146, 0.0987976787756975, -0.021108530504167708, 0.13168577502509288, 0.022255952066351274, -0.05461088355719895, -0.05934788412320105, 0.07982196974738662, 0.06937723201749715, -0.052754677927661794, -0.11902455776475923, -0.14460331107827662, -0.02941544857839608, -0.04652194995717067, -0.07617097767959512], [2.0915752931323266, 1.3526245697538521, 2.7635177825289117]);

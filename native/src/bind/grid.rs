@@ -71,8 +71,9 @@ pub(super) fn solved_weights(
         // iterative Stokes solve meets its residual, but on a grid that barely resolves part of the cage
         // the Schur complement is ill-conditioned enough that its error is not (a jittered box at 16: 3e-6
         // at tol 1e-12, where the direct solve is exact to 3e-10). Small grids then take the exact solve.
-        Err(Error::Internal(why)) if equation == Equation::Biharmonic && opts.solver == SolverKind::Multigrid => {
-            if dom.n() > DIRECT_FALLBACK_NODES {
+        // Jacobi (the paper's prototype) is asked for by name: it is not swapped, the error says what to do.
+        Err(Error::Internal(why)) if equation == Equation::Biharmonic && opts.solver != SolverKind::Direct => {
+            if opts.solver != SolverKind::Multigrid || dom.n() > DIRECT_FALLBACK_NODES {
                 return Err(Error::InexactSolve { why });
             }
             let exact = Options { solver: SolverKind::Direct, ..opts.clone() };
