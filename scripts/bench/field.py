@@ -172,38 +172,42 @@ def interleaved(big, small, cv, cf, rounds, tmp):
     else:
         bpy.data.objects.remove(objs.pop("md"))
     helper = helpers_of([objs["field"]])[0]
-    cases = {"240k FIELD": [objs["field"]], "240k GRID": [objs["grid"]], "240k MESH_DEFORM": [objs["md"]] if has_md else None,
-             "240k + 60k, one cage FIELD": [objs["field"], objs["field small"]], "60k alone GRID": [objs["grid small"]]}
-    cases = {k: v for k, v in cases.items() if v}
-    modifiers = [m for o in list(objs.values()) + [helper] for m in o.modifiers]
+    # (case, storage, the objects whose modifiers it times, the binds it took)
+    cases = [("240k", "FIELD", ["field"], ["field"]), ("240k", "GRID", ["grid"], ["grid"]),
+             ("240k", "MESH_DEFORM", ["md"], ["md"]),
+             ("240k + 60k, one cage", "FIELD", ["field", "field small"], ["field", "field small"]),
+             ("60k alone", "GRID", ["grid small"], ["grid small"])]
+    cases = [c for c in cases if all(k in objs for k in c[2])]
+    every = list(objs.values()) + [helper]
     edit = cage_stretch(cage, cv)
-    totals, passes = {k: [] for k in cases}, {k: [] for k in cases}
+    totals, passes = [[] for _ in cases], [[] for _ in cases]
     for k in range(rounds + 2):
-        for case, users in cases.items():
-            names = {o.name for o in users} | ({helper.name} if "FIELD" in case else set())
-            for o in list(objs.values()) + [helper]:
+        for i, (_, storage, keys, _) in enumerate(cases):
+            users = [objs[key] for key in keys]
+            on = {o.name for o in users} | ({helper.name} if storage == "FIELD" else set())
+            for o in every:
                 for m in o.modifiers:
-                    m.show_viewport = o.name in names
+                    m.show_viewport = o.name in on
             edit(k)
             dg = bpy.context.evaluated_depsgraph_get()
             dg.update()
             if k >= 2:
                 own = sum(m.execution_time for o in users for m in o.evaluated_get(dg).modifiers)
-                field_pass = sum(m.execution_time for m in helper.evaluated_get(dg).modifiers) if "FIELD" in case else 0.0
-                totals[case].append(1e3 * (own + field_pass))
-                passes[case].append(1e3 * field_pass)
-    for m in modifiers:
-        m.show_viewport = True
+                field_pass = sum(m.execution_time for m in helper.evaluated_get(dg).modifiers) if storage == "FIELD" else 0.0
+                totals[i].append(1e3 * (own + field_pass))
+                passes[i].append(1e3 * field_pass)
+    for o in every:
+        for m in o.modifiers:
+            m.show_viewport = True
     set_positions(cage, cv)
     rows = []
-    for case, users in cases.items():
-        label, storage = case.rsplit(" ", 1)
-        key = {"240k FIELD": "field", "240k GRID": "grid", "240k MESH_DEFORM": "md", "60k alone GRID": "grid small"}.get(case)
-        rows.append(dict(case=label, storage=storage, update_ms=float(np.median(totals[case])),
-                         field_pass_ms=float(np.median(passes[case])), saved_mb=saved_all_mb(users, tmp),
-                         bind_s=binds[key] if key else binds["field"] + binds["field small"],
-                         nodes=(int(helper["stokes_cage_field"]["nodes"]) if storage == "FIELD"
-                                else sum(int(o.get("stokes_cage", {}).get("grid_nodes", 0)) for o in users))))
+    for (case, storage, keys, bound), total, field_pass in zip(cases, totals, passes):
+        users = [objs[key] for key in keys]
+        nodes = (int(helper["stokes_cage_field"]["nodes"]) if storage == "FIELD"
+                 else sum(int(o.get("stokes_cage", {}).get("grid_nodes", 0)) for o in users))
+        rows.append(dict(case=case, storage=storage, update_ms=float(np.median(total)),
+                         field_pass_ms=float(np.median(field_pass)), saved_mb=saved_all_mb(users, tmp),
+                         bind_s=sum(binds[key] for key in bound), nodes=nodes))
     return rows
 
 
