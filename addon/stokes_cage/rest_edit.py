@@ -76,17 +76,13 @@ def update(context, cage) -> dict:
         _hold(holder, True)
         outside_cells = job.cells[np.asarray(job.result.outside)]
         for obj in objects:
-            for meta in _field_bindings(obj, holder):
+            for meta in field_storage.field_keys(obj, holder):
                 stored = obj[meta]
                 stored["rest_cage"] = field_storage.rest_cage_in(obj, holder).ravel().tolist()
                 stored["cage_vertices"] = len(job.cage_rest)
             counts[obj.name] = _mark(obj, cage, job.frame, outside_cells)
     holder[FIELD_META]["outside"] = counts
     return dict(seconds=time.perf_counter() - t, outside=counts)
-
-
-def _field_bindings(obj, holder) -> list:
-    return [k for k, v in obj.items() if hasattr(v, "get") and v.get("field") == holder.name]
 
 
 def _mark(obj, cage, frame, outside_cells) -> int:

@@ -55,7 +55,8 @@ class Field(Storage):
 
     def remove(self, obj, meta):
         holder = helper_of(meta)
-        if holder is not None and not meta.get("keep_field") and not users(holder, but=obj):
+        # remove_binding deleted obj's metadata first: obj is no longer among the users.
+        if holder is not None and not meta.get("keep_field") and not users(holder):
             data = holder.data
             bpy.data.objects.remove(holder)
             if data is not None and data.users == 0:
@@ -86,12 +87,16 @@ def helper_of(meta):
     return bpy.data.objects.get(meta.get("field", ""))
 
 
-def users(holder, but=None) -> list:
-    """The objects bound to this field (except ``but``): a binding's metadata (storage.py's, under a key
-    starting with META) names it."""
-    return [o for o in bpy.data.objects if o is not but
-            and any(k.startswith(META) and k != FIELD_META and hasattr(v, "get") and v.get("field") == holder.name
-                    for k, v in o.items())]
+def users(holder) -> list:
+    """The objects bound to this field."""
+    return [o for o in bpy.data.objects if field_keys(o, holder)]
+
+
+def field_keys(obj, holder) -> list:
+    """The keys of obj's bindings to this field: a binding's metadata (storage.py's, under a key starting
+    with META) names it."""
+    return [k for k, v in obj.items()
+            if k.startswith(META) and k != FIELD_META and hasattr(v, "get") and v.get("field") == holder.name]
 
 
 def field_of(cage):
