@@ -49,10 +49,7 @@ def object_mode(context):
 
 def mesh_points(mesh_obj) -> np.ndarray:
     """The mesh's own vertex positions (N, 3) float64, its local space."""
-    me = mesh_obj.data
-    co = np.empty(len(me.vertices) * 3, dtype=np.float64)
-    me.vertices.foreach_get("co", co)
-    return co.reshape(-1, 3)
+    return object_points(mesh_obj)
 
 
 def object_points(obj, space=None) -> np.ndarray:
@@ -63,10 +60,13 @@ def object_points(obj, space=None) -> np.ndarray:
     co = np.empty(len(position.data) * 3, dtype=np.float32)
     position.data.foreach_get("vector", co)
     co = co.reshape(-1, 3).astype(np.float64)
-    if space is None:
-        return co
-    m = np.array(space.matrix_world.inverted() @ obj.matrix_world)
-    return co @ m[:3, :3].T + m[:3, 3]
+    return co if space is None else moved(co, obj, space)
+
+
+def moved(points, source, space) -> np.ndarray:
+    """Points (N, 3) in object ``source``'s local space, in object ``space``'s."""
+    m = cage_to_mesh_matrix(space, source)
+    return np.asarray(points, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
 
 
 def point_count(obj) -> int:
@@ -78,11 +78,7 @@ def evaluated_cage_points(context, mesh_obj, cage_obj) -> np.ndarray:
     """Evaluated cage vertices (C, 3) in the mesh's local space, as the deformer's Object Info (relative)
     sees them."""
     ev = cage_obj.evaluated_get(context.evaluated_depsgraph_get())
-    me = ev.data
-    co = np.empty(len(me.vertices) * 3, dtype=np.float32)
-    me.attributes["position"].data.foreach_get("vector", co)
-    m = np.array(mesh_obj.matrix_world.inverted() @ ev.matrix_world)
-    return co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    return object_points(ev, mesh_obj)
 
 
 def evaluated_cage_local(context, mesh_obj, cage_obj):

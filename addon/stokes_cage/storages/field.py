@@ -153,8 +153,7 @@ def rest_cage_in(obj, holder) -> np.ndarray:
     f = holder[FIELD_META]
     local = np.array(list(f["rest_cage"]), dtype=np.float64).reshape(-1, 3)   # the cage's space
     box = fieldmath.to_grid(local, f) - np.asarray(f["lo"])   # the helper's
-    m = np.array(obj.matrix_world.inverted() @ holder.matrix_world)
-    return box @ m[:3, :3].T + m[:3, 3]
+    return scene_io.moved(box, holder, obj)
 
 
 class FieldJob:
