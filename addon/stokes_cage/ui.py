@@ -70,10 +70,7 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
     @staticmethod
     def draw_field(layout, cage):
         box = layout.box()
-        holder = field_storage.field_of(cage)
-        f = holder[names.FIELD_META]
-        box.label(text=f"Field {f['resolution']}: {int(f['nodes']):,} nodes, {len(field_storage.users(holder))} object(s)",
-                  icon="MOD_LATTICE")
+        box.label(text="Field " + field_storage.summary(field_storage.field_of(cage)), icon="MOD_LATTICE")
         editing = rest_edit.is_editing(cage)
         box.operator("object.stokes_cage_edit_rest", icon="EDITMODE_HLT", depress=editing)
         if editing:

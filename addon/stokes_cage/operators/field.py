@@ -45,25 +45,26 @@ class OBJECT_OT_stokes_cage_extend_field(bpy.types.Operator):
         return any(_field_binding(o) for o in context.selected_objects)
 
     def execute(self, context):
-        done = 0
+        by_cage = {}   # one solve per cage for all its selected objects
+        for obj in context.selected_objects:
+            meta = _field_binding(obj)
+            if meta is None:
+                continue
+            cage = bpy.data.objects.get(meta.get("cage", ""))
+            if field_storage.helper_of(meta) is None or cage is None:
+                self.report({"ERROR"}, f"{obj.name}: {storage.binding_problem(obj, meta)}")
+                return {"CANCELLED"}
+            by_cage.setdefault(cage.name, (cage, []))[1].append(obj)
         with scene_io.object_mode(context):
-            for obj in context.selected_objects:
-                meta = _field_binding(obj)
-                if meta is None:
-                    continue
-                holder = field_storage.helper_of(meta)
-                cage = bpy.data.objects.get(meta.get("cage", ""))
-                if holder is None or cage is None:
-                    self.report({"ERROR"}, f"{obj.name}: {storage.binding_problem(obj, meta)}")
-                    return {"CANCELLED"}
-                job = field_storage.FieldJob.again(context, cage, [obj])
+            for cage, objects in by_cage.values():
+                job = field_storage.FieldJob.again(context, cage, objects)
                 try:
                     job.compute()
                 except (core.StokesCageError, core.Cancelled) as e:
-                    self.report({"ERROR"}, f"{obj.name}: {e}")
+                    self.report({"ERROR"}, f"{cage.name}: {e}")
                     return {"CANCELLED"}
                 job.apply()
-                done += 1
+        done = sum(len(objects) for _, objects in by_cage.values())
         self.report({"INFO"}, f"Extended the field over {done} object(s)")
         return {"FINISHED"}
 

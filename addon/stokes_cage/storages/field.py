@@ -76,10 +76,7 @@ class Field(Storage):
 
     def describe(self, meta):
         holder = helper_of(meta)
-        if holder is None:
-            return "field (missing)"
-        f = holder[FIELD_META]
-        return f"field {f['resolution']} ({int(f['nodes']):,} nodes, {len(users(holder))} object(s))"
+        return "field (missing)" if holder is None else "field " + summary(holder)
 
 
 def helper_of(meta):
@@ -97,6 +94,12 @@ def field_keys(obj, holder) -> list:
     with META) names it."""
     return [k for k, v in obj.items()
             if k.startswith(META) and k != FIELD_META and hasattr(v, "get") and v.get("field") == holder.name]
+
+
+def summary(holder) -> str:
+    """The field for the panel: "64 (31,461 nodes, 2 object(s))"."""
+    f = holder[FIELD_META]
+    return f"{f['resolution']} ({int(f['nodes']):,} nodes, {len(users(holder))} object(s))"
 
 
 def field_of(cage):
