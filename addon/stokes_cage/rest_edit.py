@@ -53,9 +53,7 @@ def stop(context, cage) -> None:
         update(context, cage)
     _hold(holder, False)
     for obj in field_storage.users(holder):
-        attribute = obj.data.attributes.get(OUTSIDE_ATTRIBUTE)
-        if attribute is not None:
-            obj.data.attributes.remove(attribute)
+        scene_io.remove_point_attribute(obj, OUTSIDE_ATTRIBUTE)
     if not any(is_editing(o) for o in bpy.data.objects if o.type == "MESH"):
         _uninstall()
 
@@ -89,9 +87,7 @@ def _mark(obj, cage, frame, outside_cells) -> int:
     """Paints obj's points whose cell centre is outside the cage (``outside_cells``, (K, 3)); their count."""
     cells = np.floor(fieldmath.to_grid(scene_io.object_points(obj, cage), frame)).astype(np.int64)
     out = fieldmath.among(cells, outside_cells)
-    attribute = obj.data.attributes.get(OUTSIDE_ATTRIBUTE) or obj.data.attributes.new(OUTSIDE_ATTRIBUTE, "FLOAT_COLOR", "POINT")
-    colors = np.where(out[:, None], OUTSIDE_COLOR, INSIDE_COLOR).astype(np.float32)
-    attribute.data.foreach_set("color", colors.ravel())
+    scene_io.write_point_colors(obj, OUTSIDE_ATTRIBUTE, np.where(out[:, None], OUTSIDE_COLOR, INSIDE_COLOR))
     return int(out.sum())
 
 

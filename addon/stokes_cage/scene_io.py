@@ -52,26 +52,86 @@ def mesh_points(mesh_obj) -> np.ndarray:
     return object_points(mesh_obj)
 
 
+def point_owners(obj) -> list:
+    """What holds obj's points, in the order ``object_points`` reads them: its data (a mesh, a Curves
+    object, a point cloud), or a Grease Pencil's drawings, every layer's every keyframe's, each once
+    (Geometry Nodes deform the drawing the current frame shows, so a binding covers them all)."""
+    if obj.type != "GREASEPENCIL":
+        return [obj.data]
+    seen, owners = set(), []
+    for layer in obj.data.layers:
+        for frame in layer.frames:
+            drawing = frame.drawing
+            if drawing is not None and drawing.as_pointer() not in seen:
+                seen.add(drawing.as_pointer())
+                owners.append(drawing)
+    return owners
+
+
+def unbindable(obj):
+    """Why obj's points cannot be looked up where Geometry Nodes sees them, or None. A Grease Pencil
+    layer's own transform (or parent) moves its strokes after the modifiers, which see them in the
+    layer's space, not the object's."""
+    if obj.type != "GREASEPENCIL":
+        return None
+    moved_layers = [l.name for l in obj.data.layers
+                    if l.parent is not None or not np.allclose(np.array(l.matrix_local), np.eye(4), atol=1e-9)]
+    if moved_layers:
+        return (f"layer(s) {', '.join(moved_layers)} of '{obj.name}' have a transform or a parent of their own "
+                "(Layer > Transform, Relations): the deformer sees strokes in their layer's space; reset it, or "
+                "move the object instead")
+    return None
+
+
 def object_points(obj, space=None) -> np.ndarray:
     """The object's own points (N, 3) float64 in its local space, or in the object ``space``'s: a mesh's
-    vertices, a Curves object's control points, a point cloud's points (the "position" attribute every
-    one of them has)."""
-    position = obj.data.attributes["position"]
-    co = np.empty(len(position.data) * 3, dtype=np.float32)
-    position.data.foreach_get("vector", co)
-    co = co.reshape(-1, 3).astype(np.float64)
+    vertices, a Curves object's control points, a point cloud's points, a Grease Pencil's stroke points
+    (``point_owners``; the "position" attribute every one of them has)."""
+    parts = []
+    for owner in point_owners(obj):
+        position = owner.attributes.get("position")
+        co = np.empty(0 if position is None else len(position.data) * 3, dtype=np.float32)
+        if position is not None:
+            position.data.foreach_get("vector", co)
+        parts.append(co.reshape(-1, 3))
+    co = (np.vstack(parts) if parts else np.empty((0, 3), np.float32)).astype(np.float64)
     return co if space is None else moved(co, obj, space)
 
 
 def moved(points, source, space) -> np.ndarray:
-    """Points (N, 3) in object ``source``'s local space, in object ``space``'s."""
+    """Points (N, 3) in object ``source``'s local space, in object ``space``'s. Objects of one transform
+    (the cage read in its own space, a cage made over its mesh) share a space exactly: inverse @ matrix
+    would round the points by ~1e-7, enough to move a grid's frame by half a cell where the cage's extent
+    is a tie (grid_frame's cell count rounds)."""
+    points = np.asarray(points, dtype=np.float64)
+    if source.matrix_world == space.matrix_world:
+        return points
     m = cage_to_mesh_matrix(space, source)
-    return np.asarray(points, dtype=np.float64) @ m[:3, :3].T + m[:3, 3]
+    return points @ m[:3, :3].T + m[:3, 3]
 
 
 def point_count(obj) -> int:
     """How many points ``object_points`` gives, without reading them."""
-    return len(obj.data.attributes["position"].data)
+    return sum(len(o.attributes["position"].data) for o in point_owners(obj) if "position" in o.attributes)
+
+
+def write_point_colors(obj, name: str, colors: np.ndarray) -> None:
+    """Stores colors (N, 4), one per ``object_points`` row, as the color attribute ``name`` on each owner of
+    obj's points (``point_owners``), made where missing."""
+    start = 0
+    for owner in point_owners(obj):
+        n = len(owner.attributes["position"].data) if "position" in owner.attributes else 0
+        attribute = owner.attributes.get(name) or owner.attributes.new(name, "FLOAT_COLOR", "POINT")
+        attribute.data.foreach_set("color", np.ascontiguousarray(colors[start:start + n], np.float32).ravel())
+        start += n
+
+
+def remove_point_attribute(obj, name: str) -> None:
+    """Removes the attribute ``name`` from every owner of obj's points, where it is."""
+    for owner in point_owners(obj):
+        attribute = owner.attributes.get(name)
+        if attribute is not None:
+            owner.attributes.remove(attribute)
 
 
 def evaluated_cage_points(context, mesh_obj, cage_obj) -> np.ndarray:

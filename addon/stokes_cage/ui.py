@@ -36,7 +36,8 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
             return
         for meta in metas:  # one box per cage the mesh is bound to; their offsets add
             self.draw_binding(layout, obj, meta)
-        layout.operator(OBJECT_OT_stokes_cage_bake.bl_idname, icon="REC")
+        if obj.type == "MESH":   # bakes write mesh data (shape keys, vertex groups)
+            layout.operator(OBJECT_OT_stokes_cage_bake.bl_idname, icon="REC")
         layout.operator(OBJECT_OT_stokes_cage_unbind.bl_idname, icon="X",
                         **({"text": "Unbind All"} if len(metas) > 1 else {}))
         self.draw_influence(layout, obj)
@@ -55,8 +56,9 @@ class VIEW3D_PT_stokes_cage(bpy.types.Panel):
             bones = f" of {baked['bones']}" if "bones" in baked else ""   # rigs baked before budgets lack it
             box.label(text=f"Rig {baked['rig']}: {baked['influences']} bones per vertex{bones}, error max "
                            f"{baked['max']:.1e} of the size", icon="ARMATURE_DATA")
-        op = box.operator(OBJECT_OT_stokes_cage_bake.bl_idname, text="Bake to Armature", icon="ARMATURE_DATA")
-        op.target, op.cage = "ARMATURE", meta.get("cage", "")
+        if obj.type == "MESH":
+            op = box.operator(OBJECT_OT_stokes_cage_bake.bl_idname, text="Bake to Armature", icon="ARMATURE_DATA")
+            op.target, op.cage = "ARMATURE", meta.get("cage", "")
         if "field" in meta and field_storage.helper_of(meta) is not None:
             missing = field_storage.uncovered_cached(obj, meta)
             if missing:

@@ -49,7 +49,8 @@ def expected(obj, cage, rest_points, rest_cage=None):
     return rest_points + moved @ back.T, np.linalg.norm(np.ptp(rest_points, 0))
 
 
-def assert_follows(obj, cage, rest_points, frame=3, rest_cage=None):
+def assert_follows(obj, cage, rest_points, frame=2, rest_cage=None):
+    """Frame 2 is the bend (frame 3's squash is affine: any exact coordinates reproduce it)."""
     bpy.context.scene.frame_set(frame)
     want, diagonal = expected(obj, cage, rest_points, rest_cage)
     got = evaluated_positions(obj) if obj.type == "MESH" else points_of(obj.evaluated_get(bpy.context.evaluated_depsgraph_get()))
@@ -261,7 +262,7 @@ def test_edit_rest_cage_keeps_the_objects_at_rest_then_deforms_from_the_new_rest
     assert bpy.ops.object.stokes_cage_edit_rest() == {"FINISHED"} and rest_edit.is_editing(cage)
     # Edit the cage's own mesh: shrink it towards the mesh, the top row pulled in below the sphere's top.
     co = np.array([v.co for v in cage.data.vertices])
-    edited = co * [0.9, 0.95, 0.85]
+    edited = co * [0.9, 0.95, 0.75]   # the top at 1.2: below the sphere's top (1.3)
     cage.data.vertices.foreach_set("co", edited.astype(np.float32).ravel())
     cage.data.update()
     got = rest_edit.update(bpy.context, cage)    # what the timer calls after the last edit
@@ -278,3 +279,92 @@ def test_edit_rest_cage_keeps_the_objects_at_rest_then_deforms_from_the_new_rest
     assert_follows(strands, cage, points_of(strands), frame=1, rest_cage=new_rest)
     # Undo of the toggle exists as a step (REGISTER, UNDO); the op's bl_options say so.
     assert {"REGISTER", "UNDO"} <= set(bpy.types.OBJECT_OT_stokes_cage_edit_rest.bl_options)
+
+
+def pencil(name, like, seed=2):
+    """A Grease Pencil object (Blender 4.3+) in ``like``'s frame inside the blob's cage: layer "Ink" keyed
+    at frames 1 and 3 with different strokes, layer "Wash" at frame 1; its drawings, in the order the
+    bind reads them."""
+    rng = np.random.default_rng(seed)
+    gp = bpy.data.grease_pencils.new(name)
+    obj = bpy.data.objects.new(name, gp)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.matrix_world = like.matrix_world.copy()
+    drawings = []
+    for layer_name, frames in (("Ink", (1, 3)), ("Wash", (1,))):
+        layer = gp.layers.new(layer_name)
+        for f in frames:
+            drawing = layer.frames.new(f).drawing
+            sizes = [int(k) for k in rng.integers(3, 9, 12)]
+            drawing.add_strokes(sizes)
+            co = rng.uniform(-0.7, 0.7, (sum(sizes), 3)) * [1.0, 0.6, 1.2]
+            drawing.attributes["position"].data.foreach_set("vector", co.astype(np.float32).ravel())
+            drawings.append(drawing)
+    bpy.context.view_layer.update()
+    return obj, drawings
+
+
+def drawing_points(drawing):
+    co = np.empty(3 * len(drawing.attributes["position"].data), dtype=np.float32)
+    drawing.attributes["position"].data.foreach_get("vector", co)
+    return co.reshape(-1, 3).astype(np.float64)
+
+
+def shown_points(obj):
+    """The points of the drawings obj's layers show now, evaluated, layer by layer."""
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    return np.vstack([drawing_points(layer.current_frame().drawing) for layer in ev.data.layers])
+
+
+@pytest.mark.skipif(bpy.app.version < (4, 3, 0), reason="Grease Pencil takes Geometry Nodes from Blender 4.3")
+def test_grease_pencil_binds_with_a_mesh_and_every_drawing_follows_exactly(extension):
+    from bl_ext.user_default.stokes_cage import scene_io
+    from bl_ext.user_default.stokes_cage.storages import field
+    storage, _ = addon()
+    mesh, cage = blob_scene()
+    drawing, drawings = pencil("Sketch", mesh)
+    ink_1, ink_3, wash_1 = (drawing_points(d) for d in drawings)
+    bind(mesh, drawing, cage=cage)   # mixed kinds in one bind
+    assert len(field_helpers()) == 1 and drawing["stokes_cage"]["field"] == mesh["stokes_cage"]["field"]
+    # Every keyframe's drawing is covered, the ones not shown now too.
+    assert scene_io.point_count(drawing) == len(ink_1) + len(ink_3) + len(wash_1)
+    assert field.uncovered(drawing, storage.metadata(drawing)) == 0
+    for frame, ink in ((2, ink_1), (3, ink_3)):   # frame 2 shows Ink's frame-1 drawing
+        bpy.context.scene.frame_set(frame)
+        rest = np.vstack([ink, wash_1])
+        want, diagonal = expected(drawing, cage, rest)
+        assert np.abs(want - rest).max() / diagonal > 1e-2, "the pose must move the points"
+        err = np.abs(shown_points(drawing) - want).max() / diagonal
+        assert err < TOL, f"frame {frame}: off by {err:.2e} of the diagonal"
+    assert_follows(mesh, cage, points_of(mesh))
+    bpy.context.scene.frame_set(1)
+    # A bake writes mesh data: it says so instead of failing inside.
+    bpy.ops.object.select_all(action="DESELECT")
+    drawing.select_set(True)
+    bpy.context.view_layer.objects.active = drawing
+    with pytest.raises(RuntimeError, match="only meshes hold"):
+        bpy.ops.object.stokes_cage_bake("EXEC_DEFAULT", target="SHAPE_KEYS", frame_start=1, frame_end=2)
+    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"} and not storage.is_bound(drawing)
+    assert storage.is_bound(mesh) and len(field_helpers()) == 1
+
+
+@pytest.mark.skipif(bpy.app.version < (4, 3, 0), reason="Grease Pencil takes Geometry Nodes from Blender 4.3")
+def test_a_grease_pencil_layer_with_its_own_transform_is_refused_by_name(extension):
+    mesh, cage = blob_scene()
+    drawing, _ = pencil("Sketch", mesh)
+    drawing.data.layers["Wash"].translation = (0.1, 0.0, 0.0)
+    with pytest.raises(RuntimeError, match="Wash of 'Sketch' have a transform"):
+        bind(drawing, cage=cage)
+    assert "stokes_cage" not in drawing and field_helpers() == []
+
+
+@pytest.mark.skipif(bpy.app.version >= (4, 3, 0), reason="Blender 4.3 and later bind Grease Pencil (test above)")
+def test_blender_4_2_grease_pencil_is_not_offered_to_bind(extension):
+    mesh, cage = blob_scene()
+    gp = bpy.data.objects.new("Sketch", bpy.data.grease_pencils.new("Sketch"))   # 4.2: GPENCIL, no Geometry Nodes
+    bpy.context.scene.collection.objects.link(gp)
+    bpy.ops.object.select_all(action="DESELECT")
+    gp.select_set(True)
+    cage.select_set(True)
+    bpy.context.view_layer.objects.active = cage
+    assert gp.type == "GPENCIL" and not bpy.ops.object.stokes_cage_bind.poll()

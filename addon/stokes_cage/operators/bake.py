@@ -47,6 +47,10 @@ class OBJECT_OT_stokes_cage_bake(BoundMeshFrameRange, worker.Worker, bpy.types.O
         obj = self._obj = context.active_object
         if self.frame_end < self.frame_start:
             return "End frame is before start frame"
+        if obj.type != "MESH":
+            return (f"{obj.name} is a {obj.type.replace('GREASEPENCIL', 'Grease Pencil').title()} object: a bake writes "
+                    "shape keys, a PC2 cache or an armature's vertex groups, which only meshes hold (its live "
+                    "deformer renders without the add-on as it is)")
         meta = self._meta = storage.metadata(obj, self.cage or None)
         if meta is None:
             return f"{obj.name} is not bound to '{self.cage}'"

@@ -28,7 +28,7 @@ class OBJECT_OT_stokes_cage_cancel(bpy.types.Operator):
 
 
 class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
-    """Bind the selected objects (meshes, curves, point clouds) to the active cage (projected harmonic coordinates by default, or Stokes)"""
+    """Bind the selected objects (meshes, curves, point clouds, Grease Pencil) to the active cage (projected harmonic coordinates by default, or Stokes)"""
 
     bl_idname = "object.stokes_cage_bind"
     bl_label = "Bind to Cage"
@@ -82,6 +82,10 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
         if cannot:
             return (f"{', '.join(cannot)}: {kind.label} storage binds meshes only; bind them with Field storage "
                     "(the default; it takes Projected Harmonic, Harmonic or Stokes coordinates with outside Deform)")
+        for o in targets:
+            why = scene_io.unbindable(o) or (None if scene_io.point_count(o) else f"'{o.name}' has no points to bind")
+            if why:
+                return why
         self._jobs = []
         if kind.per_cage:
             self._jobs.append(storages.field.FieldJob(context, cage, targets, kwargs, self._options()))

@@ -33,11 +33,11 @@ class Field(Storage):
     description = ("The cage's deformation field: weights at the grid nodes around every object bound to the "
                    "cage, shared by all of them and looked up at each point as it arrives, so editing the mesh "
                    "or adding modifiers before the deformer needs no rebind; binds curves and point clouds "
-                   "too. Nothing per vertex (exact; Green and mean value coordinates, and the Fixed and "
+                   "too, and Grease Pencil (Blender 4.3 and later). Nothing per vertex (exact; Green and mean value coordinates, and the Fixed and "
                    "Refuse outside rules, use Grid)")
     order, default = -1, True
     per_cage = True
-    object_types = ("MESH", "CURVES", "POINTCLOUD")
+    object_types = ("MESH", "CURVES", "POINTCLOUD", "GREASEPENCIL")   # GREASEPENCIL: 4.3+
 
     def form(self, method):
         return "grid"
