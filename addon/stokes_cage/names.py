@@ -93,6 +93,11 @@ def field_name(cage_name: str) -> str:
     return f"{cage_name} Stokes Field"
 
 
+def field_faces_name(cage_name: str) -> str:
+    """The hidden mesh of the cage's triangles a field with Green coordinates' face terms reads."""
+    return f"{cage_name} Stokes Field Faces"
+
+
 def green_faces_name(mesh_name: str, cage_name: str) -> str:
     """The hidden mesh of the cage's triangles (as the bind oriented them) of a Green coordinates binding."""
     return f"{mesh_name} Stokes Faces {cage_name}"

@@ -73,11 +73,8 @@ def update(context, cage) -> dict:
         holder = field_storage.write_field(cage, job.result, job.frame, job.cage_rest, job.options)
         _hold(holder, True)
         outside_cells = job.cells[np.asarray(job.result.outside)]
+        field_storage.record(holder, objects)
         for obj in objects:
-            for meta in field_storage.field_keys(obj, holder):
-                stored = obj[meta]
-                stored["rest_cage"] = field_storage.rest_cage_in(obj, holder).ravel().tolist()
-                stored["cage_vertices"] = len(job.cage_rest)
             counts[obj.name] = _mark(obj, cage, job.frame, outside_cells)
     holder[FIELD_META]["outside"] = counts
     return dict(seconds=time.perf_counter() - t, outside=counts)

@@ -368,3 +368,55 @@ def test_blender_4_2_grease_pencil_is_not_offered_to_bind(extension):
     cage.select_set(True)
     bpy.context.view_layer.objects.active = cage
     assert gp.type == "GPENCIL" and not bpy.ops.object.stokes_cage_bind.poll()
+
+
+def test_green_coordinates_live_on_the_field_with_their_face_terms(extension, tmp_path):
+    """Green coordinates through the field: the vertex and face coordinates at the field's nodes, the
+    cage's triangles on one hidden mesh per field, each triangle's stretched normal computed once per cage.
+    Against the core's Green deformation through the grid (rest + Phi (C' - C) + Psi (F(C') - F(C)))."""
+    from bl_ext.user_default.stokes_cage import names
+    from bl_ext.user_default.stokes_cage.storages import field
+    storage, _ = addon()
+    mesh, cage = blob_scene()
+    strands = hair("Hair")
+    strands.matrix_world = mesh.matrix_world.copy()
+    bpy.context.view_layer.update()
+    bind(mesh, strands, cage=cage, method="GREEN")
+    meta = storage.metadata(mesh)
+    holder = field.field_of(cage)
+    assert meta["storage"] == "FIELD" and meta["method"] == "GREEN" and len(field_helpers()) == 1
+    faces_obj = bpy.data.objects[names.field_faces_name(cage.name)]
+    assert faces_obj.hide_render and storage.metadata(strands)["cage_triangles"] == len(faces_obj.data.polygons)
+    assert "Green, field" in " ".join(map(str, draw_panel(mesh)))
+    rest, _, faces = cage_state(cage)
+    for obj in (mesh, strands):
+        seen = points_of(obj)   # the blob's frame is the cage's
+        reference = sc.bind(rest, faces, seen, resolution=RES, method="green", form="grid")
+        # The stored face coordinates are the core's (read back from the field, in the object's units).
+        terms = storage.read_face_terms(obj, storage.metadata(obj))
+        assert np.abs(terms.weights - reference.faces.weights).max() < 1e-5 * np.abs(reference.faces.weights).max()
+        diagonal = np.linalg.norm(np.ptp(seen, 0))
+        for frame in (2, 4):   # the bend and the twist
+            bpy.context.scene.frame_set(frame)
+            posed = cage_state(cage)[1]
+            want = sc.deform(reference, posed, rest_points=seen, rest_cage=rest)
+            got = evaluated_positions(obj) if obj.type == "MESH" else points_of(obj.evaluated_get(bpy.context.evaluated_depsgraph_get()))
+            err = np.abs(got - want).max() / diagonal
+            assert err < TOL, f"{obj.name} at frame {frame}: off by {err:.2e} of the diagonal"
+            vertex_terms_only = seen + reference.grid.dense() @ (posed - rest)
+            assert np.abs(vertex_terms_only - want).max() > 1e-3 * diagonal, "the face terms must move it too"
+        bpy.context.scene.frame_set(1)
+    assert holder.name == meta["field"]
+    bpy.context.scene.frame_set(4)
+    assert_reopens_and_appends_as_here(mesh, names.field_faces_name(cage.name), tmp_path)
+    bpy.context.scene.frame_set(1)
+    # A rebind with the default method re-solves the field without face terms, for both objects.
+    bind(mesh, cage=cage)
+    assert names.field_faces_name(cage.name) not in bpy.data.objects
+    assert "cage_triangles" not in storage.metadata(strands) and storage.metadata(strands)["method"] == "PROJECTED_HARMONIC"
+    assert_follows(strands, cage, points_of(strands))
+    bpy.ops.object.select_all(action="DESELECT")
+    for o in (mesh, strands):
+        o.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"} and field_helpers() == []

@@ -16,11 +16,12 @@ element by element, about 3x the cost): T by one multiply-add when it only scale
 moves, the mixes as a + t (b − a). No attribute of the binding is stored on the object. The lookup reads ``FIELD_REST_POSITION`` where an earlier field deformer
 left it, so layered cages add their offsets instead of composing.
 """
+from . import faces
 from . import (arrange, constant, forward, forwarding, interface, math, named, object_geometry, sample_index, socket, store_vector,
                tree, vector_math)
 from .lanes import CAGE_LANES, DISPLACEMENT, cage_lanes, node_pass
 from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_DISPLACEMENT, FIELD_REST_POSITION, FIELD_TABLE,
-                     FIELD_TREE_NAME, GRID_LANES, NAMESPACE, REST)
+                     FIELD_TREE_NAME, GREEN_FACE_LANES, GRID_LANES, NAMESPACE, REST)
 
 FIELD_TREE_VERSION = 2
 DEFORMER_VERSION = 4
@@ -30,33 +31,42 @@ HOLD = "Hold"
 LAYERED = ("Layered", "NodeSocketBool", False, None, None)
 
 
-def ensure_field_tree(cage_vertices: int):
-    """The field tree for cages of this size (the helper's modifier): Geometry (the helper), Cage, Hold."""
-    name = f"{FIELD_TREE_NAME} {cage_vertices}"
-    made, current = tree(name, FIELD_TREE_VERSION)
+def ensure_field_tree(cage_vertices: int, triangles=None):
+    """The field tree for cages of this size (the helper's modifier): Geometry (the helper), Cage, Hold;
+    with ``triangles``, Green coordinates' face terms too, D_j += Σ_t ψ_t(j) (s_t n'_t − n_t), and a Faces
+    input naming the field's hidden triangles mesh (faces.py)."""
+    size = f"{cage_vertices}" if triangles is None else f"{cage_vertices}x{triangles}"
+    made, current = tree(f"{FIELD_TREE_NAME} {size}", FIELD_TREE_VERSION)
     if current:
         return made
-    core, core_current = tree(f"{FIELD_TREE_NAME} Core {cage_vertices}", FIELD_TREE_VERSION)
+    core, core_current = tree(f"{FIELD_TREE_NAME} Core {size}", FIELD_TREE_VERSION)
     if not core_current:
-        _field_core(core, cage_vertices)
-    _field_interface(made)
+        _field_core(core, cage_vertices, triangles)
+    _field_interface(made, triangles)
     return forward(made, core)
 
 
-def _field_interface(made) -> None:
+def _field_interface(made, triangles) -> None:
     socket(made, "Geometry", "INPUT", "NodeSocketGeometry")
     socket(made, "Cage", "INPUT", "NodeSocketObject")
+    if triangles is not None:
+        socket(made, faces.FACES_HELPER[0], "INPUT", "NodeSocketObject").description = faces.FACES_HELPER[1]
     socket(made, HOLD, "INPUT", "NodeSocketBool", False).description = (
         "Keep every bound object at rest (Edit Rest Cage: the cage's mesh is the new rest shape)")
     socket(made, "Geometry", "OUTPUT", "NodeSocketGeometry")
 
 
-def _field_core(made, cage_vertices: int) -> None:
-    _field_interface(made)
+def _field_core(made, cage_vertices: int, triangles) -> None:
+    _field_interface(made, triangles)
     gi, go = made.nodes.new("NodeGroupInput"), made.nodes.new("NodeGroupOutput")
     vmath = vector_math(made)
-    cage = object_geometry(made, gi.outputs["Cage"], "RELATIVE")   # in the helper's (grid) space
-    terms = [(cage_lanes(made, cage), cage_vertices, NAMESPACE + GRID_LANES, CAGE_LANES, "POINT")]
+    if triangles is None:
+        cage = object_geometry(made, gi.outputs["Cage"], "RELATIVE")   # in the helper's (grid) space
+        terms = [(cage_lanes(made, cage), cage_vertices, NAMESPACE + GRID_LANES, CAGE_LANES, "POINT")]
+    else:   # the cage and its triangles in the helper's space too: the face weights are in cell units
+        vertex_lanes, face_lanes, _ = faces.stretched_normals(made, gi)
+        terms = [(vertex_lanes, cage_vertices, NAMESPACE + GRID_LANES, CAGE_LANES, "POINT"),
+                 (face_lanes, triangles, NAMESPACE + GREEN_FACE_LANES, faces.FACE_LANES, "FACE")]
     displaced = node_pass(made, gi.outputs["Geometry"], terms, NAMESPACE + REST, on="EDGE")
     held = math(made)("SUBTRACT", constant(made, 1.0), gi.outputs[HOLD])   # scaled on the nodes, not the box
     on_box = sample_index(made, displaced, vmath("SCALE", named(made, "FLOAT_VECTOR", DISPLACEMENT), scale=held),

@@ -19,13 +19,16 @@ from mathutils import Matrix
 
 from .. import attributes, core, scene_io
 from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIFIER, FIELD_TABLE, FORMAT,
-                     GRID_LANES, META, NAMESPACE, REST, field_name)
+                     GREEN_FACE_LANES, GRID_LANES, META, NAMESPACE, REST, field_faces_name, field_name)
+from ..nodes import faces as faces_tree
 from ..nodes import field as field_tree, input_identifier
 from ..utils import field as fieldmath
-from .base import REGISTRY, Storage, Written, hidden_object
+from .base import REGISTRY, Storage, Written, face_terms, hidden_object, write_face_rest
 
 # The options a field is solved with: binding with other values re-solves it for every object it serves.
 SOLVE_OPTIONS = ("method", "resolution", "boundary", "tolerance")
+# The field's metadata key naming its triangles mesh (Green coordinates' face terms).
+FIELD_FACES_KEY = "faces"
 
 
 class Field(Storage):
@@ -33,7 +36,8 @@ class Field(Storage):
     description = ("The cage's deformation field: weights at the grid nodes around every object bound to the "
                    "cage, shared by all of them and looked up at each point as it arrives, so editing the mesh "
                    "or adding modifiers before the deformer needs no rebind; binds curves and point clouds "
-                   "too, and Grease Pencil (Blender 4.3 and later). Nothing per vertex (exact; Green and mean value coordinates, and the Fixed and "
+                   "too, and Grease Pencil (Blender 4.3 and later). Nothing per vertex (exact; Green "
+                   "coordinates: their closed form at the nodes; mean value coordinates, and the Fixed and "
                    "Refuse outside rules, use Grid)")
     order, default = -1, True
     per_cage = True
@@ -43,32 +47,45 @@ class Field(Storage):
         return "grid"
 
     def accepts(self, method, outside):
-        return bool(method["grid"]) and not method["face_terms"] and outside == "DEFORM"
+        return bool(method["grid"] or method["face_terms"]) and outside == "DEFORM"
 
     def holds(self, result):
-        return result.grid is not None and result.faces is None
+        return result.grid is not None
 
     def problem(self, obj, meta):
-        if helper_of(meta) is None:
+        holder = helper_of(meta)
+        if holder is None:
             return f"the cage's field '{meta.get('field')}' was deleted: rebind"
+        if FIELD_FACES_KEY in holder[FIELD_META] and faces_of(holder) is None:
+            return f"the field's triangles '{holder[FIELD_META][FIELD_FACES_KEY]}' were deleted: rebind"
         return None
 
     def remove(self, obj, meta):
         holder = helper_of(meta)
         # remove_binding deleted obj's metadata first: obj is no longer among the users.
         if holder is not None and not meta.get("keep_field") and not users(holder):
-            data = holder.data
-            bpy.data.objects.remove(holder)
-            if data is not None and data.users == 0:
-                bpy.data.meshes.remove(data)
+            _remove_object(faces_of(holder))
+            _remove_object(holder)
         update_layered(obj)
 
     def dense_weights(self, obj, meta):
         rows, t, _ = lookup(obj, meta)
         return fieldmath.interpolate(rows, t, read_rows(helper_of(meta)))
 
+    def face_terms(self, obj, meta):
+        holder = helper_of(meta)
+        if holder is None or faces_of(holder) is None:
+            return None
+        rows, t, _ = lookup(obj, meta)
+        psi = fieldmath.interpolate(rows, t, read_face_rows(holder)) * cell_scale(obj, holder)
+        return face_terms(psi, faces_of(holder).data, dict(rest_cage=rest_cage_in(obj, holder).ravel()))
+
     def rest(self, obj, meta):
-        return self.dense_weights(obj, meta) @ rest_cage_in(obj, helper_of(meta))
+        holder = helper_of(meta)
+        cage = rest_cage_in(obj, holder)
+        rest = self.dense_weights(obj, meta) @ cage
+        terms = self.face_terms(obj, meta)
+        return rest if terms is None else rest + terms.weights @ terms.vectors(cage)
 
     def influence(self, obj, meta, vertices):
         rows, t, _ = lookup(obj, meta)   # the chosen columns summed at the nodes, then interpolated
@@ -123,6 +140,34 @@ def read_rows(holder) -> np.ndarray:
     return attributes.read_lanes(holder.data, c, NAMESPACE + GRID_LANES, domain="EDGE").astype(np.float64)
 
 
+def read_face_rows(holder) -> np.ndarray:
+    """Green coordinates' face weights ψ (M, T) float64 at the field's nodes, in cells (ψ / h)."""
+    t = int(holder[FIELD_META]["cage_triangles"])
+    return attributes.read_lanes(holder.data, t, NAMESPACE + GREEN_FACE_LANES, domain="EDGE").astype(np.float64)
+
+
+def faces_of(holder):
+    """The hidden mesh of the cage's triangles a field with face terms (Green coordinates) reads, or None."""
+    name = holder[FIELD_META].get(FIELD_FACES_KEY)
+    return None if name is None else bpy.data.objects.get(name)
+
+
+def cell_scale(obj, holder) -> float:
+    """A length of one in the helper's space (a cell), in obj's: face weights scale with it. Exact where the
+    object's transform relative to the cage is a similarity; Green coordinates' normals have no exact
+    counterpart under a non-uniform scale."""
+    m = scene_io.cage_to_mesh_matrix(obj, holder)[:3, :3]
+    return float(abs(np.linalg.det(m)) ** (1.0 / 3.0))
+
+
+def _remove_object(holder) -> None:
+    if holder is not None:
+        data = holder.data
+        bpy.data.objects.remove(holder)
+        if data is not None and data.users == 0:
+            bpy.data.meshes.remove(data)
+
+
 def lookup(obj, meta):
     """Each of obj's points' 8 field rows, coefficients and whether its cell is covered."""
     holder = helper_of(meta)
@@ -173,6 +218,7 @@ class FieldJob:
         self.frame = core.grid_frame(self.cage_rest, self.kwargs["resolution"])
         holder = field_of(cage)
         others = [o for o in (users(holder) if holder is not None else []) if o not in self.objects]
+        self.others = others
         points = [scene_io.object_points(o, cage) for o in self.objects + others]
         self.cells = fieldmath.cells_of(fieldmath.to_grid(np.vstack(points), self.frame))
         self.reuse, self.result, self.seconds, self.warnings = False, None, 0.0, []
@@ -217,12 +263,33 @@ class FieldJob:
         holder = field_of(self.cage) if self.reuse else write_field(self.cage, self.result, self.frame,
                                                                     self.cage_rest, self.options)
         kind = REGISTRY[Field.tag]
+        meta = dict(field=holder.name)
+        if "cage_triangles" in holder[FIELD_META]:
+            meta["cage_triangles"] = int(holder[FIELD_META]["cage_triangles"])   # has_face_terms
         for obj in self.objects:
             written = Written(field_tree.ensure_deformer(), {field_tree.FIELD_HELPER[0]: holder},
-                              dict(field=holder.name, mesh_vertices=scene_io.point_count(obj)))
+                              dict(meta, mesh_vertices=scene_io.point_count(obj)))
             binding.apply_binding(obj, self.cage, None, rest_cage_in(obj, holder), options, kind=kind,
                                   written=written, keep_field=True)
             update_layered(obj)
+        if not self.reuse:   # solved anew (other options, a new rest): the field's other objects say so too
+            record(holder, self.others)
+
+
+def record(holder, objects) -> None:
+    """The bindings of these objects to the field say what it now holds: its solve options, its rest cage
+    (in each one's space) and size, and its face terms' triangle count (Green coordinates) or none."""
+    f = holder[FIELD_META]
+    for obj in objects:
+        for key in field_keys(obj, holder):
+            stored = obj[key]
+            stored.update({k: f[k] for k in SOLVE_OPTIONS})
+            stored["rest_cage"] = rest_cage_in(obj, holder).ravel().tolist()
+            stored["cage_vertices"] = int(f["cage_vertices"])
+            if "cage_triangles" in f:
+                stored["cage_triangles"] = int(f["cage_triangles"])
+            elif "cage_triangles" in stored:
+                del stored["cage_triangles"]
 
 
 def write_field(cage, result, frame, cage_rest, options):
@@ -242,7 +309,14 @@ def write_field(cage, result, frame, cage_rest, options):
     mesh.attributes.new(FIELD_TABLE, "INT", "POINT").data.foreach_set("value", layout.table)
     mesh.attributes.new(FIELD_COVERED, "BOOLEAN", "POINT").data.foreach_set("value", layout.covered)
     attributes.write_lanes(mesh, u, NAMESPACE + GRID_LANES, "EDGE")
-    attributes.write_vector(mesh, NAMESPACE + REST, u @ rest_box, "EDGE")
+    rest = u @ rest_box
+    triangles = None
+    if result.faces is not None:   # Green coordinates: ψ in cells, the rest term's Σ ψ n in cells too
+        psi = np.asarray(grid.node_face_weights, dtype=np.float64) / frame["h"]
+        triangles = np.asarray(result.faces.triangles, dtype=np.int64)
+        attributes.write_lanes(mesh, psi, NAMESPACE + GREEN_FACE_LANES, "EDGE")
+        rest = rest + psi @ result.faces.vectors(cage_rest)   # unit normals: the stretch against its own rest
+    attributes.write_vector(mesh, NAMESPACE + REST, rest, "EDGE")
 
     holder = field_of(cage)
     if holder is None:
@@ -253,13 +327,22 @@ def write_field(cage, result, frame, cage_rest, options):
             bpy.data.meshes.remove(old)
     corner = np.asarray(frame["origin"]) + frame["h"] * layout.lo
     holder.matrix_world = cage.matrix_world @ Matrix.Translation(corner.tolist()) @ Matrix.Scale(frame["h"], 4)
+    old_faces = faces_of(holder) if FIELD_META in holder else None
     mod = holder.modifiers.get(FIELD_MODIFIER) or holder.modifiers.new(FIELD_MODIFIER, "NODES")
-    mod.node_group = field_tree.ensure_field_tree(len(cage_rest))
+    mod.node_group = field_tree.ensure_field_tree(len(cage_rest), None if triangles is None else len(triangles))
     mod[input_identifier(mod.node_group, "Cage")] = cage
-    holder[FIELD_META] = dict(format=FORMAT, cage=cage.name, cage_vertices=len(cage_rest), nodes=len(nodes),
-                              rest_cage=np.asarray(cage_rest).ravel().tolist(),
-                              origin=list(frame["origin"]), h=frame["h"], lo=layout.lo.tolist(),
-                              dims=layout.dims.tolist(), **options)
+    meta = dict(format=FORMAT, cage=cage.name, cage_vertices=len(cage_rest), nodes=len(nodes),
+                rest_cage=np.asarray(cage_rest).ravel().tolist(), origin=list(frame["origin"]), h=frame["h"],
+                lo=layout.lo.tolist(), dims=layout.dims.tolist(), **options)
+    _remove_object(old_faces)
+    if triangles is not None:
+        faces_mesh = bpy.data.meshes.new(field_faces_name(cage.name))
+        faces_mesh.from_pydata([tuple(p) for p in rest_box], [], [tuple(t) for t in triangles])
+        write_face_rest(faces_mesh, rest_box, triangles)
+        faces = hidden_object(cage, field_faces_name(cage.name), faces_mesh)
+        mod[input_identifier(mod.node_group, faces_tree.FACES_HELPER[0])] = faces
+        meta.update({FIELD_FACES_KEY: faces.name, "cage_triangles": len(triangles)})
+    holder[FIELD_META] = meta
     return holder
 
 
