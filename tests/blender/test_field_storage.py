@@ -338,6 +338,18 @@ def test_grease_pencil_binds_with_a_mesh_and_every_drawing_follows_exactly(exten
         assert err < TOL, f"frame {frame}: off by {err:.2e} of the diagonal"
     assert_follows(mesh, cage, points_of(mesh))
     bpy.context.scene.frame_set(1)
+    # Edit Rest Cage paints every drawing's points (the color attribute lives per drawing), then cleans up.
+    from bl_ext.user_default.stokes_cage import names, rest_edit
+    cage.shape_key_clear()   # the keyed poses done with: the cage's mesh is its rest
+    cage.animation_data_clear()
+    rest_edit.start(cage)
+    co = np.array([v.co for v in cage.data.vertices])
+    cage.data.vertices.foreach_set("co", (co * 1.05).astype(np.float32).ravel())
+    cage.data.update()
+    assert rest_edit.update(bpy.context, cage)["outside"][drawing.name] == 0
+    assert all(names.OUTSIDE_ATTRIBUTE in d.attributes for d in scene_io.point_owners(drawing))
+    rest_edit.stop(bpy.context, cage)
+    assert not any(names.OUTSIDE_ATTRIBUTE in d.attributes for d in scene_io.point_owners(drawing))
     # A bake writes mesh data: it says so instead of failing inside.
     bpy.ops.object.select_all(action="DESELECT")
     drawing.select_set(True)
@@ -420,3 +432,26 @@ def test_green_coordinates_live_on_the_field_with_their_face_terms(extension, tm
         o.select_set(True)
     bpy.context.view_layer.objects.active = mesh
     assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"} and field_helpers() == []
+
+
+def test_edit_rest_cage_re_solves_green_coordinates_face_terms(extension):
+    from bl_ext.user_default.stokes_cage import rest_edit
+    mesh, cage = plain_scene()
+    bind(mesh, cage=cage, method="GREEN")
+    rest_edit.start(cage)
+    co = np.array([v.co for v in cage.data.vertices])
+    edited = co * [1.05, 1.1, 0.95]
+    cage.data.vertices.foreach_set("co", edited.astype(np.float32).ravel())
+    cage.data.update()
+    rest_edit.update(bpy.context, cage)
+    np.testing.assert_allclose(evaluated_positions(mesh), points_of(mesh), atol=1e-6)
+    rest_edit.stop(bpy.context, cage)
+    new_rest = pose(cage)
+    rest, posed, faces = cage_state(cage, new_rest)
+    seen = points_of(mesh)   # the blob's frame is the cage's
+    reference = sc.bind(rest, faces, seen, resolution=RES, method="green", form="grid")
+    want = sc.deform(reference, posed, rest_points=seen, rest_cage=rest)
+    diagonal = np.linalg.norm(np.ptp(seen, 0))
+    assert np.abs(want - seen).max() / diagonal > 1e-2
+    err = np.abs(evaluated_positions(mesh) - want).max() / diagonal
+    assert err < TOL, f"off by {err:.2e} of the diagonal"
