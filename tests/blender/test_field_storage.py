@@ -455,3 +455,32 @@ def test_edit_rest_cage_re_solves_green_coordinates_face_terms(extension):
     assert np.abs(want - seen).max() / diagonal > 1e-2
     err = np.abs(evaluated_positions(mesh) - want).max() / diagonal
     assert err < TOL, f"off by {err:.2e} of the diagonal"
+
+
+def test_instances_arriving_at_the_deformer_move_with_the_field(extension):
+    """Instances (here a scatter before the deformer: a small cube on every vertex) are points of the
+    geometry the modifier receives: each one's origin is looked up and moved, its own shape kept."""
+    mesh, cage = blob_scene()
+    bind(mesh, cage=cage)
+    scatter = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
+    scatter.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    scatter.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    gi, go = scatter.nodes.new("NodeGroupInput"), scatter.nodes.new("NodeGroupOutput")
+    on_points, cube = scatter.nodes.new("GeometryNodeInstanceOnPoints"), scatter.nodes.new("GeometryNodeMeshCube")
+    cube.inputs["Size"].default_value = (0.05, 0.05, 0.05)
+    scatter.links.new(gi.outputs[0], on_points.inputs["Points"])
+    scatter.links.new(cube.outputs[0], on_points.inputs["Instance"])
+    scatter.links.new(on_points.outputs[0], go.inputs[0])
+    mod = mesh.modifiers.new("Scatter", "NODES")
+    mod.node_group = scatter
+    _move_first(mesh, mod)
+    bpy.context.scene.frame_set(2)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    inverse = np.array(mesh.matrix_world.inverted())
+    origins = np.array([inverse[:3, :3] @ np.array(i.matrix_world.translation) + inverse[:3, 3]
+                        for i in depsgraph.object_instances if i.is_instance and i.parent.original == mesh])
+    want, diagonal = expected(mesh, cage, points_of(mesh))   # instance k sits on vertex k
+    assert len(origins) == len(want) and np.abs(want - points_of(mesh)).max() / diagonal > 1e-2
+    err = np.abs(origins - want).max() / diagonal
+    assert err < TOL, f"instances off by {err:.2e} of the diagonal"
+    bpy.context.scene.frame_set(1)
