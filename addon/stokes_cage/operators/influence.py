@@ -57,11 +57,12 @@ class OBJECT_OT_stokes_cage_hide_influence(bpy.types.Operator):
 
 
 def _targets(context):
-    """The selected bound meshes; with the cage active in Edit Mode, the meshes bound to it."""
+    """The selected bound meshes; with the cage active in Edit Mode, the meshes bound to it (the display is
+    a mesh color attribute and material: curves, point clouds and Grease Pencil bound to a field are left)."""
     active = context.active_object
     if active is not None and active.mode == "EDIT":
-        return [o for o in bpy.data.objects if storage.metadata(o, active.name) is not None]
-    return [o for o in context.selected_objects if storage.is_bound(o)]
+        return [o for o in bpy.data.objects if o.type == "MESH" and storage.metadata(o, active.name) is not None]
+    return [o for o in context.selected_objects if o.type == "MESH" and storage.is_bound(o)]
 
 
 classes = (OBJECT_OT_stokes_cage_show_influence, OBJECT_OT_stokes_cage_hide_influence)
