@@ -484,3 +484,34 @@ def test_instances_arriving_at_the_deformer_move_with_the_field(extension):
     err = np.abs(origins - want).max() / diagonal
     assert err < TOL, f"instances off by {err:.2e} of the diagonal"
     bpy.context.scene.frame_set(1)
+
+
+def test_the_armadillo_subdivided_in_place_follows_a_shipped_pose_with_no_rebind(armadillo, data):
+    """The issue's case: the armadillo bound with the field (no per-vertex attribute of the binding),
+    every edge split in place (15,002 -> 60,002 vertices on the shipped model), then a shipped cage pose:
+    every vertex where a fresh bind of the new vertices puts it, to 1e-5 of the diagonal."""
+    from helpers import set_cage
+    storage, _ = addon()
+    mesh, cage, mv, cv, cf = armadillo
+    before = {a.name for a in mesh.data.attributes}
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    cage.select_set(True)
+    bpy.context.view_layer.objects.active = cage
+    assert bpy.ops.object.stokes_cage_bind("EXEC_DEFAULT", resolution=32) == {"FINISHED"}
+    assert {a.name for a in mesh.data.attributes} == before, "the field stores nothing per vertex"
+    edges = len(mesh.data.edges)
+    _edit(mesh, lambda bm: bmesh.ops.subdivide_edges(bm, edges=bm.edges[:], cuts=1, use_grid_fill=True))
+    assert len(mesh.data.vertices) == len(mv) + edges   # a new vertex on every edge
+    rest = np.array([v.co for v in cage.data.vertices])   # the float32 cage the bind read (the grid's frame)
+    pose = sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0]
+    set_cage(cage, pose)
+    posed = np.array([v.co for v in cage.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices])
+    points = points_of(mesh)   # the cage and the mesh share their object transform
+    fresh = sc.bind(rest, cf, points, resolution=32)
+    want = points + fresh.weights @ (posed - rest)
+    diagonal = np.linalg.norm(np.ptp(points, 0))
+    assert np.abs(want - points).max() / diagonal > 1e-2
+    err = np.abs(evaluated_positions(mesh) - want).max() / diagonal
+    assert err < TOL, f"{len(points)} vertices off by {err:.2e} of the diagonal"
+    print(f"armadillo subdivided to {len(points)} vertices: off by {err:.1e} of the diagonal")
