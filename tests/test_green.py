@@ -156,6 +156,28 @@ def test_points_outside_are_fixed_or_refused():
     assert np.array_equal(moved[[1, 3]], far[[1, 3]]) and np.abs(moved[[0, 2]] - 1.3 * far[[0, 2]]).max() < 1e-9
 
 
+def test_the_grid_form_deforms_points_outside_by_the_nodes_extension():
+    """form="grid" with outside="deform" (what a cage's field binds: the cell centres of its dilated cells,
+    some outside the cage): a point outside the cage within the grid takes its cell's interpolated node
+    coordinates (the nodes outside carry the extension across the nearest face), so sum(phi) = 1 and the
+    rest reproduction hold there as inside, and a point inside gets exactly its rows under outside="fixed".
+    A point past the grid's box has no cell: still refused, by name."""
+    cv, cf = cube_cage()
+    pts = np.array([[0.5, 0.5, 0.5], [1.05, 0.5, 0.4], [0.2, -0.04, 1.03]])   # the last two just outside
+    g = sc.bind(cv, cf, pts, method="green", outside="deform", form="grid", resolution=16)
+    fixed = sc.bind(cv, cf, pts, method="green", outside="fixed", form="grid", resolution=16)
+    assert g.outside.tolist() == [False, True, True] and g.grid.coefficients[[1, 2]].sum(1) == pytest.approx(1.0)
+    assert np.abs(g.weights.sum(1) - 1).max() < 1e-10
+    assert np.abs(sc.deform(g, cv) - pts).max() < 1e-9
+    np.testing.assert_allclose(g.weights[0], fixed.weights[0], atol=1e-12)
+    moved = sc.deform(g, cv * 1.3, rest_points=pts, rest_cage=cv)
+    assert np.abs(moved - 1.3 * pts).max() < 1e-9                # a similarity: Green reproduces it, outside too
+    with pytest.raises(sc.StokesCageError) as e:
+        sc.bind(cv, cf, np.vstack([pts, [[40.0, -3.0, 9.0]]]), method="green", outside="deform", form="grid",
+                resolution=16)
+    assert e.value.kind == "no_extension" and (e.value.count, e.value.point) == (1, 3)
+
+
 def test_a_quad_cage_binds_through_its_triangles_and_rejects_a_wrong_pose():
     cv, cf = cube_cage()
     pts = np.array([[0.5, 0.5, 0.5], [0.1, 0.8, 0.3]])

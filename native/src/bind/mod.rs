@@ -180,10 +180,11 @@ fn closed_form(input: &Validated, stages: &mut Stages) -> Result<Computed> {
 }
 
 /// Stage "green": vertex and face coordinates of every point inside the cage (points outside get zero
-/// rows, so `outside = fixed` leaves them in place; with `deform` they are refused: no extension), or with
-/// `form = grid` at the grid nodes of the points' cells ([`green_grid`]).
+/// rows, so `outside = fixed` leaves them in place; with `deform` they are refused: the closed form has no
+/// extension), or with `form = grid` at the grid nodes of the points' cells ([`green_grid`], whose nodes
+/// outside the cage carry an extension, so `deform` takes points outside there).
 fn green_form(input: &Validated, opts: &Options, stages: &mut Stages, progress: &Progress) -> Result<Computed> {
-    if opts.outside == Outside::Deform && input.points_outside > 0 {
+    if opts.outside == Outside::Deform && input.points_outside > 0 && opts.form != Form::Grid {
         let first = input.outside.iter().position(|&f| f).unwrap_or(0);
         return Err(Error::NoExtension { method: "Green", count: input.points_outside, total: input.pts.len(), first });
     }
@@ -224,11 +225,21 @@ fn green_grid(input: &Validated, opts: &Options, stages: &mut Stages, progress: 
     let cage = &input.cage;
     let (lo, hi) = cage.bbox();
     let grid = Grid::around(lo, hi, opts.resolution);
-    let (corners, coefficients, nodes) = stages.time("voxelize", || Ok(cells_of(&grid, &input.pts, &input.outside)))?;
+    // Deform: points outside the cage take their cells too (the nodes' extension moves them); Fixed: none.
+    let keep_all = vec![false; input.pts.len()];
+    let skipped = if opts.outside == Outside::Deform { &keep_all } else { &input.outside };
+    let (corners, coefficients, nodes) = stages.time("voxelize", || Ok(cells_of(&grid, &input.pts, skipped)))?;
+    if opts.outside == Outside::Deform {
+        // A point past the grid's box has no cell, and so no extension either.
+        let none: Vec<usize> = (0..input.pts.len()).filter(|&i| coefficients[i].iter().sum::<f64>() == 0.0).collect();
+        if let Some(&first) = none.first() {
+            return Err(Error::NoExtension { method: "Green", count: none.len(), total: input.pts.len(), first });
+        }
+    }
     let (c, t) = (cage.vertices.len(), cage.triangles.len());
     let bytes_at = |nodes: usize| 8 * nodes * (c + t) + 72 * input.pts.len();
     let m = nodes.len();
-    let at = |r: usize| bytes_at(cells_of(&Grid::around(lo, hi, r), &input.pts, &input.outside).2.len());
+    let at = |r: usize| bytes_at(cells_of(&Grid::around(lo, hi, r), &input.pts, skipped).2.len());
     let (bytes, budget) = memory::check_budget(opts.memory_budget, opts.resolution, bytes_at(m), memory::Growth::Computed(&at))?;
     progress.report(PROGRESS_VOXELIZED)?;
     let positions: Vec<DVec3> = nodes.iter().map(|q| grid.position(q[0], q[1], q[2])).collect();
