@@ -455,6 +455,31 @@ def test_edit_rest_cage_re_solves_green_coordinates_face_terms(extension):
     assert np.abs(want - seen).max() / diagonal > 1e-2
     err = np.abs(evaluated_positions(mesh) - want).max() / diagonal
     assert err < TOL, f"off by {err:.2e} of the diagonal"
+    # The last object unbound takes the field and its triangles away, meshes included.
+    from bl_ext.user_default.stokes_cage import names
+    faces_mesh = bpy.data.objects[names.field_faces_name(cage.name)].data.name
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    bpy.context.view_layer.objects.active = mesh
+    assert bpy.ops.object.stokes_cage_unbind() == {"FINISHED"} and field_helpers() == []
+    assert names.field_faces_name(cage.name) not in bpy.data.objects and faces_mesh not in bpy.data.meshes
+
+
+def test_green_face_terms_read_back_in_a_mirrored_objects_space(extension):
+    """The readers (bake, scripts) give the face terms in the object's own space, where a mirror flips the
+    triangles' normals: the rest they rebuild is the object's points (Green coordinates reproduce the rest)."""
+    from mathutils import Matrix
+    storage, _ = addon()
+    mesh, cage = plain_scene()
+    mesh.matrix_world = mesh.matrix_world @ Matrix.Scale(-1.0, 4, (1.0, 0.0, 0.0)) @ Matrix.Scale(1.2, 4)
+    bpy.context.view_layer.update()
+    bind(mesh, cage=cage, method="GREEN")
+    meta = storage.metadata(mesh)
+    terms = storage.read_face_terms(mesh, meta)
+    assert np.abs(terms.weights).max() > 1e-2, "the face terms must matter"
+    diagonal = np.linalg.norm(np.ptp(points_of(mesh), 0))
+    err = np.abs(storage.read_rest(mesh, meta) - points_of(mesh)).max() / diagonal
+    assert err < TOL, f"the rest rebuilt from the stored coordinates is off by {err:.2e} of the diagonal"
 
 
 def test_instances_arriving_at_the_deformer_move_with_the_field(extension):
@@ -515,3 +540,27 @@ def test_the_armadillo_subdivided_in_place_follows_a_shipped_pose_with_no_rebind
     err = np.abs(evaluated_positions(mesh) - want).max() / diagonal
     assert err < TOL, f"{len(points)} vertices off by {err:.2e} of the diagonal"
     print(f"armadillo subdivided to {len(points)} vertices: off by {err:.1e} of the diagonal")
+
+
+def test_green_on_the_field_binds_the_armadillo_in_its_tight_cage(armadillo, data):
+    """Green coordinates on the field where the cage hugs the mesh: the field's dilated cells reach past the
+    cage, where the nodes carry Green's extension (the core's grid form under outside Deform); every vertex
+    follows a shipped pose as the core's Green grid form of its own points does."""
+    from helpers import set_cage
+    storage, _ = addon()
+    mesh, cage, mv, cv, cf = armadillo
+    bpy.ops.object.select_all(action="DESELECT")
+    mesh.select_set(True)
+    cage.select_set(True)
+    bpy.context.view_layer.objects.active = cage
+    assert bpy.ops.object.stokes_cage_bind("EXEC_DEFAULT", resolution=32, method="GREEN") == {"FINISHED"}
+    assert storage.metadata(mesh)["storage"] == "FIELD"
+    rest = np.array([v.co for v in cage.data.vertices])
+    points = points_of(mesh)
+    reference = sc.bind(rest, cf, points, resolution=32, method="green", form="grid")
+    set_cage(cage, sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0])
+    posed = np.array([v.co for v in cage.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices])
+    want = sc.deform(reference, posed, rest_points=points, rest_cage=rest)
+    diagonal = np.linalg.norm(np.ptp(points, 0))
+    err = np.abs(evaluated_positions(mesh) - want).max() / diagonal
+    assert err < TOL, f"off by {err:.2e} of the diagonal"

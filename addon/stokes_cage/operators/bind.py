@@ -81,7 +81,7 @@ class OBJECT_OT_stokes_cage_bind(worker.Worker, bpy.types.Operator):
         cannot = [o.name for o in targets if o.type not in kind.object_types]
         if cannot:
             return (f"{', '.join(cannot)}: {kind.label} storage binds meshes only; bind them with Field storage "
-                    "(the default; it takes Projected Harmonic, Harmonic or Stokes coordinates with outside Deform)")
+                    "(the default; it takes Projected Harmonic, Harmonic, Stokes or Green coordinates with outside Deform)")
         for o in targets:
             why = scene_io.unbindable(o) or (None if scene_io.point_count(o) else f"'{o.name}' has no points to bind")
             if why:

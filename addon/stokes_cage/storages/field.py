@@ -5,7 +5,10 @@ objects' points touch, dilated by a cell all round (utils/field.py), on one hidd
 (``names.field_name``): its vertices are the field's box of grid nodes, its edges the field's nodes
 holding U packed three cage vertices to a vector (``.sc_x_<m>``) and the rest term U c (names.py has the
 layout). The helper's transform maps box coordinates onto the grid (the cage's transform at bind, then
-the box's corner and the cell size), so the trees work in cell units.
+the box's corner and the cell size), so the trees work in cell units. With Green coordinates the edges
+also hold the face weights ψ / h (``.sc_y_<m>``, in cells) and the rest term adds Σ ψ n; the cage's
+triangles then sit on a second hidden mesh (``names.field_faces_name``), named by the helper modifier's
+Faces input.
 
 The helper's own modifier computes D = U (c' − c) once per evaluation; each bound object's modifier looks
 its points up in it as they arrive (nodes/field.py). Nothing is stored per point: an edited mesh, a
@@ -21,7 +24,7 @@ from .. import attributes, core, scene_io
 from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIFIER, FIELD_TABLE, FORMAT,
                      GREEN_FACE_LANES, GRID_LANES, META, NAMESPACE, REST, field_faces_name, field_name)
 from ..nodes import faces as faces_tree
-from ..nodes import field as field_tree, input_identifier
+from ..nodes import field as field_tree, input_identifier, inputs
 from ..utils import field as fieldmath
 from .base import REGISTRY, Storage, Written, face_terms, hidden_object, write_face_rest
 
@@ -41,7 +44,8 @@ class Field(Storage):
                    "Refuse outside rules, use Grid)")
     order, default = -1, True
     per_cage = True
-    object_types = ("MESH", "CURVES", "POINTCLOUD", "GREASEPENCIL")   # GREASEPENCIL: 4.3+
+    # Grease Pencil takes Geometry Nodes from 4.3 (4.2's experimental GREASEPENCIL objects have no frames).
+    object_types = ("MESH", "CURVES", "POINTCLOUD") + (("GREASEPENCIL",) if bpy.app.version >= (4, 3, 0) else ())
 
     def form(self, method):
         return "grid"
@@ -58,7 +62,7 @@ class Field(Storage):
             return f"the cage's field '{meta.get('field')}' was deleted: rebind"
         if FIELD_FACES_KEY in holder[FIELD_META] and faces_of(holder) is None:
             return f"the field's triangles '{holder[FIELD_META][FIELD_FACES_KEY]}' were deleted: rebind"
-        return None
+        return scene_io.unbindable(obj)   # a Grease Pencil layer given a transform since
 
     def remove(self, obj, meta):
         holder = helper_of(meta)
@@ -147,9 +151,13 @@ def read_face_rows(holder) -> np.ndarray:
 
 
 def faces_of(holder):
-    """The hidden mesh of the cage's triangles a field with face terms (Green coordinates) reads, or None."""
-    name = holder[FIELD_META].get(FIELD_FACES_KEY)
-    return None if name is None else bpy.data.objects.get(name)
+    """The hidden mesh of the cage's triangles a field with face terms (Green coordinates) reads (its
+    modifier's Faces input, whatever the object is called now), or None."""
+    mod = holder.modifiers.get(FIELD_MODIFIER)
+    if FIELD_FACES_KEY not in holder[FIELD_META] or mod is None or mod.node_group is None:
+        return None
+    name = faces_tree.FACES_HELPER[0]
+    return mod[input_identifier(mod.node_group, name)] if name in inputs(mod.node_group) else None
 
 
 def cell_scale(obj, holder) -> float:
@@ -157,7 +165,7 @@ def cell_scale(obj, holder) -> float:
     object's transform relative to the cage is a similarity; Green coordinates' normals have no exact
     counterpart under a non-uniform scale."""
     m = scene_io.cage_to_mesh_matrix(obj, holder)[:3, :3]
-    return float(abs(np.linalg.det(m)) ** (1.0 / 3.0))
+    return float(np.cbrt(np.linalg.det(m)))   # negative for a mirror: the triangles' normals flip with it
 
 
 def _remove_object(holder) -> None:
@@ -241,6 +249,7 @@ class FieldJob:
         f = holder[FIELD_META]
         rest = np.array(list(f["rest_cage"])).reshape(-1, 3)
         return (all(f.get(k) == v for k, v in self.options.items()) and rest.shape == self.cage_rest.shape
+                and (FIELD_FACES_KEY not in f or faces_of(holder) is not None)   # a rebind brings them back
                 and np.allclose(rest, self.cage_rest, rtol=0, atol=1e-9 * self.frame["h"]))
 
     @property
