@@ -525,9 +525,9 @@ def test_the_armadillo_subdivided_in_place_follows_a_shipped_pose_with_no_rebind
     bpy.context.view_layer.objects.active = cage
     assert bpy.ops.object.stokes_cage_bind("EXEC_DEFAULT", resolution=32) == {"FINISHED"}
     assert {a.name for a in mesh.data.attributes} == before, "the field stores nothing per vertex"
-    edges = len(mesh.data.edges)
+    edges, quads = len(mesh.data.edges), sum(len(p.vertices) == 4 for p in mesh.data.polygons)
     _edit(mesh, lambda bm: bmesh.ops.subdivide_edges(bm, edges=bm.edges[:], cuts=1, use_grid_fill=True))
-    assert len(mesh.data.vertices) == len(mv) + edges   # a new vertex on every edge
+    assert len(mesh.data.vertices) == len(mv) + edges + quads   # a vertex on every edge (and quad centre)
     rest = np.array([v.co for v in cage.data.vertices])   # the float32 cage the bind read (the grid's frame)
     pose = sc.load_obj(data / "armadillo" / "cage_deformed_03.obj")[0]
     set_cage(cage, pose)
