@@ -164,7 +164,11 @@ def helper_mesh(meta):
 
 def remove_helper(meta) -> None:
     """The binding's hidden object and its mesh go with the binding."""
-    holder = helper(meta)
+    remove_object(helper(meta))
+
+
+def remove_object(holder) -> None:
+    """A hidden object (None: nothing) and its mesh where nothing else uses it."""
     if holder is not None:
         data = holder.data
         bpy.data.objects.remove(holder)

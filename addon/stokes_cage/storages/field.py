@@ -26,7 +26,7 @@ from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIF
 from ..nodes import faces as faces_tree
 from ..nodes import field as field_tree, input_identifier, inputs
 from ..utils import field as fieldmath
-from .base import REGISTRY, Storage, Written, face_terms, hidden_object, write_face_rest
+from .base import REGISTRY, Storage, Written, face_terms, hidden_object, remove_object, write_face_rest
 
 # The options a field is solved with: binding with other values re-solves it for every object it serves.
 SOLVE_OPTIONS = ("method", "resolution", "boundary", "tolerance")
@@ -68,27 +68,29 @@ class Field(Storage):
         holder = helper_of(meta)
         # remove_binding deleted obj's metadata first: obj is no longer among the users.
         if holder is not None and not meta.get("keep_field") and not users(holder):
-            _remove_object(faces_of(holder))
-            _remove_object(holder)
+            remove_object(faces_of(holder))
+            remove_object(holder)
         update_layered(obj)
 
     def dense_weights(self, obj, meta):
         rows, t, _ = lookup(obj, meta)
         return fieldmath.interpolate(rows, t, read_rows(helper_of(meta)))
 
-    def face_terms(self, obj, meta):
+    def face_terms(self, obj, meta, found=None):
+        """``found``: obj's points' lookup (rows, coefficients), where the caller has it already."""
         holder = helper_of(meta)
         if holder is None or faces_of(holder) is None:
             return None
-        rows, t, _ = lookup(obj, meta)
+        rows, t = found or lookup(obj, meta)[:2]
         psi = fieldmath.interpolate(rows, t, read_face_rows(holder)) * cell_scale(obj, holder)
         return face_terms(psi, faces_of(holder).data, dict(rest_cage=rest_cage_in(obj, holder).ravel()))
 
     def rest(self, obj, meta):
         holder = helper_of(meta)
         cage = rest_cage_in(obj, holder)
-        rest = self.dense_weights(obj, meta) @ cage
-        terms = self.face_terms(obj, meta)
+        rows, t, _ = lookup(obj, meta)   # once, for the vertex and the face terms
+        rest = fieldmath.interpolate(rows, t, read_rows(holder)) @ cage
+        terms = self.face_terms(obj, meta, (rows, t))
         return rest if terms is None else rest + terms.weights @ terms.vectors(cage)
 
     def influence(self, obj, meta, vertices):
@@ -166,14 +168,6 @@ def cell_scale(obj, holder) -> float:
     counterpart under a non-uniform scale."""
     m = scene_io.cage_to_mesh_matrix(obj, holder)[:3, :3]
     return float(np.cbrt(np.linalg.det(m)))   # negative for a mirror: the triangles' normals flip with it
-
-
-def _remove_object(holder) -> None:
-    if holder is not None:
-        data = holder.data
-        bpy.data.objects.remove(holder)
-        if data is not None and data.users == 0:
-            bpy.data.meshes.remove(data)
 
 
 def lookup(obj, meta):
@@ -343,7 +337,7 @@ def write_field(cage, result, frame, cage_rest, options):
     meta = dict(format=FORMAT, cage=cage.name, cage_vertices=len(cage_rest), nodes=len(nodes),
                 rest_cage=np.asarray(cage_rest).ravel().tolist(), origin=list(frame["origin"]), h=frame["h"],
                 lo=layout.lo.tolist(), dims=layout.dims.tolist(), **options)
-    _remove_object(old_faces)
+    remove_object(old_faces)
     if triangles is not None:
         faces_mesh = bpy.data.meshes.new(field_faces_name(cage.name))
         faces_mesh.from_pydata([tuple(p) for p in rest_box], [], [tuple(t) for t in triangles])
