@@ -89,10 +89,9 @@ def object_points(obj, space=None) -> np.ndarray:
     (``point_owners``; the "position" attribute every one of them has)."""
     parts = []
     for owner in point_owners(obj):
-        position = owner.attributes.get("position")
-        co = np.empty(0 if position is None else len(position.data) * 3, dtype=np.float32)
-        if position is not None:
-            position.data.foreach_get("vector", co)
+        co = np.empty(3 * _points_of(owner), dtype=np.float32)
+        if len(co):
+            owner.attributes["position"].data.foreach_get("vector", co)
         parts.append(co.reshape(-1, 3))
     co = (np.vstack(parts) if parts else np.empty((0, 3), np.float32)).astype(np.float64)
     return co if space is None else moved(co, obj, space)
@@ -112,7 +111,13 @@ def moved(points, source, space) -> np.ndarray:
 
 def point_count(obj) -> int:
     """How many points ``object_points`` gives, without reading them."""
-    return sum(len(o.attributes["position"].data) for o in point_owners(obj) if "position" in o.attributes)
+    return sum(_points_of(o) for o in point_owners(obj))
+
+
+def _points_of(owner) -> int:
+    """How many points one owner (``point_owners``) holds: an empty drawing may have no position yet."""
+    position = owner.attributes.get("position")
+    return 0 if position is None else len(position.data)
 
 
 def write_point_colors(obj, name: str, colors: np.ndarray) -> None:
@@ -120,7 +125,7 @@ def write_point_colors(obj, name: str, colors: np.ndarray) -> None:
     obj's points (``point_owners``), made where missing."""
     start = 0
     for owner in point_owners(obj):
-        n = len(owner.attributes["position"].data) if "position" in owner.attributes else 0
+        n = _points_of(owner)
         attribute = owner.attributes.get(name) or owner.attributes.new(name, "FLOAT_COLOR", "POINT")
         attribute.data.foreach_set("color", np.ascontiguousarray(colors[start:start + n], np.float32).ravel())
         start += n
