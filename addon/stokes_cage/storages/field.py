@@ -26,7 +26,8 @@ from ..names import (FIELD_COVERED, FIELD_DEFORMER_NAME, FIELD_META, FIELD_MODIF
 from ..nodes import faces as faces_tree
 from ..nodes import field as field_tree, input_identifier, inputs
 from ..utils import field as fieldmath
-from .base import REGISTRY, Storage, Written, face_terms, hidden_object, remove_object, write_face_rest
+from .base import (REGISTRY, Storage, Written, face_terms, helper_object, hidden_object, remove_object,
+                   write_face_rest)
 
 # The options a field is solved with: binding with other values re-solves it for every object it serves.
 SOLVE_OPTIONS = ("method", "resolution", "boundary", "tolerance")
@@ -339,10 +340,8 @@ def write_field(cage, result, frame, cage_rest, options):
                 lo=layout.lo.tolist(), dims=layout.dims.tolist(), **options)
     remove_object(old_faces)
     if triangles is not None:
-        faces_mesh = bpy.data.meshes.new(field_faces_name(cage.name))
-        faces_mesh.from_pydata([tuple(p) for p in rest_box], [], [tuple(t) for t in triangles])
-        write_face_rest(faces_mesh, rest_box, triangles)
-        faces = hidden_object(cage, field_faces_name(cage.name), faces_mesh)
+        faces = helper_object(cage, field_faces_name(cage.name), rest_box, triangles)
+        write_face_rest(faces.data, rest_box, triangles)
         mod[input_identifier(mod.node_group, faces_tree.FACES_HELPER[0])] = faces
         meta.update({FIELD_FACES_KEY: faces.name, "cage_triangles": len(triangles)})
     holder[FIELD_META] = meta
